@@ -1,0 +1,1 @@
+"""Subcommand modules of the ``ndfield`` command line (one ``register`` each)."""

@@ -1,0 +1,351 @@
+"""Radiance RGBE (``.hdr``/``.pic``) pictures, read and written in numpy.
+
+Files follow Radiance's own conventions so that ``getinfo``, ``pvalue``,
+``pcomb`` and ``evalglare`` accept them:
+
+* the ``#?RADIANCE`` magic, a ``FORMAT=32-bit_rle_rgbe`` line, ``EXPOSURE=``,
+  ``PRIMARIES=``, ``VIEW=`` (fisheyes), ``CAPDATE=``/``GMT=`` and ndfield's own
+  ``NDFIELD_*`` lines, a blank line, then the standard ``-Y H +X W`` resolution
+  string (row 0 is the top of the picture);
+* new-style run-length encoded scanlines (each of the four byte planes is
+  encoded separately; runs of four or more equal bytes become run codes), for
+  widths 8-32767, flat pixels otherwise.  Reading accepts both; old-style
+  (``1 1 1 n``) run codes from pre-1991 writers are not expanded.
+
+Quantisation: a pixel ``(r, g, b)`` is stored as three 8-bit mantissas and a
+shared exponent of its largest component, so that component keeps a relative
+error below 0.4 % (half a step of a mantissa ≥ 128); the dimmer components of a
+saturated colour are coarser.  Values from 1e-38 to 1.7e38 are representable,
+so a 1.6e9 cd/m² sun and a 1e-3 cd/m² shadow survive in one file.
+
+Reference: G. Ward, "Real pixels", Graphics Gems II (1991) 80-83.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ndfield import __version__
+from ndfield.io.atomic import atomic_path
+from ndfield.io.meta import ImageMeta
+from ndfield.units import PRIMARIES_CHROMATICITIES
+
+__all__ = ["read_hdr", "write_hdr", "float_to_rgbe", "rgbe_to_float", "HdrFormatError"]
+
+_MINRUN = 4  # shortest run worth a run code, as in Radiance's color.c
+_CAPDATE_FORMAT = "%Y:%m:%d %H:%M:%S"
+_KEY_PATTERN = re.compile(r"^[A-Z][A-Z0-9_]*$")
+
+
+class HdrFormatError(ValueError):
+    """A file is not a readable Radiance picture (the message names the file)."""
+
+
+def float_to_rgbe(rgb: NDArray[np.floating]) -> NDArray[np.uint8]:
+    """Encode linear RGB (..., 3) into RGBE bytes (..., 4), as Radiance's ``setcolr``.
+
+    Raises
+    ------
+    ValueError
+        If any value is negative, NaN or infinite (RGBE cannot hold them).
+
+    >>> float_to_rgbe(np.array([[1.0, 0.5, 0.25]])).tolist()
+    [[128, 64, 32, 129]]
+    """
+    rgb64 = np.asarray(rgb, dtype=np.float64)
+    if not np.all(np.isfinite(rgb64)):
+        raise ValueError("RGBE cannot store NaN or infinite values")
+    if np.any(rgb64 < 0):
+        raise ValueError("RGBE cannot store negative values")
+    peak = rgb64.max(axis=-1)
+    mantissa, exponent = np.frexp(peak)
+    visible = peak > 1e-32
+    scale = np.zeros_like(peak)
+    scale[visible] = mantissa[visible] * 256.0 / peak[visible]
+    out = np.zeros(rgb64.shape[:-1] + (4,), dtype=np.uint8)
+    out[..., :3] = np.minimum(np.floor(rgb64 * scale[..., None]), 255).astype(np.uint8)
+    out[..., 3] = np.where(visible, np.clip(exponent + 128, 0, 255), 0).astype(np.uint8)
+    return out
+
+
+def rgbe_to_float(rgbe: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """Decode RGBE bytes (..., 4) into linear RGB float32 (..., 3), as ``colr_color``.
+
+    >>> rgbe_to_float(np.array([[128, 64, 32, 129]], dtype=np.uint8)).round(4).tolist()
+    [[1.0039, 0.5039, 0.2539]]
+    """
+    rgbe = np.asarray(rgbe, dtype=np.uint8)
+    exponent = rgbe[..., 3].astype(np.int32)
+    factor = np.where(exponent > 0, np.ldexp(1.0, exponent - (128 + 8)), 0.0)
+    return ((rgbe[..., :3].astype(np.float64) + 0.5) * factor[..., None]).astype(np.float32)
+
+
+def write_hdr(
+    path: str | os.PathLike[str], rgb: NDArray[np.floating], meta: ImageMeta | None = None
+) -> Path:
+    """Write linear RGB radiance as a run-length encoded Radiance picture, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination; written under a temporary name and renamed when complete.
+    rgb : ndarray, shape (H, W, 3) or (H, W)
+        Linear radiance [W sr⁻¹ m⁻²]; a 2-D array is written as grey.
+    meta : ImageMeta, optional
+        Header content (primaries, view, capture date, ``NDFIELD_*`` lines).
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    meta = meta or ImageMeta()
+    pixels = np.asarray(rgb)
+    if pixels.ndim == 2:
+        pixels = np.repeat(pixels[..., None], 3, axis=-1)
+    if pixels.ndim != 3 or pixels.shape[2] != 3:
+        raise ValueError(f"expected an (H, W, 3) image, got shape {pixels.shape}")
+    height, width = pixels.shape[:2]
+    if height < 1 or width < 1:
+        raise ValueError("cannot write an empty picture")
+    header = _header_bytes(meta, height, width)
+    body = _encode_scanlines(float_to_rgbe(pixels))
+    final = Path(path)
+    with atomic_path(final) as tmp:
+        with open(tmp, "wb") as handle:
+            handle.write(header)
+            handle.write(body)
+    return final
+
+
+def read_hdr(path: str | os.PathLike[str]) -> tuple[NDArray[np.float32], ImageMeta]:
+    """Read a Radiance picture into linear RGB float32 (H, W, 3) and its metadata.
+
+    ``EXPOSURE=`` factors are divided out, so the pixels are the original
+    radiance [W sr⁻¹ m⁻²]; the factor removed is reported in ``meta.exposure``.
+    Row 0 of the result is the top of the picture whatever the file's
+    orientation string.
+
+    Raises
+    ------
+    HdrFormatError
+        If the file is not a Radiance picture or is truncated (names the file).
+    """
+    source = Path(path)
+    data = source.read_bytes()
+    try:
+        meta, height, width, flips, offset = _parse_header(data)
+        rgbe = _decode_scanlines(data, offset, height, width)
+    except HdrFormatError as error:
+        raise HdrFormatError(f"{source}: {error}") from None
+    pixels = rgbe_to_float(rgbe)
+    if meta.exposure != 1.0:
+        pixels = (pixels / np.float32(meta.exposure)).astype(np.float32)
+    pixels = _to_standard_orientation(pixels, flips)
+    return pixels, meta
+
+
+# --------------------------------------------------------------------------- header
+
+
+def _header_bytes(meta: ImageMeta, height: int, width: int) -> bytes:
+    lines = ["#?RADIANCE", f"SOFTWARE= ndfield {__version__}", "FORMAT=32-bit_rle_rgbe"]
+    lines.append("EXPOSURE=1.000000e+00")
+    chroma = PRIMARIES_CHROMATICITIES.get(meta.primaries)
+    if chroma is None:
+        raise ValueError(f"unknown primaries {meta.primaries!r}")
+    lines.append("PRIMARIES= " + " ".join(f"{value:.4f}" for value in chroma))
+    lines.append(f"NDFIELD_PRIMARIES={meta.primaries}")
+    if meta.view:
+        lines.append(f"VIEW= {meta.view.strip()}")
+    if meta.capdate is not None:
+        lines.append(f"CAPDATE= {meta.capdate.strftime(_CAPDATE_FORMAT)}")
+        if meta.capdate.tzinfo is not None:
+            gmt = meta.capdate.astimezone(timezone.utc)
+            lines.append(f"GMT= {gmt.strftime(_CAPDATE_FORMAT)}")
+            lines.append(f"NDFIELD_CAPTIME={meta.capdate.isoformat()}")
+    for key, value in meta.extra.items():
+        if not _KEY_PATTERN.match(key):
+            raise ValueError(f"header key {key!r} must be upper-case letters, digits, underscores")
+        text = str(value)
+        if "\n" in text or "\t" in text:
+            raise ValueError(f"header value for {key} must not contain tabs or newlines")
+        lines.append(f"{key}={text}")
+    return ("\n".join(lines) + "\n\n" + f"-Y {height} +X {width}\n").encode("ascii")
+
+
+def _parse_header(data: bytes) -> tuple[ImageMeta, int, int, tuple[str, str], int]:
+    if not (data.startswith(b"#?") or data.startswith(b"FORMAT=")):
+        raise HdrFormatError("not a Radiance picture (no '#?' magic line)")
+    end = data.find(b"\n\n")
+    if end < 0:
+        raise HdrFormatError("header is not terminated by a blank line (truncated?)")
+    meta = ImageMeta(exposure=1.0)
+    file_format = "32-bit_rle_rgbe"
+    capdate_local: datetime | None = None
+    captime: datetime | None = None
+    for raw_line in data[:end].split(b"\n")[1:]:
+        line = raw_line.decode("latin-1").strip()
+        if not line or line.startswith("#") or "=" not in line:
+            continue
+        key, value = line.split("=", 1)
+        key, value = key.strip(), value.strip()
+        if key == "FORMAT":
+            file_format = value
+        elif key == "EXPOSURE":
+            try:
+                meta.exposure *= float(value)
+            except ValueError:
+                raise HdrFormatError(f"bad EXPOSURE line {line!r}") from None
+        elif key == "VIEW":
+            meta.view = f"{meta.view} {value}".strip() if meta.view else value
+        elif key == "CAPDATE":
+            try:
+                capdate_local = datetime.strptime(value, _CAPDATE_FORMAT)
+            except ValueError:
+                raise HdrFormatError(f"bad CAPDATE line {line!r}") from None
+        elif key == "NDFIELD_CAPTIME":
+            captime = datetime.fromisoformat(value)
+        elif key == "NDFIELD_PRIMARIES":
+            meta.primaries = value
+        elif key.startswith("NDFIELD_"):
+            meta.extra[key] = value
+    if file_format != "32-bit_rle_rgbe":
+        raise HdrFormatError(f"unsupported pixel format {file_format!r} (only RGBE is read)")
+    meta.capdate = captime or capdate_local
+    offset = end + 2
+    newline = data.find(b"\n", offset)
+    if newline < 0:
+        raise HdrFormatError("missing resolution line (truncated?)")
+    parts = data[offset:newline].decode("latin-1").split()
+    if len(parts) != 4 or parts[0][1] != "Y" and parts[0][1] != "X":
+        raise HdrFormatError(f"bad resolution line {data[offset:newline]!r}")
+    try:
+        first, second = int(parts[1]), int(parts[3])
+    except ValueError:
+        raise HdrFormatError(f"bad resolution line {data[offset:newline]!r}") from None
+    if parts[0][1] == "Y":
+        height, width = first, second
+    else:
+        width, height = first, second
+    return meta, height, width, (parts[0], parts[2]), newline + 1
+
+
+def _to_standard_orientation(
+    pixels: NDArray[np.float32], axes: tuple[str, str]
+) -> NDArray[np.float32]:
+    """Bring a picture stored in any of Radiance's 8 orientations to ``-Y +X``."""
+    first, second = axes
+    if first[1] == "X":  # columns stored as scanlines: transpose to rows
+        pixels = pixels.transpose(1, 0, 2)
+        first, second = second, first
+    if first == "+Y":
+        pixels = pixels[::-1]
+    if second == "-X":
+        pixels = pixels[:, ::-1]
+    return np.ascontiguousarray(pixels)
+
+
+# --------------------------------------------------------------------------- scanlines
+
+
+def _encode_scanlines(rgbe: NDArray[np.uint8]) -> bytes:
+    height, width = rgbe.shape[:2]
+    if width < 8 or width > 0x7FFF:
+        return rgbe.tobytes()  # flat pixels, as Radiance writes such widths
+    marker = bytes((2, 2, width >> 8, width & 0xFF))
+    chunks: list[bytes] = []
+    for row in rgbe:
+        chunks.append(marker)
+        for channel in range(4):
+            chunks.append(_encode_plane(row[:, channel]))
+    return b"".join(chunks)
+
+
+def _encode_plane(plane: NDArray[np.uint8]) -> bytes:
+    """Run-length encode one byte plane of a scanline (Radiance's ``fwritecolrs``)."""
+    size = plane.size
+    starts = np.flatnonzero(np.r_[True, plane[1:] != plane[:-1]])
+    lengths = np.diff(np.r_[starts, size])
+    out = bytearray()
+    literal_from = 0
+    is_run = lengths >= _MINRUN
+    for start, length in zip(starts[is_run].tolist(), lengths[is_run].tolist(), strict=True):
+        _append_literals(out, plane[literal_from:start])
+        value = int(plane[start])
+        remaining = length
+        while remaining >= _MINRUN:
+            count = min(remaining, 127)
+            out += bytes((128 + count, value))
+            remaining -= count
+        literal_from = start + length - remaining  # 1-3 leftover bytes join the literals
+    _append_literals(out, plane[literal_from:])
+    return bytes(out)
+
+
+def _append_literals(out: bytearray, values: NDArray[np.uint8]) -> None:
+    for begin in range(0, values.size, 128):
+        piece = values[begin : begin + 128]
+        out.append(piece.size)
+        out += piece.tobytes()
+
+
+def _decode_scanlines(data: bytes, offset: int, height: int, width: int) -> NDArray[np.uint8]:
+    buffer = np.frombuffer(data, dtype=np.uint8)
+    rgbe = np.empty((height, width, 4), dtype=np.uint8)
+    position = offset
+    for row in range(height):
+        head = buffer[position : position + 4]
+        is_rle = (
+            8 <= width <= 0x7FFF
+            and head.size == 4
+            and head[0] == 2
+            and head[1] == 2
+            and not head[2] & 0x80
+        )
+        if not is_rle:
+            count = (height - row) * width * 4
+            flat = buffer[position : position + count]
+            if flat.size < count:
+                raise HdrFormatError(f"file ends in scanline {row} of {height} (truncated)")
+            rgbe[row:] = flat.reshape(height - row, width, 4)
+            return rgbe
+        if (int(head[2]) << 8 | int(head[3])) != width:
+            raise HdrFormatError(f"scanline {row} length does not match the picture width")
+        position += 4
+        for channel in range(4):
+            position = _decode_plane(buffer, position, rgbe[row, :, channel], row)
+    return rgbe
+
+
+def _decode_plane(
+    buffer: NDArray[np.uint8], position: int, plane: NDArray[np.uint8], row: int
+) -> int:
+    filled = 0
+    width = plane.size
+    end = buffer.size
+    while filled < width:
+        if position >= end:
+            raise HdrFormatError(f"file ends in scanline {row} (truncated)")
+        code = int(buffer[position])
+        position += 1
+        if code > 128:
+            count = code - 128
+            if filled + count > width or position >= end:
+                raise HdrFormatError(f"bad run length in scanline {row}")
+            plane[filled : filled + count] = buffer[position]
+            position += 1
+        else:
+            count = code
+            if count == 0 or filled + count > width or position + count > end:
+                raise HdrFormatError(f"bad literal length in scanline {row} (truncated?)")
+            plane[filled : filled + count] = buffer[position : position + count]
+            position += count
+        filled += count
+    return position
