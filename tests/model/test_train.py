@@ -1,0 +1,141 @@
+"""Tests for model/train.py and model/dataset.py on a tiny room with known light transport."""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta, timezone
+
+import numpy as np
+import pytest
+
+from ndfield.model.dataset import (
+    HourConditions,
+    TrainingSet,
+    build_feature_table,
+    split_hours,
+)
+from ndfield.model.network import NetworkShape
+from ndfield.model.preprocess import FeatureRanges, LuminanceTransform
+from ndfield.model.train import Preset, predict_table, train_network
+
+TINY = Preset(NetworkShape(32, 2, 16, 32), 25, 20_000, 2048, 512, 10, 25)
+
+
+def _toy_room(n_hours=40, height=8, width=16, seed=0) -> TrainingSet:
+    """Luminance = diffuse room response to the sky + a sun patch, known exactly."""
+    rng = np.random.default_rng(seed)
+    start = datetime(2026, 3, 1, 8, tzinfo=timezone.utc)
+    times = [start + timedelta(hours=i) for i in range(n_hours)]
+    altitude = rng.uniform(5, 60, n_hours)
+    azimuth = rng.uniform(90, 270, n_hours)
+    dni = rng.uniform(0, 900, n_hours)
+    dhi = rng.uniform(20, 300, n_hours)
+    conditions = HourConditions(times, altitude, azimuth, dni, dhi)
+    rows = np.linspace(0, 1, height)[:, None]
+    cols = np.linspace(0, 1, width)[None, :]
+    room_shape = 0.5 + rows * (1 + np.cos(2 * np.pi * cols))
+    skymap = dhi[:, None, None] * 40.0 * (rows < 0.3) * np.ones((1, 1, width))
+    sunpatch = np.zeros((n_hours, height, width))
+    for i in range(n_hours):
+        col = int(azimuth[i] / 360 * width)
+        sunpatch[i, height - 2 :, col] = dni[i] * 300.0
+    lum = dhi[:, None, None] * room_shape[None] * 0.8 + 0.9 * skymap + 0.05 * sunpatch
+    solid_angle = np.cos(np.linspace(-1.4, 1.4, height))[:, None] * np.ones((1, width))
+    valid = np.ones((height, width), dtype=bool)
+    return TrainingSet(
+        conditions,
+        lum.astype(np.float32),
+        skymap.astype(np.float32),
+        sunpatch.astype(np.float32),
+        valid,
+        solid_angle,
+    )
+
+
+def _tables(data: TrainingSet, transform: LuminanceTransform):
+    train, val = split_hours(len(data.conditions), 0.2, seed=0)
+    avg = data.average_cdm2(train)
+    ranges = FeatureRanges()
+
+    def table(index):
+        return build_feature_table(
+            data.valid,
+            data.conditions.subset(index),
+            data.skymap_cdm2[index],
+            data.sunpatch_cdm2[index],
+            avg,
+            data.solid_angle_sr,
+            transform,
+            ranges,
+            data.lum_cdm2[index],
+        )
+
+    return table(train), table(val), avg, val
+
+
+def test_training_beats_the_per_pixel_mean_by_a_clear_margin():
+    data = _toy_room()
+    transform = LuminanceTransform(gamma=1.5)
+    train_table, val_table, avg, val = _tables(data, transform)
+    net, log = train_network(train_table, val_table, TINY, seed=0)
+    pred = transform.inverse(predict_table(net, val_table))
+    truth = data.lum_cdm2[val].reshape(len(val), -1)
+    err_net = np.mean((np.log10(pred + 1) - np.log10(truth + 1)) ** 2)
+    baseline = np.broadcast_to(avg.ravel(), truth.shape)
+    err_mean = np.mean((np.log10(baseline + 1) - np.log10(truth + 1)) ** 2)
+    assert err_net < 0.3 * err_mean, (err_net, err_mean, log.stopped_because)
+    assert log.best_epoch >= 0 and len(log.val_loss) >= 1
+
+
+def test_training_is_deterministic_for_a_seed():
+    data = _toy_room(n_hours=12)
+    transform = LuminanceTransform(gamma=1.5)
+    train_table, val_table, _, _ = _tables(data, transform)
+    short = Preset(NetworkShape(16, 1, 8, 16), 2, 4096, 1024, 512, 10, 5)
+    a, _ = train_network(train_table, val_table, short, seed=3)
+    b, _ = train_network(train_table, val_table, short, seed=3)
+    np.testing.assert_array_equal(predict_table(a, val_table), predict_table(b, val_table))
+
+
+def test_resume_from_checkpoint_continues_the_same_run(tmp_path):
+    data = _toy_room(n_hours=12)
+    transform = LuminanceTransform(gamma=1.5)
+    train_table, val_table, _, _ = _tables(data, transform)
+    full = Preset(NetworkShape(16, 1, 8, 16), 4, 4096, 1024, 512, 10, 10)
+    half = Preset(NetworkShape(16, 1, 8, 16), 2, 4096, 1024, 512, 10, 10)
+    reference, ref_log = train_network(train_table, val_table, full, seed=1)
+    checkpoint = tmp_path / "ckpt.pt"
+    train_network(train_table, val_table, half, seed=1, checkpoint_path=checkpoint)
+    resumed, log = train_network(train_table, val_table, full, seed=1, checkpoint_path=checkpoint)
+    assert len(log.val_loss) == 4
+    np.testing.assert_allclose(log.val_loss, ref_log.val_loss, rtol=1e-5)
+    np.testing.assert_allclose(
+        predict_table(resumed, val_table), predict_table(reference, val_table), atol=1e-5
+    )
+
+
+def test_without_sun_branch():
+    data = _toy_room(n_hours=10)
+    transform = LuminanceTransform(gamma=1.5)
+    train_table, val_table, _, _ = _tables(data, transform)
+    short = Preset(NetworkShape(16, 1, 8, 16), 1, 2048, 1024, 512, 10, 5)
+    net, _ = train_network(train_table, val_table, short, use_sun_branch=False)
+    assert net.sun is None
+
+
+def test_split_hours_rejects_one_capture():
+    with pytest.raises(ValueError):
+        split_hours(1)
+
+
+def test_training_set_rejects_nan_targets():
+    data = _toy_room(n_hours=3)
+    data.lum_cdm2[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="lum_cdm2"):
+        TrainingSet(
+            data.conditions,
+            data.lum_cdm2,
+            data.skymap_cdm2,
+            data.sunpatch_cdm2,
+            data.valid,
+            data.solid_angle_sr,
+        )
