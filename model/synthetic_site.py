@@ -371,18 +371,30 @@ class RoomRenderer:
     def _sun_irradiance(
         self, points: NDArray, normals: NDArray, sun_room: NDArray, edn_lux: NDArray
     ) -> NDArray[np.float64]:
-        """Direct-sun illuminance [lux] at surface points for n suns: (n, R)."""
+        """Direct-sun illuminance [lux] at surface points for n suns: (n, R).
+
+        In a convex box a ray from inside leaves through a window exactly when it
+        crosses that window's rectangle ahead of its start, so each window is one
+        plane test (no search over faces).
+        """
         out = np.zeros((sun_room.shape[0], points.shape[0]))
-        start = points + 1e-6 * normals
         for k in np.flatnonzero(edn_lux > 0):
-            cos = normals @ sun_room[k]
-            lit = np.flatnonzero(cos > 0)
-            if lit.size == 0:
+            s = sun_room[k]
+            cos = normals @ s
+            facing = cos > 0
+            if not facing.any():
                 continue
-            direction = np.broadcast_to(sun_room[k], (lit.size, 3))
-            face, point = self._exit(start[lit], direction)
-            tau = self._transmittance(self._window_at(face, point))
-            out[k, lit] = edn_lux[k] * tau * cos[lit]
+            tau = np.zeros(points.shape[0])
+            for window, (surface, plane, u_lo, u_hi, z_lo, z_hi) in self.windows:
+                axis = 0 if surface in (0, 1) else 1
+                if abs(s[axis]) < 1e-12:
+                    continue
+                t = (plane - points[:, axis]) / s[axis]
+                u = points[:, 1 - axis] + t * s[1 - axis]
+                z = points[:, 2] + t * s[2]
+                through = (t > 1e-9) & (u >= u_lo) & (u <= u_hi) & (z >= z_lo) & (z <= z_hi)
+                tau = np.where(through & (tau == 0), window.transmittance, tau)
+            out[k] = np.where(facing, edn_lux[k] * tau * cos, 0.0)
         return out
 
     def render(self, params: PerezSkyParameters) -> RenderedHours:
