@@ -47,3 +47,7 @@ def radiance_tool(name: str) -> str:
             raise RuntimeError(f"Radiance tool {name} not found")
         return found
     return str(path)
+
+
+#: The embedded default site of ``ndfield demo``.
+DEMO_SITE = Path(__file__).resolve().parents[1] / "ndfield" / "data" / "demo_site.toml"
