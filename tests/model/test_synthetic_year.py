@@ -46,3 +46,34 @@ def test_index_without_offset_is_rejected(tmp_path):
     (tmp_path / "index.csv").write_text("file,time\na.hdr,2026-03-20T12:30:00\n")
     with pytest.raises(PanoramaFolderError, match="line 2"):
         read_index(tmp_path)
+
+
+def test_synth_site_command(tmp_path):
+    from ndfield.cli import main
+
+    out = tmp_path / "site"
+    code = main(
+        [
+            "synth-site",
+            str(out),
+            "--site",
+            str(DEMO_SITE),
+            "--from",
+            "2026-12-21",
+            "--to",
+            "2026-12-21",
+            "--size",
+            "32x16",
+            "--supersample",
+            "1",
+            "--quiet",
+        ]
+    )
+    assert code == 0 and len(read_index(out)) >= 8
+
+
+def test_synth_site_rejects_bad_size(tmp_path, capsys):
+    from ndfield.cli import main
+
+    assert main(["synth-site", str(tmp_path), "--site", str(DEMO_SITE), "--size", "30x30"]) == 1
+    assert "width = 2 x height" in capsys.readouterr().err
