@@ -28,7 +28,7 @@ __all__ = ["TrainingCoverage"]
 class TrainingCoverage:
     """The training hours' conditions, normalised, and the flagging rule."""
 
-    points: NDArray[np.float32]  # (N, 4) scaled al, az, dni, dhi
+    points: NDArray[np.float32]  # (N, 4 or 6) scaled al, az, dni, dhi (+ window features)
     spacing: float
     factor: float = 2.0
     altitude_range_deg: tuple[float, float] = (0.0, 90.0)
@@ -85,7 +85,7 @@ class TrainingCoverage:
     @classmethod
     def from_dict(cls, data: dict[str, object]) -> TrainingCoverage:
         return cls(
-            points=np.asarray(data["points"], dtype=np.float32).reshape(-1, 4),
+            points=np.asarray(data["points"], dtype=np.float32),
             spacing=float(data["spacing"]),
             factor=float(data["factor"]),
             altitude_range_deg=tuple(data["altitude_range_deg"]),

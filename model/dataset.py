@@ -23,7 +23,6 @@ from datetime import datetime
 import numpy as np
 from numpy.typing import NDArray
 
-from ndfield.model.network import ROOM_FEATURES
 from ndfield.model.preprocess import FeatureRanges, LuminanceTransform
 
 __all__ = ["HourConditions", "TrainingSet", "FeatureTable", "build_feature_table", "split_hours"]
@@ -41,6 +40,12 @@ class HourConditions:
         Sun altitude [deg] and azimuth [deg east of north].
     dni_wm2, dhi_wm2 : ndarray (N,)
         Direct-normal and diffuse-horizontal irradiance [W/m²].
+    window_sky_lux, window_sun_lux : ndarray (N,), optional
+        Illuminance the windows pass into the room [lux] from the sky and
+        ground, and from the sun (area- and transmittance-weighted over the
+        windows; see :meth:`ndfield.model.inputs.ModelInputs.annotate`).  Physics
+        gives the room's overall brightness this way, so the network need not
+        learn it from DNI, DHI and the sun position.
     """
 
     times: list[datetime]
@@ -48,10 +53,14 @@ class HourConditions:
     azimuth_deg: NDArray[np.float64]
     dni_wm2: NDArray[np.float64]
     dhi_wm2: NDArray[np.float64]
+    window_sky_lux: NDArray[np.float64] | None = None
+    window_sun_lux: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.times)
-        for name in ("altitude_deg", "azimuth_deg", "dni_wm2", "dhi_wm2"):
+        names = ["altitude_deg", "azimuth_deg", "dni_wm2", "dhi_wm2"]
+        names += [k for k in ("window_sky_lux", "window_sun_lux") if getattr(self, k) is not None]
+        for name in names:
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if value.shape != (n,):
                 raise ValueError(f"{name} has shape {value.shape}, expected ({n},)")
@@ -62,26 +71,36 @@ class HourConditions:
     def __len__(self) -> int:
         return len(self.times)
 
+    @property
+    def has_window_features(self) -> bool:
+        return self.window_sky_lux is not None and self.window_sun_lux is not None
+
     def subset(self, index: NDArray[np.int64]) -> HourConditions:
+        def pick(values: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+            return None if values is None else values[index]
+
         return HourConditions(
             [self.times[i] for i in index],
             self.altitude_deg[index],
             self.azimuth_deg[index],
             self.dni_wm2[index],
             self.dhi_wm2[index],
+            pick(self.window_sky_lux),
+            pick(self.window_sun_lux),
         )
 
     def normalised(self, ranges: FeatureRanges) -> NDArray[np.float32]:
-        """(N, 4) scaled altitude, azimuth, DNI, DHI in [0, 1]."""
-        return np.stack(
-            [
-                ranges.scale(self.altitude_deg, ranges.altitude_deg),
-                ranges.scale(self.azimuth_deg, ranges.azimuth_deg),
-                ranges.scale(self.dni_wm2, ranges.dni_wm2),
-                ranges.scale(self.dhi_wm2, ranges.dhi_wm2),
-            ],
-            axis=1,
-        )
+        """(N, 4) scaled altitude, azimuth, DNI, DHI in [0, 1] - (N, 6) with window features."""
+        columns = [
+            ranges.scale(self.altitude_deg, ranges.altitude_deg),
+            ranges.scale(self.azimuth_deg, ranges.azimuth_deg),
+            ranges.scale(self.dni_wm2, ranges.dni_wm2),
+            ranges.scale(self.dhi_wm2, ranges.dhi_wm2),
+        ]
+        if self.has_window_features:
+            columns.append(ranges.scale_log(self.window_sky_lux, ranges.window_lux))
+            columns.append(ranges.scale_log(self.window_sun_lux, ranges.window_lux))
+        return np.stack(columns, axis=1)
 
 
 @dataclasses.dataclass
@@ -143,7 +162,7 @@ class FeatureTable:
     px: NDArray[np.float32]  # (P,)
     py: NDArray[np.float32]  # (P,)
     avg: NDArray[np.float32]  # (P,)
-    hour: NDArray[np.float32]  # (N, 4) al, az, dir, dif scaled
+    hour: NDArray[np.float32]  # (N, 4) al, az, dir, dif scaled (+ 2 window features)
     skymap: NDArray[np.float32]  # (N, P)
     sunpatch: NDArray[np.float32]  # (N, P)
     target: NDArray[np.float32] | None  # (N, P) or None when predicting
@@ -153,12 +172,13 @@ class FeatureTable:
         self, hours: NDArray[np.int64], pixels: NDArray[np.int64]
     ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
         """Room features (M, 8) and sun feature (M, 1) of (hour, pixel) pairs."""
-        room = np.empty((hours.size, len(ROOM_FEATURES)), dtype=np.float32)
+        n_hour = self.hour.shape[1]
+        room = np.empty((hours.size, n_hour + 4), dtype=np.float32)
         room[:, 0] = self.px[pixels]
         room[:, 1] = self.py[pixels]
-        room[:, 2:6] = self.hour[hours]
-        room[:, 6] = self.avg[pixels]
-        room[:, 7] = self.skymap[hours, pixels]
+        room[:, 2 : 2 + n_hour] = self.hour[hours]
+        room[:, 2 + n_hour] = self.avg[pixels]
+        room[:, 3 + n_hour] = self.skymap[hours, pixels]
         return room, self.sunpatch[hours, pixels][:, None]
 
 

@@ -24,10 +24,12 @@ import dataclasses
 import torch
 from torch import nn
 
-__all__ = ["NetworkShape", "TwoBranchDense", "ROOM_FEATURES", "SUN_FEATURES"]
+__all__ = ["NetworkShape", "TwoBranchDense", "ROOM_FEATURES", "SUN_FEATURES", "WINDOW_FEATURES"]
 
-#: Branch-1 inputs, in column order.
+#: Branch-1 inputs of the reference architecture, in column order.
 ROOM_FEATURES: tuple[str, ...] = ("px", "py", "al", "az", "dir", "dif", "avg", "skymap")
+#: With window features, ``win_sky`` and ``win_sun`` follow ``dif`` (room_inputs = 10).
+WINDOW_FEATURES: tuple[str, ...] = ("win_sky", "win_sun")
 #: Branch-2 inputs.
 SUN_FEATURES: tuple[str, ...] = ("sunpatch",)
 

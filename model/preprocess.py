@@ -136,16 +136,27 @@ class FeatureRanges:
     dni_wm2, dhi_wm2 : (min, max)
         Direct-normal and diffuse-horizontal irradiance [W/m²]; 1367 W/m² is
         the solar constant, 700 W/m² above any measured diffuse irradiance.
+    window_lux : (min, max)
+        Illuminance passed by the windows [lux], scaled on a log10 axis
+        (the brightest sky plus sun gives about 1.3e5 lux).
     """
 
     altitude_deg: tuple[float, float] = (0.0, 90.0)
     azimuth_deg: tuple[float, float] = (0.0, 360.0)
     dni_wm2: tuple[float, float] = (0.0, 1367.0)
     dhi_wm2: tuple[float, float] = (0.0, 700.0)
+    window_lux: tuple[float, float] = (1.0, 2.0e5)
 
     @staticmethod
     def scale(values: ArrayLike, bounds: tuple[float, float]) -> NDArray[np.float32]:
         """Scale to [0, 1] over ``bounds`` and clip (values outside are flagged elsewhere)."""
         lo, hi = bounds
         v = np.asarray(values, dtype=np.float64)
+        return np.clip((v - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
+
+    @staticmethod
+    def scale_log(values: ArrayLike, bounds: tuple[float, float]) -> NDArray[np.float32]:
+        """Scale log10(values) to [0, 1] over log10(bounds); values below the floor give 0."""
+        lo, hi = np.log10(bounds[0]), np.log10(bounds[1])
+        v = np.log10(np.maximum(np.asarray(values, dtype=np.float64), bounds[0]))
         return np.clip((v - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)

@@ -167,7 +167,9 @@ def train_network(
     device = device or choose_device()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    shape = preset.shape if use_sun_branch else dataclasses.replace(preset.shape, sun_width=0)
+    shape = dataclasses.replace(preset.shape, room_inputs=4 + train_table.hour.shape[1])
+    if not use_sun_branch:
+        shape = dataclasses.replace(shape, sun_width=0)
     net = TwoBranchDense(shape).to(device)
     optimizer = torch.optim.Adam(net.parameters(), lr=preset.learning_rate)
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, factor=0.5, patience=2)

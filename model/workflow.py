@@ -1,0 +1,199 @@
+"""Train on a folder of calibrated panoramas and predict a site's year: the model stage end to end.
+
+"Model only what a scene requires" is decided here, from physics and inputs:
+
+* pixels that see the sky or ground straight through a window are the Perez
+  sky map times the glazing transmittance (``sky_from_map``), so the network
+  learns only the room;
+* the sun-patch branch is dropped when the crude model says direct sun never
+  enters the room in any daylight hour of the weather year;
+* invalid pixels (no data in the captures) are never trained on or predicted.
+
+``benchmarks/model.py`` measures what each choice saves and costs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ndfield.model.coverage import TrainingCoverage
+from ndfield.model.dataset import HourConditions, build_feature_table, split_hours
+from ndfield.model.hours import site_daylight_hours
+from ndfield.model.inputs import ModelInputs
+from ndfield.model.model_file import TrainedModel
+from ndfield.model.panorama_folder import read_index
+from ndfield.model.predict import PredictionStore, predict_hours
+from ndfield.model.preprocess import FeatureRanges, LuminanceTransform, choose_gamma
+from ndfield.model.selection import select_hours
+from ndfield.model.site import Site
+from ndfield.model.sunpatch import direct_sun_reaches_room
+from ndfield.model.train import PRESETS, TrainingLog, choose_device, train_network
+from ndfield.model.training_set import build_training_set
+from ndfield.model.weather import WeatherData
+
+__all__ = ["TrainOptions", "train_from_folder", "predict_site"]
+
+
+@dataclasses.dataclass
+class TrainOptions:
+    """Choices of ``ndfield train`` (see the command's help)."""
+
+    width: int = 128
+    preset: str = "fast"
+    selection: str | None = None
+    start: date | None = None
+    end: date | None = None
+    budget_s: float | None = None
+    seed: int = 0
+    sky_from_map: bool = True
+    window_features: bool = True
+    drop_unused_sun_branch: bool = True
+    validation_fraction: float = 0.2
+    device: str | None = None
+    checkpoint: Path | None = None
+
+
+def train_from_folder(
+    folder: str | os.PathLike[str],
+    site: Site,
+    options: TrainOptions,
+    weather: WeatherData | None = None,
+    on_epoch: Callable[[int, float, float, float], None] | None = None,
+) -> tuple[TrainedModel, TrainingLog]:
+    """Train a model on the hours of a panorama folder chosen by ``options``."""
+    if options.preset not in PRESETS:
+        raise ValueError(f"unknown preset {options.preset!r}; choose from {', '.join(PRESETS)}")
+    began = time.perf_counter()
+    weather = weather if weather is not None else site.weather()
+    records = read_index(folder)
+    times = [r.time for r in records]
+    sun = site.sun_position(times)
+    placeholder = HourConditions(
+        times, sun.altitude_deg, sun.azimuth_deg, np.zeros(len(times)), np.zeros(len(times))
+    )
+    chosen = select_hours(
+        placeholder, options.selection, start=options.start, end=options.end, seed=options.seed
+    )
+    chosen = chosen[sun.altitude_deg[chosen] > 0]
+    records = [records[i] for i in chosen]
+    room = site.room()
+    if site.camera_position_m is None:
+        raise ValueError(f"{site.source}: [camera] position is needed")
+    inputs = ModelInputs(room, site.camera_position_m, options.width, site.ground_reflectance)
+    data = build_training_set(records, site, inputs, weather)
+    if options.window_features:
+        data.conditions = inputs.annotate(data.conditions)
+    sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
+    net_pixels = data.valid & ~sky_pixels
+    train_idx, val_idx = split_hours(len(records), options.validation_fraction, options.seed)
+    avg = data.average_cdm2(train_idx)
+    gamma = choose_gamma(
+        data.lum_cdm2[train_idx][:, net_pixels],
+        np.broadcast_to(data.solid_angle_sr[net_pixels], (len(train_idx), int(net_pixels.sum()))),
+    )
+    transform = LuminanceTransform(gamma=gamma)
+    ranges = FeatureRanges()
+    use_sun = True
+    if options.drop_unused_sun_branch:
+        year = site_daylight_hours(site, weather).conditions
+        use_sun = bool(data.sunpatch_cdm2.max() > 0) or bool(
+            direct_sun_reaches_room(room, year.altitude_deg, year.azimuth_deg).any()
+        )
+
+    def table(index: np.ndarray):
+        return build_feature_table(
+            net_pixels,
+            data.conditions.subset(index),
+            data.skymap_cdm2[index],
+            data.sunpatch_cdm2[index],
+            avg,
+            data.solid_angle_sr,
+            transform,
+            ranges,
+            data.lum_cdm2[index],
+        )
+
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    net, log = train_network(
+        table(train_idx),
+        table(val_idx),
+        PRESETS[options.preset],
+        use_sun_branch=use_sun,
+        budget_s=options.budget_s,
+        seed=options.seed,
+        device=choose_device(options.device),
+        checkpoint_path=options.checkpoint,
+        on_epoch=on_epoch,
+    )
+    train_conditions = data.conditions.subset(train_idx)
+    model = TrainedModel(
+        net=net.cpu(),
+        transform=transform,
+        ranges=ranges,
+        valid=data.valid,
+        sky_pixels=sky_pixels,
+        sky_transmittance=inputs.window.transmittance,
+        avg_cdm2=avg,
+        coverage=TrainingCoverage.from_conditions(data.conditions, ranges),
+        info={
+            "site": site.name,
+            "latitude_deg": site.latitude_deg,
+            "longitude_deg": site.longitude_deg,
+            "time_zone": site.time_zone,
+            "camera_position_m": list(site.camera_position_m),
+            "resolution": [options.width, options.width // 2],
+            "preset": options.preset,
+            "selection": options.selection or f"{options.start}..{options.end}",
+            "training_period": [
+                min(train_conditions.times).isoformat(),
+                max(train_conditions.times).isoformat(),
+            ],
+            "captures": len(records),
+            "training_hours": len(train_idx),
+            "validation_hours": len(val_idx),
+            "gamma": gamma,
+            "sun_branch": use_sun,
+            "window_features": options.window_features,
+            "sky_pixels": int(sky_pixels.sum()),
+            "best_validation_loss": min(log.val_loss) if log.val_loss else None,
+            "epochs": len(log.val_loss),
+            "stopped_because": log.stopped_because,
+            "seconds": time.perf_counter() - began,
+        },
+    )
+    return model, log
+
+
+def predict_site(
+    model: TrainedModel,
+    site: Site,
+    out_dir: str | os.PathLike[str],
+    *,
+    start: date | None = None,
+    end: date | None = None,
+    weather: WeatherData | None = None,
+    chunk_hours: int = 256,
+    device: str | None = None,
+    on_chunk: Callable[[int, int], None] | None = None,
+) -> PredictionStore:
+    """Predict every daylight hour of the site's weather file (or a date range)."""
+    hours = site_daylight_hours(site, weather, start=start, end=end)
+    width, _ = model.resolution
+    inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
+    return predict_hours(
+        model,
+        hours.conditions,
+        inputs,
+        out_dir,
+        chunk_hours=chunk_hours,
+        device=choose_device(device),
+        on_chunk=on_chunk,
+    )
