@@ -1,0 +1,619 @@
+"""Hourly weather files: EnergyPlus EPW, TMY3 CSV and TMY2.
+
+All three formats store **hour-ending** records in **local standard time**:
+the record labelled hour 13 holds the energy received from 12:00 to 13:00.
+The readers time-stamp each record at the middle of its hour (hour 13 →
+12:30), with the file's fixed standard-time UTC offset, which is when the sun
+position for that record should be computed.  Daylight saving time is never
+applied.
+
+Columns returned (per record): global, direct-normal and diffuse-horizontal
+irradiance [W/m²] and, where the file has them, global-horizontal,
+direct-normal and diffuse-horizontal illuminance [lux].  Missing values
+(EPW 9999 / 999999, negative TMY values) are NaN in memory.
+
+Public objects
+--------------
+* :class:`WeatherMeta` - station, position, time zone and elevation
+* :class:`WeatherData` - the hourly records
+* :class:`WeatherFormatError` - a malformed or truncated file (names the line and field)
+* :func:`read_weather` - read by extension (.epw, .csv, .tm2)
+* :func:`read_epw`, :func:`read_tmy3`, :func:`read_tmy2`
+
+References
+----------
+.. [1] EnergyPlus Auxiliary Programs, "Weather Converter Program" (EPW data
+   dictionary), U.S. Department of Energy.
+.. [2] Wilcox, S., Marion, W. (2008). Users Manual for TMY3 Data Sets.
+   NREL/TP-581-43156. doi:10.2172/928611
+.. [3] Marion, W., Urban, K. (1995). User's Manual for TMY2s. NREL/SP-463-7668.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import datetime as dt
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "WeatherFormatError",
+    "WeatherMeta",
+    "WeatherData",
+    "read_weather",
+    "read_epw",
+    "read_tmy3",
+    "read_tmy2",
+]
+
+
+class WeatherFormatError(ValueError):
+    """A weather file that cannot be read; the message names the file, line and field."""
+
+
+@dataclasses.dataclass(frozen=True)
+class WeatherMeta:
+    """What a weather file says about its station.
+
+    Attributes
+    ----------
+    path : Path
+        The file read.
+    file_format : {"epw", "tmy3", "tmy2"}
+        Its format.
+    station : str
+        Station name (and identifier where the file has one).
+    latitude_deg : float
+        Latitude [deg], north positive.
+    longitude_deg : float
+        Longitude [deg], **east positive**.
+    utc_offset_h : float
+        Standard-time offset from UTC [h] (e.g. −5 for US Eastern).
+    elevation_m : float
+        Station elevation [m].
+    """
+
+    path: Path
+    file_format: str
+    station: str
+    latitude_deg: float
+    longitude_deg: float
+    utc_offset_h: float
+    elevation_m: float
+
+    @property
+    def tzinfo(self) -> dt.timezone:
+        """The fixed standard-time zone of the records."""
+        return dt.timezone(dt.timedelta(hours=self.utc_offset_h))
+
+
+@dataclasses.dataclass(frozen=True)
+class WeatherData:
+    """Hourly weather records.
+
+    Attributes
+    ----------
+    meta : WeatherMeta
+        Station metadata.
+    times : tuple of datetime
+        Middle of each record's hour, tz-aware (fixed standard-time offset).
+    month, day, hour : ndarray of int, shape (N,)
+        The file's own labels; ``hour`` is hour-ending, 1 to 24.
+    ghi_wm2, dni_wm2, dhi_wm2 : ndarray, shape (N,)
+        Global horizontal, direct normal, diffuse horizontal irradiance [W/m²].
+    global_lux, direct_normal_lux, diffuse_lux : ndarray or None
+        Global horizontal, direct normal, diffuse horizontal illuminance
+        [lux]; None where the format has no such column.
+    """
+
+    meta: WeatherMeta
+    times: tuple[dt.datetime, ...]
+    month: NDArray[np.int64]
+    day: NDArray[np.int64]
+    hour: NDArray[np.int64]
+    ghi_wm2: NDArray[np.float64]
+    dni_wm2: NDArray[np.float64]
+    dhi_wm2: NDArray[np.float64]
+    global_lux: NDArray[np.float64] | None = None
+    direct_normal_lux: NDArray[np.float64] | None = None
+    diffuse_lux: NDArray[np.float64] | None = None
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    @property
+    def day_of_year(self) -> NDArray[np.int64]:
+        """Day of the year of each record (1 = 1 January)."""
+        return np.array([t.timetuple().tm_yday for t in self.times], dtype=np.int64)
+
+    def record_index(self, time: dt.datetime) -> int:
+        """Index of the record whose hour contains ``time``, ignoring the year.
+
+        Parameters
+        ----------
+        time : datetime
+            Tz-aware time; it is converted to the file's standard time, and
+            the record with the same month, day and hour-ending label is
+            returned (a typical-year file stands for any year).
+
+        Raises
+        ------
+        ValueError
+            For a naive time or a time the file has no record for.
+        """
+        if time.tzinfo is None or time.utcoffset() is None:
+            raise ValueError(f"time {time.isoformat()} has no time zone")
+        local = time.astimezone(self.meta.tzinfo)
+        hour_ending = local.hour + 1
+        hits = np.flatnonzero(
+            (self.month == local.month) & (self.day == local.day) & (self.hour == hour_ending)
+        )
+        if hits.size == 0:
+            raise ValueError(
+                f"{self.meta.path}: no record for {local.month:02d}-{local.day:02d} "
+                f"hour-ending {hour_ending} (standard time {local.isoformat()})"
+            )
+        return int(hits[0])
+
+    def select(self, index: slice | NDArray[np.intp] | NDArray[np.bool_]) -> WeatherData:
+        """A subset of the records."""
+        positions = np.arange(len(self))[index]
+        fields = {}
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if field.name == "meta":
+                fields["meta"] = value
+            elif field.name == "times":
+                fields["times"] = tuple(value[i] for i in positions)
+            else:
+                fields[field.name] = None if value is None else value[positions]
+        return WeatherData(**fields)
+
+
+def _fail(path: Path, line: int, field: str, problem: str) -> WeatherFormatError:
+    return WeatherFormatError(f"{path}: line {line}, field {field}: {problem}")
+
+
+def _number(path: Path, line: int, field: str, text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise _fail(path, line, field, f"not a number: {text.strip()!r}") from None
+    if not np.isfinite(value):
+        raise _fail(path, line, field, f"not a finite number: {text.strip()!r}")
+    return value
+
+
+def _integer(path: Path, line: int, field: str, text: str, low: int, high: int) -> int:
+    value = _number(path, line, field, text)
+    if value != int(value) or not low <= value <= high:
+        raise _fail(path, line, field, f"expected an integer {low}..{high}, got {text.strip()!r}")
+    return int(value)
+
+
+def _times(
+    path: Path,
+    lines: list[int],
+    years: list[int],
+    months: list[int],
+    days: list[int],
+    hours: list[int],
+    tz: dt.timezone,
+    year: int | None,
+) -> tuple[dt.datetime, ...]:
+    """Mid-hour times of hour-ending records; check the hour sequence."""
+    times = []
+    for i, (line, y, m, d, h) in enumerate(zip(lines, years, months, days, hours, strict=True)):
+        if i and h != hours[i - 1] % 24 + 1:
+            raise _fail(
+                path,
+                line,
+                "hour",
+                f"hour {h} does not follow hour {hours[i - 1]} of line "
+                f"{lines[i - 1]} (missing or repeated records)",
+            )
+        try:
+            start = dt.datetime(year if year is not None else y, m, d, tzinfo=tz)
+        except ValueError as error:
+            raise _fail(path, line, "day", f"invalid date {m:02d}-{d:02d}: {error}") from None
+        times.append(start + dt.timedelta(hours=h - 1, minutes=30))
+    return tuple(times)
+
+
+def _missing(values: list[float], sentinel: float | None) -> NDArray[np.float64]:
+    array = np.array(values, dtype=np.float64)
+    bad = array < 0 if sentinel is None else (array >= sentinel) | (array < 0)
+    return np.where(bad, np.nan, array)
+
+
+# EPW data dictionary: 0-based field index and name of the columns read.
+_EPW_FIELDS = {
+    "year": 0,
+    "month": 1,
+    "day": 2,
+    "hour": 3,
+    "ghi": 13,
+    "dni": 14,
+    "dhi": 15,
+    "global_lux": 16,
+    "direct_normal_lux": 17,
+    "diffuse_lux": 18,
+}
+
+
+def read_epw(path: str | os.PathLike[str], year: int | None = None) -> WeatherData:
+    """Read an EnergyPlus weather file (.epw).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    year : int, optional
+        Replace each record's year with this one (typical-year files mix the
+        years of their source months); default keeps the file's years.
+
+    Returns
+    -------
+    WeatherData
+        Records time-stamped at the middle of their hour in local standard
+        time (hour-ending label 13 → 12:30).
+
+    Raises
+    ------
+    WeatherFormatError
+        Malformed header or record, or fewer records than its DATA PERIODS.
+    """
+    path = Path(path)
+    with open(path, newline="", encoding="latin-1") as handle:
+        rows = list(csv.reader(handle))
+    if len(rows) < 9:
+        raise _fail(path, len(rows) + 1, "header", "an EPW file has 8 header lines and data")
+    location = rows[0]
+    if not location or location[0].strip().upper() != "LOCATION" or len(location) < 10:
+        raise _fail(
+            path,
+            1,
+            "LOCATION",
+            "expected 'LOCATION,city,state,country,source,"
+            "WMO,latitude,longitude,time zone,elevation'",
+        )
+    names = ("latitude", "longitude", "time zone", "elevation")
+    lat, lon, tz_h, elev = (
+        _number(path, 1, f"LOCATION {name}", text)
+        for name, text in zip(names, location[6:10], strict=True)
+    )
+    expected = _epw_expected_records(path, rows)
+    lines, years, months, days, hours = [], [], [], [], []
+    columns: dict[str, list[float]] = {k: [] for k in list(_EPW_FIELDS)[4:]}
+    for row_index, row in enumerate(rows[8:], start=9):
+        if not row or (len(row) == 1 and not row[0].strip()):
+            continue
+        if len(row) < 19:
+            raise _fail(
+                path,
+                row_index,
+                f"{len(row) + 1}",
+                f"record has {len(row)} fields, an EPW record has 35 (at least 19 are needed)",
+            )
+        lines.append(row_index)
+        years.append(_integer(path, row_index, "1 (year)", row[0], 1, 9999))
+        months.append(_integer(path, row_index, "2 (month)", row[1], 1, 12))
+        days.append(_integer(path, row_index, "3 (day)", row[2], 1, 31))
+        hours.append(_integer(path, row_index, "4 (hour)", row[3], 1, 24))
+        for key, index in list(_EPW_FIELDS.items())[4:]:
+            columns[key].append(_number(path, row_index, f"{index + 1} ({key})", row[index]))
+    epw_tz = dt.timezone(dt.timedelta(hours=tz_h))
+    times = _times(path, lines, years, months, days, hours, epw_tz, year)
+    if expected is not None and len(lines) != expected:
+        last = lines[-1] if lines else 8
+        raise _fail(
+            path,
+            last,
+            "DATA PERIODS",
+            f"file has {len(lines)} records but its DATA "
+            f"PERIODS line declares {expected} (truncated file?)",
+        )
+    meta = WeatherMeta(
+        path=path,
+        file_format="epw",
+        station=f"{location[1].strip()} {location[5].strip()}".strip(),
+        latitude_deg=lat,
+        longitude_deg=lon,
+        utc_offset_h=tz_h,
+        elevation_m=elev,
+    )
+    return WeatherData(
+        meta=meta,
+        times=times,
+        month=np.array(months, dtype=np.int64),
+        day=np.array(days, dtype=np.int64),
+        hour=np.array(hours, dtype=np.int64),
+        ghi_wm2=_missing(columns["ghi"], 9999.0),
+        dni_wm2=_missing(columns["dni"], 9999.0),
+        dhi_wm2=_missing(columns["dhi"], 9999.0),
+        global_lux=_missing(columns["global_lux"], 999900.0),
+        direct_normal_lux=_missing(columns["direct_normal_lux"], 999900.0),
+        diffuse_lux=_missing(columns["diffuse_lux"], 999900.0),
+    )
+
+
+def _epw_expected_records(path: Path, rows: list[list[str]]) -> int | None:
+    """Record count declared by the DATA PERIODS header line (None if unreadable)."""
+    periods = rows[7]
+    if not periods or periods[0].strip().upper() != "DATA PERIODS" or len(periods) < 7:
+        raise _fail(
+            path,
+            8,
+            "DATA PERIODS",
+            "expected 'DATA PERIODS,count,records per hour,name,start weekday,start date,end date'",
+        )
+    per_hour = _integer(path, 8, "DATA PERIODS records per hour", periods[2], 1, 60)
+    if per_hour != 1:
+        raise _fail(
+            path, 8, "DATA PERIODS", f"{per_hour} records per hour: only hourly files are supported"
+        )
+    count = _integer(path, 8, "DATA PERIODS count", periods[1], 1, 12)
+    leap = len(rows[4]) > 1 and rows[4][1].strip().lower() in ("yes", "y")
+    total = 0
+    for k in range(count):
+        try:
+            start_text, end_text = periods[5 + 4 * k], periods[6 + 4 * k]
+            start = _month_day(start_text, leap)
+            end = _month_day(end_text, leap)
+        except (IndexError, ValueError):
+            return None
+        total += ((end - start).days % (366 if leap else 365) + 1) * 24
+    return total
+
+
+def _month_day(text: str, leap: bool) -> dt.date:
+    month, day = (int(part) for part in text.strip().split("/")[:2])
+    return dt.date(2000 if leap else 2001, month, day)
+
+
+def read_tmy3(path: str | os.PathLike[str], year: int | None = None) -> WeatherData:
+    """Read a TMY3 CSV file (NSRDB 1991-2005 update).
+
+    Parameters
+    ----------
+    path : path-like
+        The file: a station line, a column-name line, then hourly records
+        ``MM/DD/YYYY,HH:MM,...`` with hour-ending times 01:00 to 24:00.
+    year : int, optional
+        Replace each record's year with this one.
+
+    Returns
+    -------
+    WeatherData
+        Records time-stamped at the middle of their hour in local standard time.
+
+    Raises
+    ------
+    WeatherFormatError
+        Malformed station line, missing column, malformed or missing record.
+
+    Warns
+    -----
+    UserWarning
+        Some TMY3 files (e.g. pvlib's ``723170TYA.CSV``) store illuminance in
+        hundreds of lux; when the median stored global efficacy (GHI > 200
+        W/m²) is below 10 lm/W, the illuminance columns are multiplied by 100
+        (daylight efficacy is 90-130 lm/W).
+    """
+    path = Path(path)
+    with open(path, newline="", encoding="latin-1") as handle:
+        rows = list(csv.reader(handle))
+    if len(rows) < 3:
+        raise _fail(path, len(rows) + 1, "header", "a TMY3 file has 2 header lines and data")
+    station = rows[0]
+    if len(station) < 7:
+        raise _fail(
+            path, 1, "station", "expected 'USAF,name,state,time zone,latitude,longitude,elevation'"
+        )
+    names = ("time zone", "latitude", "longitude", "elevation")
+    tz_h, lat, lon, elev = (
+        _number(path, 1, name, text) for name, text in zip(names, station[3:7], strict=True)
+    )
+    header = [name.strip() for name in rows[1]]
+    wanted = {
+        "date": "Date (MM/DD/YYYY)",
+        "time": "Time (HH:MM)",
+        "ghi": "GHI (W/m^2)",
+        "dni": "DNI (W/m^2)",
+        "dhi": "DHI (W/m^2)",
+        "global_lux": "GH illum (lx)",
+        "direct_normal_lux": "DN illum (lx)",
+        "diffuse_lux": "DH illum (lx)",
+    }
+    index = {}
+    for key, name in wanted.items():
+        if name not in header:
+            raise _fail(path, 2, name, "column missing from the header line")
+        index[key] = header.index(name)
+    needed = max(index.values()) + 1
+    lines, years, months, days, hours = [], [], [], [], []
+    columns: dict[str, list[float]] = {k: [] for k in list(wanted)[2:]}
+    for row_index, row in enumerate(rows[2:], start=3):
+        if not row or (len(row) == 1 and not row[0].strip()):
+            continue
+        if len(row) < needed:
+            raise _fail(
+                path,
+                row_index,
+                f"{len(row) + 1}",
+                f"record has {len(row)} fields, the header has {len(header)}",
+            )
+        date_text, time_text = row[index["date"]], row[index["time"]]
+        parts = date_text.split("/")
+        if len(parts) != 3:
+            raise _fail(path, row_index, wanted["date"], f"expected MM/DD/YYYY, got {date_text!r}")
+        months.append(_integer(path, row_index, wanted["date"] + " month", parts[0], 1, 12))
+        days.append(_integer(path, row_index, wanted["date"] + " day", parts[1], 1, 31))
+        years.append(_integer(path, row_index, wanted["date"] + " year", parts[2], 1, 9999))
+        hour_text = time_text.split(":")[0]
+        hours.append(_integer(path, row_index, wanted["time"], hour_text, 1, 24))
+        lines.append(row_index)
+        for key in columns:
+            columns[key].append(_number(path, row_index, wanted[key], row[index[key]]))
+    if not lines:
+        raise _fail(path, 3, "records", "no hourly records")
+    ghi = _missing(columns["ghi"], None)
+    lux = {
+        k: _missing(columns[k], None) for k in ("global_lux", "direct_normal_lux", "diffuse_lux")
+    }
+    bright = (ghi > 200.0) & (lux["global_lux"] > 0.0)
+    if np.count_nonzero(bright) >= 10:
+        efficacy = float(np.median(lux["global_lux"][bright] / ghi[bright]))
+        if efficacy < 10.0:
+            warnings.warn(
+                f"{path}: illuminance columns look like hundreds of lux (median global "
+                f"efficacy {efficacy:.2f} lm/W as stored, daylight is 90-130 lm/W); "
+                "multiplying them by 100",
+                stacklevel=2,
+            )
+            lux = {k: v * 100.0 for k, v in lux.items()}
+    meta = WeatherMeta(
+        path=path,
+        file_format="tmy3",
+        station=f"{station[1].strip()} {station[0].strip()}".strip(),
+        latitude_deg=lat,
+        longitude_deg=lon,
+        utc_offset_h=tz_h,
+        elevation_m=elev,
+    )
+    return WeatherData(
+        meta=meta,
+        times=_times(path, lines, years, months, days, hours, meta.tzinfo, year),
+        month=np.array(months, dtype=np.int64),
+        day=np.array(days, dtype=np.int64),
+        hour=np.array(hours, dtype=np.int64),
+        ghi_wm2=ghi,
+        dni_wm2=_missing(columns["dni"], None),
+        dhi_wm2=_missing(columns["dhi"], None),
+        **lux,
+    )
+
+
+# TMY2 record layout (0-based slices of each data line; the line starts with a blank).
+_TMY2_SLICES = {
+    "year": (1, 3),
+    "month": (3, 5),
+    "day": (5, 7),
+    "hour": (7, 9),
+    "ghi": (17, 21),
+    "dni": (23, 27),
+    "dhi": (29, 33),
+    "global_lux": (35, 39),
+    "direct_normal_lux": (41, 45),
+    "diffuse_lux": (47, 51),
+}
+
+
+def read_tmy2(path: str | os.PathLike[str], year: int | None = None) -> WeatherData:
+    """Read a TMY2 file (.tm2, fixed-width, NSRDB 1961-1990).
+
+    Illuminances are stored in hundreds of lux and returned in lux; two-digit
+    years are 19xx.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    year : int, optional
+        Replace each record's year with this one.
+
+    Returns
+    -------
+    WeatherData
+        Records time-stamped at the middle of their hour in local standard time.
+    """
+    path = Path(path)
+    with open(path, encoding="latin-1") as handle:
+        lines_text = handle.read().splitlines()
+    if len(lines_text) < 2:
+        raise _fail(path, len(lines_text) + 1, "header", "a TMY2 file has a header line and data")
+    tokens = lines_text[0].split()
+    if len(tokens) < 10:
+        raise _fail(path, 1, "header", "expected 'WBAN city state tz N deg min W deg min elev'")
+    tz_text, ns, lat_d, lat_m, ew, lon_d, lon_m, elev_text = tokens[-8:]
+    if ns not in ("N", "S") or ew not in ("E", "W"):
+        raise _fail(path, 1, "header", f"expected N/S and E/W hemispheres, got {ns!r}, {ew!r}")
+    lat = _number(path, 1, "latitude", lat_d) + _number(path, 1, "latitude", lat_m) / 60.0
+    lon = _number(path, 1, "longitude", lon_d) + _number(path, 1, "longitude", lon_m) / 60.0
+    lat = -lat if ns == "S" else lat
+    lon = -lon if ew == "W" else lon
+    lines, years, months, days, hours = [], [], [], [], []
+    columns: dict[str, list[float]] = {k: [] for k in list(_TMY2_SLICES)[4:]}
+    for row_index, text in enumerate(lines_text[1:], start=2):
+        if not text.strip():
+            continue
+        if len(text) < 51:
+            raise _fail(
+                path,
+                row_index,
+                "columns",
+                f"record has {len(text)} characters, a TMY2 record has 142",
+            )
+        fields = {k: text[a:b] for k, (a, b) in _TMY2_SLICES.items()}
+        years.append(1900 + _integer(path, row_index, "year", fields["year"], 0, 99))
+        months.append(_integer(path, row_index, "month", fields["month"], 1, 12))
+        days.append(_integer(path, row_index, "day", fields["day"], 1, 31))
+        hours.append(_integer(path, row_index, "hour", fields["hour"], 1, 24))
+        lines.append(row_index)
+        for key in columns:
+            columns[key].append(_number(path, row_index, key, fields[key]))
+    meta = WeatherMeta(
+        path=path,
+        file_format="tmy2",
+        station=" ".join(tokens[1:-9]) + f" {tokens[0]}",
+        latitude_deg=lat,
+        longitude_deg=lon,
+        utc_offset_h=_number(path, 1, "time zone", tz_text),
+        elevation_m=_number(path, 1, "elevation", elev_text),
+    )
+    lux = {
+        k: _missing(columns[k], None) * 100.0
+        for k in ("global_lux", "direct_normal_lux", "diffuse_lux")
+    }
+    return WeatherData(
+        meta=meta,
+        times=_times(path, lines, years, months, days, hours, meta.tzinfo, year),
+        month=np.array(months, dtype=np.int64),
+        day=np.array(days, dtype=np.int64),
+        hour=np.array(hours, dtype=np.int64),
+        ghi_wm2=_missing(columns["ghi"], None),
+        dni_wm2=_missing(columns["dni"], None),
+        dhi_wm2=_missing(columns["dhi"], None),
+        **lux,
+    )
+
+
+def read_weather(path: str | os.PathLike[str], year: int | None = None) -> WeatherData:
+    """Read a weather file by its extension: ``.epw``, ``.csv`` (TMY3), ``.tm2`` (TMY2).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    year : int, optional
+        Replace each record's year with this one.
+
+    Returns
+    -------
+    WeatherData
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix == ".epw":
+        return read_epw(path, year)
+    if suffix == ".csv":
+        return read_tmy3(path, year)
+    if suffix in (".tm2", ".tmy2"):
+        return read_tmy2(path, year)
+    raise WeatherFormatError(
+        f"{path}: unknown weather file type {suffix!r} (expected .epw, .csv (TMY3) or .tm2 (TMY2))"
+    )

@@ -1,0 +1,159 @@
+"""``ndfield sunpatch``: one direct-sun-only panorama of a site's crude room model."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "sunpatch",
+        help="write one sun patch (direct sun only, as rtrace -ab 0) of the site's room",
+        description=(
+            "Write the sun patch of one hour: the luminance panorama seen from the site's "
+            "camera position in its crude room model ([room], docs/room-model.md) lit by the "
+            "direct sun alone (Lambertian surfaces, glazing transmittance, the 0.533 deg sun "
+            "disc where seen through a window), as an equirectangular picture (grey radiance, "
+            "luminance = 179 x value). The direct-normal illuminance comes from --edn, or "
+            "from DNI and DHI (--dni/--dhi, else the site's weather record whose hour "
+            "contains --time) through the Perez (1990) direct luminous efficacy, as the sky "
+            "maps of 'ndfield sky' use."
+        ),
+    )
+    parser.add_argument("--site", required=True, help="site file (TOML, see docs/site.md)")
+    parser.add_argument(
+        "--time",
+        required=True,
+        help="ISO 8601 time, e.g. 2026-03-20T12:00:00-05:00 (without an offset, the "
+        "site's time zone is used)",
+    )
+    parser.add_argument("--dni", type=float, help="direct-normal irradiance [W/m2]")
+    parser.add_argument("--dhi", type=float, help="diffuse-horizontal irradiance [W/m2]")
+    parser.add_argument(
+        "--edn", type=float, help="direct-normal illuminance [lux] (instead of DNI/DHI)"
+    )
+    parser.add_argument("--size", default="128x64", help="WIDTHxHEIGHT, width = 2 x height")
+    parser.add_argument(
+        "--supersample",
+        type=int,
+        default=2,
+        help="k: trace k x k rays per pixel for anti-aliased shadow edges (default 2)",
+    )
+    parser.add_argument("--out", required=True, help="output picture (.hdr or .exr)")
+    parser.set_defaults(handler=run)
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    from ndfield.cli import CliError
+
+    try:
+        width_text, height_text = text.lower().split("x")
+        width, height = int(width_text), int(height_text)
+    except ValueError:
+        raise CliError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 128x64") from None
+    if height < 1 or width != 2 * height:
+        raise CliError(f"--size {text!r}: an equirectangular map needs width = 2 x height")
+    return width, height
+
+
+def _direct_normal_lux(args: argparse.Namespace, site, time, sun) -> tuple[float, str]:
+    """E_dn [lux] and a note on where it came from."""
+    import numpy as np
+
+    from ndfield.cli import CliError
+    from ndfield.model.site import SiteError
+    from ndfield.model.sky_perez1993 import sky_parameters_perez1993, sun_disc_perez1993
+    from ndfield.model.weather import WeatherFormatError
+
+    if args.edn is not None:
+        if args.dni is not None or args.dhi is not None:
+            raise CliError("give either --edn or --dni/--dhi, not both")
+        if not (np.isfinite(args.edn) and args.edn >= 0):
+            raise CliError(f"--edn must be >= 0 lux, got {args.edn}")
+        return float(args.edn), "command line (--edn)"
+    if (args.dni is None) != (args.dhi is None):
+        raise CliError("give both --dni and --dhi, or neither (to use the weather file)")
+    source = "command line"
+    if args.dni is None:
+        try:
+            weather = site.weather()
+            index = weather.record_index(time)
+        except (SiteError, WeatherFormatError, ValueError, OSError) as error:
+            raise CliError(str(error)) from None
+        dni, dhi = float(weather.dni_wm2[index]), float(weather.dhi_wm2[index])
+        if not (np.isfinite(dni) and np.isfinite(dhi)):
+            raise CliError(
+                f"{weather.meta.path}: record {weather.times[index].isoformat()} has missing "
+                "DNI or DHI; give --dni and --dhi or --edn"
+            )
+        source = f"{weather.meta.path.name} record {weather.times[index].isoformat()}"
+    else:
+        dni, dhi = args.dni, args.dhi
+    if not (dni >= 0 and dhi >= 0):
+        raise CliError(f"DNI and DHI must be >= 0 W/m2, got {dni} and {dhi}")
+    params = sky_parameters_perez1993(
+        [dni], [dhi], sun.altitude_deg, sun.azimuth_deg, sun.day_of_year
+    )
+    disc = sun_disc_perez1993(params, sun_altitude_deg=sun.altitude_deg)
+    edn = float(disc.direct_normal_lux[0])
+    return edn, f"DNI {dni:g} DHI {dhi:g} W/m2 ({source})"
+
+
+def run(args: argparse.Namespace) -> int:
+    import datetime as dt
+
+    from ndfield.cli import CliError
+    from ndfield.io import ImageMeta, write_image
+    from ndfield.model.room import RoomModelError
+    from ndfield.model.site import SiteError, read_site
+    from ndfield.model.sunpatch import SunPatchRenderer
+    from ndfield.units import radiance_from_luminance
+
+    width, height = _parse_size(args.size)
+    if args.supersample < 1:
+        raise CliError(f"--supersample must be >= 1, got {args.supersample}")
+    try:
+        site = read_site(args.site)
+        room = site.room()
+    except (SiteError, RoomModelError) as error:
+        raise CliError(str(error)) from None
+    if site.camera_position_m is None:
+        raise CliError(f"{site.source}: key 'camera.position': missing (room coordinates, m)")
+    try:
+        time = site.localize(dt.datetime.fromisoformat(args.time))
+    except ValueError:
+        raise CliError(f"--time {args.time!r}: not an ISO 8601 time") from None
+    sun = site.sun_position([time])
+    edn_lux, source = _direct_normal_lux(args, site, time, sun)
+    try:
+        renderer = SunPatchRenderer(
+            room, site.camera_position_m, width, height, supersample=args.supersample
+        )
+    except ValueError as error:
+        raise CliError(f"{site.source}: {error}") from None
+    alt, az = float(sun.altitude_deg[0]), float(sun.azimuth_deg[0])
+    lum = renderer.render(alt, az, edn_lux)
+    meta = ImageMeta(
+        primaries="radiance",
+        capdate=time,
+        extra={
+            "NDFIELD_PROJECTION": "equirect",
+            "NDFIELD_KIND": "sunpatch",
+            "NDFIELD_SUN_ALTITUDE_DEG": f"{alt:.4f}",
+            "NDFIELD_SUN_AZIMUTH_DEG": f"{az:.4f}",
+            "NDFIELD_DIRECT_NORMAL_LUX": f"{edn_lux:.6g}",
+            "NDFIELD_DIRECT_SOURCE": source.replace(" ", "_"),
+            "NDFIELD_SUPERSAMPLE": str(args.supersample),
+            "NDFIELD_CAMERA_ROOM_M": ",".join(f"{v:g}" for v in site.camera_position_m),
+        },
+    )
+    try:
+        written = write_image(args.out, radiance_from_luminance(lum), meta)
+    except OSError as error:
+        raise CliError(f"{args.out}: cannot write: {error.strerror}") from None
+    lit = int((lum > 0).sum())
+    print(
+        f"{written}: {width}x{height} sun patch, sun {alt:.2f}/{az:.2f} deg, "
+        f"E_dn {edn_lux:.6g} lux from {source}, {lit} lit pixels, max {float(lum.max()):.4g} cd/m2"
+    )
+    return 0
