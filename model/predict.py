@@ -34,7 +34,13 @@ from ndfield.model.dataset import HourConditions, build_feature_table
 from ndfield.model.model_file import TrainedModel
 from ndfield.model.train import predict_table
 
-__all__ = ["predict_hours", "PredictionStore", "InputsFunction", "INDEX_COLUMNS"]
+__all__ = [
+    "predict_hours",
+    "predict_arrays",
+    "PredictionStore",
+    "InputsFunction",
+    "INDEX_COLUMNS",
+]
 
 #: ``inputs(conditions) -> (skymap_cdm2, sunpatch_cdm2)``, each (n, H, W) [cd/m²].
 InputsFunction = Callable[[HourConditions], tuple[NDArray[np.float32], NDArray[np.float32]]]
@@ -144,6 +150,17 @@ def _chunk_complete(path: Path, hours: int, height: int, width: int) -> bool:
     return existing.shape == (hours, height, width)
 
 
+def predict_arrays(
+    model: TrainedModel,
+    conditions: HourConditions,
+    skymap: NDArray[np.float32],
+    sunpatch: NDArray[np.float32],
+    device: torch.device | None = None,
+) -> NDArray[np.float32]:
+    """Predicted luminance (N, H, W) [cd/m²] of hours whose inputs are in memory."""
+    return _predict_chunk(model, conditions, skymap, sunpatch, model.network_pixels, device)
+
+
 def _predict_chunk(
     model: TrainedModel,
     part: HourConditions,
@@ -154,6 +171,13 @@ def _predict_chunk(
 ) -> NDArray[np.float32]:
     n = len(part)
     height, width = model.valid.shape
+    expected = model.net.shape.room_inputs - 4
+    given = 6 if part.has_window_features else 4
+    if given != expected:
+        raise ValueError(
+            f"the model takes {expected} hour features but the hours have {given}: "
+            "annotate them with ModelInputs.annotate (window features)"
+        )
     if skymap.shape != (n, height, width) or sunpatch.shape != (n, height, width):
         raise ValueError(
             f"inputs must be ({n}, {height}, {width}); got {skymap.shape} and {sunpatch.shape}"

@@ -22,7 +22,7 @@ from ndfield.model.panorama_folder import PanoramaFolderError, PanoramaRecord, r
 from ndfield.model.site import Site
 from ndfield.model.weather import WeatherData
 
-__all__ = ["build_training_set", "downsample_equirect"]
+__all__ = ["build_training_set", "downsample_equirect", "hour_irradiance"]
 
 
 def downsample_equirect(lum_cdm2: NDArray[np.floating], width: int) -> NDArray[np.float32]:
@@ -56,7 +56,7 @@ def build_training_set(
     width, height = inputs.width, inputs.height
     times = [record.time for record in records]
     sun = site.sun_position(times)
-    dni, dhi = _irradiance(records, site, weather)
+    dni, dhi = hour_irradiance(records, site, weather)
     conditions = HourConditions(times, sun.altitude_deg, sun.azimuth_deg, dni, dhi)
     lum = np.empty((len(records), height, width), dtype=np.float32)
     for i, record in enumerate(records):
@@ -68,9 +68,10 @@ def build_training_set(
     )
 
 
-def _irradiance(
+def hour_irradiance(
     records: list[PanoramaRecord], site: Site, weather: WeatherData | None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """DNI and DHI [W/m²] of each hour: the index's columns, else the weather file's record."""
     if all("dni_wm2" in r.extra and "dhi_wm2" in r.extra for r in records):
         try:
             dni = np.array([float(r.extra["dni_wm2"]) for r in records])

@@ -22,10 +22,14 @@ from datetime import date
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from ndfield.model.coverage import TrainingCoverage
-from ndfield.model.dataset import HourConditions, build_feature_table, split_hours
+from ndfield.model.dataset import (
+    HourConditions,
+    TrainingSet,
+    build_feature_table,
+    split_hours,
+)
 from ndfield.model.hours import site_daylight_hours
 from ndfield.model.inputs import ModelInputs
 from ndfield.model.model_file import TrainedModel
@@ -36,10 +40,10 @@ from ndfield.model.selection import select_hours
 from ndfield.model.site import Site
 from ndfield.model.sunpatch import direct_sun_reaches_room
 from ndfield.model.train import PRESETS, TrainingLog, choose_device, train_network
-from ndfield.model.training_set import build_training_set
+from ndfield.model.training_set import build_training_set, hour_irradiance
 from ndfield.model.weather import WeatherData
 
-__all__ = ["TrainOptions", "train_from_folder", "predict_site"]
+__all__ = ["TrainOptions", "train_from_folder", "train_model", "predict_site"]
 
 
 @dataclasses.dataclass
@@ -76,11 +80,10 @@ def train_from_folder(
     records = read_index(folder)
     times = [r.time for r in records]
     sun = site.sun_position(times)
-    placeholder = HourConditions(
-        times, sun.altitude_deg, sun.azimuth_deg, np.zeros(len(times)), np.zeros(len(times))
-    )
+    dni, dhi = hour_irradiance(records, site, weather)
+    candidates = HourConditions(times, sun.altitude_deg, sun.azimuth_deg, dni, dhi)
     chosen = select_hours(
-        placeholder, options.selection, start=options.start, end=options.end, seed=options.seed
+        candidates, options.selection, start=options.start, end=options.end, seed=options.seed
     )
     chosen = chosen[sun.altitude_deg[chosen] > 0]
     records = [records[i] for i in chosen]
@@ -89,23 +92,53 @@ def train_from_folder(
         raise ValueError(f"{site.source}: [camera] position is needed")
     inputs = ModelInputs(room, site.camera_position_m, options.width, site.ground_reflectance)
     data = build_training_set(records, site, inputs, weather)
-    if options.window_features:
-        data.conditions = inputs.annotate(data.conditions)
+    year = site_daylight_hours(site, weather).conditions
+    model, log = train_model(data, inputs, options, year_conditions=year, on_epoch=on_epoch)
+    model.info.update(
+        {
+            "site": site.name,
+            "latitude_deg": site.latitude_deg,
+            "longitude_deg": site.longitude_deg,
+            "time_zone": site.time_zone,
+            "camera_position_m": list(site.camera_position_m),
+            "seconds": time.perf_counter() - began,
+        }
+    )
+    return model, log
+
+
+def train_model(
+    data: TrainingSet,
+    inputs: ModelInputs,
+    options: TrainOptions,
+    *,
+    year_conditions: HourConditions | None = None,
+    on_epoch: Callable[[int, float, float, float], None] | None = None,
+) -> tuple[TrainedModel, TrainingLog]:
+    """Train on an in-memory training set whose sky maps and sun patches come from ``inputs``.
+
+    ``year_conditions`` (all daylight hours of the weather year) decide whether
+    the sun-patch branch is needed; without them, the training hours decide.
+    """
+    began = time.perf_counter()
+    if options.window_features and not data.conditions.has_window_features:
+        data = dataclasses.replace(data, conditions=inputs.annotate(data.conditions))
     sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
     net_pixels = data.valid & ~sky_pixels
-    train_idx, val_idx = split_hours(len(records), options.validation_fraction, options.seed)
+    n = len(data.conditions)
+    train_idx, val_idx = split_hours(n, options.validation_fraction, options.seed)
     avg = data.average_cdm2(train_idx)
-    gamma = choose_gamma(
-        data.lum_cdm2[train_idx][:, net_pixels],
-        np.broadcast_to(data.solid_angle_sr[net_pixels], (len(train_idx), int(net_pixels.sum()))),
+    weights = np.broadcast_to(
+        data.solid_angle_sr[net_pixels], (len(train_idx), int(net_pixels.sum()))
     )
+    gamma = choose_gamma(data.lum_cdm2[train_idx][:, net_pixels], weights)
     transform = LuminanceTransform(gamma=gamma)
     ranges = FeatureRanges()
     use_sun = True
     if options.drop_unused_sun_branch:
-        year = site_daylight_hours(site, weather).conditions
+        hours = year_conditions if year_conditions is not None else data.conditions
         use_sun = bool(data.sunpatch_cdm2.max() > 0) or bool(
-            direct_sun_reaches_room(room, year.altitude_deg, year.azimuth_deg).any()
+            direct_sun_reaches_room(inputs.room, hours.altitude_deg, hours.azimuth_deg).any()
         )
 
     def table(index: np.ndarray):
@@ -121,7 +154,6 @@ def train_from_folder(
             data.lum_cdm2[index],
         )
 
-    torch.set_num_threads(max(1, torch.get_num_threads()))
     net, log = train_network(
         table(train_idx),
         table(val_idx),
@@ -144,19 +176,14 @@ def train_from_folder(
         avg_cdm2=avg,
         coverage=TrainingCoverage.from_conditions(data.conditions, ranges),
         info={
-            "site": site.name,
-            "latitude_deg": site.latitude_deg,
-            "longitude_deg": site.longitude_deg,
-            "time_zone": site.time_zone,
-            "camera_position_m": list(site.camera_position_m),
-            "resolution": [options.width, options.width // 2],
+            "resolution": [inputs.width, inputs.height],
             "preset": options.preset,
             "selection": options.selection or f"{options.start}..{options.end}",
             "training_period": [
                 min(train_conditions.times).isoformat(),
                 max(train_conditions.times).isoformat(),
             ],
-            "captures": len(records),
+            "captures": n,
             "training_hours": len(train_idx),
             "validation_hours": len(val_idx),
             "gamma": gamma,
@@ -188,9 +215,12 @@ def predict_site(
     hours = site_daylight_hours(site, weather, start=start, end=end)
     width, _ = model.resolution
     inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
+    conditions = hours.conditions
+    if model.info.get("window_features"):
+        conditions = inputs.annotate(conditions)
     return predict_hours(
         model,
-        hours.conditions,
+        conditions,
         inputs,
         out_dir,
         chunk_hours=chunk_hours,

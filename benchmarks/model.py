@@ -1,0 +1,230 @@
+"""Train on one month of the synthetic site, predict the rest of the year, score the result.
+
+    python -m benchmarks.model            # the full table (a few hours of CPU)
+    python -m benchmarks.model --quick    # one small configuration
+
+The synthetic site is the embedded demo site (a south-facing office after
+Liu 2019, Greensboro NC TMY3 weather, year 2026): every daylight hour of the
+year is rendered with :class:`ndfield.model.synthetic_site.RoomRenderer`
+(the truth), the network is trained on the hours a selection names (a March
+month by default) with the crude-model inputs of :mod:`ndfield.model.inputs`,
+and every *other* daylight hour is predicted and scored:
+
+* solid-angle-weighted log10 MSE and RER (:mod:`ndfield.model.metrics`);
+* DGP (:func:`ndfield.model.glare.dgp_panoramas`, evalglare's algorithm) of
+  10 horizontal views at 36° steps, on every 8th test hour, as r² and MSE
+  against the truth's DGP.
+
+Each configuration runs in its own process so its peak memory (max RSS) is its
+own.  The crude model here is the true room geometry, so the errors measure the
+network and its inputs, not the crude model's fidelity.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import multiprocessing as mp
+import resource
+import time
+from datetime import date
+
+import numpy as np
+
+from benchmarks.report import machine_line, markdown_table, update_section
+
+SITE_YEAR = 2026
+
+
+@dataclasses.dataclass
+class Config:
+    name: str
+    preset: str = "fast"
+    width: int = 128
+    selection: str = "month:3"
+    budget_s: float | None = 600.0
+    window_features: bool = True
+    sky_from_map: bool = True
+
+
+def _truth_and_inputs(width: int):
+    from ndfield.model.hours import site_daylight_hours
+    from ndfield.model.inputs import ModelInputs
+    from ndfield.model.site import read_site
+    from ndfield.model.synthetic_site import RoomRenderer
+    from tests.conftest import DEMO_SITE
+
+    site = read_site(DEMO_SITE)
+    weather = site.weather(year=SITE_YEAR)
+    hours = site_daylight_hours(
+        site, weather, start=date(SITE_YEAR, 1, 1), end=date(SITE_YEAR, 12, 31)
+    )
+    renderer = RoomRenderer(site.room(), site.camera_position_m, width=width, supersample=3)
+    truth = np.empty((len(hours), width // 2, width), dtype=np.float32)
+    for start in range(0, len(hours), 256):
+        part = np.arange(start, min(start + 256, len(hours)))
+        truth[part] = renderer.render(hours.sky.select(part)).lum_cdm2
+    inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
+    return site, hours, truth, inputs
+
+
+def _dgp(lum: np.ndarray) -> np.ndarray:
+    from ndfield.model.glare import dgp_panoramas
+
+    return dgp_panoramas(lum, size_px=128).dgp.reshape(len(lum), -1)
+
+
+def run_config(config: Config, queue: mp.Queue) -> None:
+    from ndfield.model.dataset import TrainingSet
+    from ndfield.model.metrics import equirect_solid_angle_sr, log10_errors
+    from ndfield.model.predict import predict_arrays
+    from ndfield.model.selection import select_hours
+    from ndfield.model.workflow import TrainOptions, train_model
+
+    began = time.perf_counter()
+    site, hours, truth, inputs = _truth_and_inputs(config.width)
+    render_s = time.perf_counter() - began
+    conditions = inputs.annotate(hours.conditions) if config.window_features else hours.conditions
+    train_idx = select_hours(conditions, config.selection, seed=0)
+    test_idx = np.setdiff1d(np.arange(len(hours)), train_idx)
+    omega = equirect_solid_angle_sr(config.width, config.width // 2)
+    sky, sun = inputs(conditions.subset(train_idx))
+    data = TrainingSet(
+        conditions.subset(train_idx),
+        truth[train_idx],
+        sky,
+        sun,
+        np.ones(omega.shape, dtype=bool),
+        omega,
+    )
+    options = TrainOptions(
+        width=config.width,
+        preset=config.preset,
+        budget_s=config.budget_s,
+        window_features=config.window_features,
+        sky_from_map=config.sky_from_map,
+    )
+    start = time.perf_counter()
+    model, log = train_model(data, inputs, options, year_conditions=hours.conditions)
+    train_s = time.perf_counter() - start
+    # predict the whole year, inputs included, as `ndfield predict` does
+    start = time.perf_counter()
+    pred = np.empty_like(truth)
+    for first in range(0, len(hours), 256):
+        part = np.arange(first, min(first + 256, len(hours)))
+        sub = conditions.subset(part)
+        skymap, sunpatch = inputs(sub)
+        pred[part] = predict_arrays(model, sub, skymap, sunpatch)
+    predict_s = time.perf_counter() - start
+    errors = log10_errors(pred[test_idx], truth[test_idx], omega)
+    dgp_idx = test_idx[::8]
+    dgp_true = _dgp(truth[dgp_idx]).ravel()
+    dgp_pred = _dgp(pred[dgp_idx]).ravel()
+    ss_res = float(((dgp_pred - dgp_true) ** 2).sum())
+    ss_tot = float(((dgp_true - dgp_true.mean()) ** 2).sum())
+    queue.put(
+        {
+            **dataclasses.asdict(config),
+            "train_hours": len(train_idx),
+            "test_hours": len(test_idx),
+            "epochs": len(log.val_loss),
+            "stopped": log.stopped_because,
+            "render_s": render_s,
+            "train_s": train_s,
+            "predict_year_s": predict_s,
+            "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
+            **errors,
+            "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
+            "dgp_mse": ss_res / dgp_true.size,
+            "gamma": model.info["gamma"],
+        }
+    )
+
+
+def _run(config: Config) -> dict:
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    process = ctx.Process(target=run_config, args=(config, queue))
+    process.start()
+    result = queue.get()
+    process.join()
+    print(result, flush=True)
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="one small configuration")
+    args = parser.parse_args()
+    if args.quick:
+        configs = [Config("fast, 64x32, March", width=64, budget_s=120)]
+    else:
+        configs = [
+            Config("fast 128x64 March", budget_s=600),
+            Config("balanced 128x64 March", preset="balanced", budget_s=1200),
+            Config("fast 64x32 March", width=64, budget_s=600),
+            Config("fast 256x128 March", width=256, budget_s=900),
+            Config("fast 128x64 March, no window features", window_features=False),
+            Config("fast 128x64 March, sky pixels by the network", sky_from_map=False),
+            Config("fast 128x64 June", selection="month:6"),
+            Config("fast 128x64 December", selection="month:12"),
+            Config("fast 128x64 9-day set", selection="9day"),
+            Config("fast 128x64 k-means 200", selection="kmeans:200"),
+        ]
+    results = [_run(config) for config in configs]
+    rows = [
+        [
+            r["name"],
+            r["train_hours"],
+            r["epochs"],
+            f"{r['train_s']:.0f}",
+            f"{r['predict_year_s']:.1f}",
+            f"{r['peak_rss_gb']:.2f}",
+            f"{r['log10_mse']:.2e}",
+            f"{r['log10_rer']:.2e}",
+            f"{r['dgp_r2']:.3f}",
+            f"{r['dgp_mse']:.2e}",
+        ]
+        for r in results
+    ]
+    table = markdown_table(
+        [
+            "configuration",
+            "training hours",
+            "epochs",
+            "train [s]",
+            "predict year [s]",
+            "peak RSS [GB]",
+            "log10 MSE",
+            "log10 RER",
+            "DGP r²",
+            "DGP MSE",
+        ],
+        rows,
+    )
+    reference = markdown_table(
+        ["Liu 2019, one month (March)", "log10 MSE", "log10 RER", "DGP r²", "DGP MSE"],
+        [["dissertation, GeForce 1080Ti, ~30 min", "1.14e-2", "5.29e-2", "0.99", "2.81e-4"]],
+    )
+    text = f"""## Model: one month of captures -> the rest of the year (`benchmarks/model.py`)
+
+Reproduce: `python -m benchmarks.model` ({"`--quick`" if args.quick else "full table"}).
+{machine_line()}
+
+Synthetic site: the embedded demo office (`ndfield/data/demo_site.toml`), every
+daylight hour of {SITE_YEAR} rendered by the synthetic-site physics; trained on the
+selection named, scored on **every other daylight hour**. Errors are
+solid-angle-weighted on log10 luminance (values below 1 cd/m² taken as 1); DGP is
+evalglare's algorithm on 10 horizontal 128 px views per hour, every 8th test hour.
+"predict year" includes computing the sky maps and sun patches of all daylight hours.
+Training stops at the preset's epochs, early stopping, or the time budget.
+
+{table}
+
+{reference}
+"""
+    update_section("model", text)
+
+
+if __name__ == "__main__":
+    main()

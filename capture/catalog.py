@@ -1,0 +1,417 @@
+"""The project catalog: a SQLite database at ``PROJECT/catalog.sqlite``.
+
+It records every source file read from a card (path relative to the card,
+size, SHA-256 content hash, EXIF as JSON, status), every bracket, every output
+file (path relative to the project, kind, SHA-256, status), every run, and
+every problem.  Later stages add their own tables with ``CREATE TABLE IF NOT
+EXISTS`` through :meth:`Catalog.ensure_table`.
+
+The database runs in WAL mode with foreign keys on.  The ingest commits one
+transaction per bracket, *after* that bracket's outputs were renamed into
+place, so a run killed at any moment leaves a bracket either recorded as done
+with complete outputs, or not done (and redone by the next run).
+
+Public objects
+--------------
+Catalog, SCHEMA_VERSION, CATALOG_NAME
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import sqlite3
+from collections.abc import Iterator
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+__all__ = ["Catalog", "SCHEMA_VERSION", "CATALOG_NAME"]
+
+CATALOG_NAME = "catalog.sqlite"
+#: Version of the tables defined here; stored in the ``meta`` table.
+SCHEMA_VERSION = 1
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (
+    key TEXT PRIMARY KEY,
+    value TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS runs (
+    run_id INTEGER PRIMARY KEY AUTOINCREMENT,
+    command TEXT NOT NULL,
+    started_utc TEXT NOT NULL,
+    finished_utc TEXT,
+    card_dir TEXT,
+    options_json TEXT NOT NULL DEFAULT '{}',
+    status TEXT NOT NULL DEFAULT 'running',
+    summary_json TEXT
+);
+CREATE TABLE IF NOT EXISTS brackets (
+    bracket_id TEXT PRIMARY KEY,
+    camera_body TEXT NOT NULL,
+    lens_model TEXT,
+    f_number REAL,
+    iso REAL,
+    camera_time TEXT NOT NULL,
+    capture_time TEXT,
+    n_frames INTEGER NOT NULL,
+    exposures_json TEXT NOT NULL,
+    status TEXT NOT NULL DEFAULT 'pending',
+    reason TEXT,
+    merge_json TEXT,
+    output_stem TEXT,
+    run_id INTEGER REFERENCES runs(run_id)
+);
+CREATE TABLE IF NOT EXISTS sources (
+    source_id INTEGER PRIMARY KEY AUTOINCREMENT,
+    rel_path TEXT NOT NULL,
+    size_bytes INTEGER NOT NULL,
+    sha256 TEXT NOT NULL,
+    kind TEXT,
+    exif_json TEXT NOT NULL DEFAULT '{}',
+    status TEXT NOT NULL,
+    reason TEXT,
+    bracket_id TEXT REFERENCES brackets(bracket_id),
+    frame_index INTEGER,
+    run_id INTEGER REFERENCES runs(run_id),
+    UNIQUE (rel_path, sha256)
+);
+CREATE TABLE IF NOT EXISTS outputs (
+    output_id INTEGER PRIMARY KEY AUTOINCREMENT,
+    path TEXT NOT NULL UNIQUE,
+    kind TEXT NOT NULL,
+    sha256 TEXT NOT NULL,
+    status TEXT NOT NULL,
+    bracket_id TEXT REFERENCES brackets(bracket_id),
+    run_id INTEGER REFERENCES runs(run_id)
+);
+CREATE TABLE IF NOT EXISTS problems (
+    problem_id INTEGER PRIMARY KEY AUTOINCREMENT,
+    run_id INTEGER NOT NULL REFERENCES runs(run_id),
+    path TEXT,
+    bracket_id TEXT,
+    reason TEXT NOT NULL,
+    fatal INTEGER NOT NULL DEFAULT 1
+);
+CREATE INDEX IF NOT EXISTS sources_bracket ON sources(bracket_id);
+CREATE INDEX IF NOT EXISTS outputs_bracket ON outputs(bracket_id);
+CREATE INDEX IF NOT EXISTS problems_run ON problems(run_id);
+"""
+
+
+def _now_utc() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+class Catalog:
+    """The SQLite catalog of one project folder.
+
+    Parameters
+    ----------
+    project_dir : path-like
+        Project folder; the database is ``project_dir/catalog.sqlite``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with Catalog(tempfile.mkdtemp()) as cat:
+    ...     cat.schema_version()
+    1
+    """
+
+    def __init__(self, project_dir: str | os.PathLike[str]):
+        self.project_dir = Path(project_dir)
+        self.path = self.project_dir / CATALOG_NAME
+        self._conn: sqlite3.Connection | None = None
+
+    # -- connection -------------------------------------------------------
+    def connect(self) -> sqlite3.Connection:
+        """Open (and create or upgrade) the database; returns the connection."""
+        if self._conn is not None:
+            return self._conn
+        self.project_dir.mkdir(parents=True, exist_ok=True)
+        conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+        conn.row_factory = sqlite3.Row
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute("PRAGMA synchronous=FULL")
+        conn.execute("PRAGMA foreign_keys=ON")
+        conn.executescript(_SCHEMA)
+        row = conn.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
+        if row is None:
+            conn.execute(
+                "INSERT INTO meta(key, value) VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
+            )
+        elif int(row["value"]) > SCHEMA_VERSION:
+            conn.close()
+            raise RuntimeError(
+                f"{self.path}: catalog schema {row['value']} is newer than this ndfield "
+                f"({SCHEMA_VERSION}); upgrade ndfield"
+            )
+        self._conn = conn
+        return conn
+
+    def close(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+
+    def __enter__(self) -> Catalog:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @contextlib.contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        """One atomic transaction (``BEGIN IMMEDIATE`` ... ``COMMIT``)."""
+        conn = self.connect()
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield conn
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+        conn.execute("COMMIT")
+
+    def schema_version(self) -> int:
+        row = self.connect().execute("SELECT value FROM meta WHERE key='schema_version'")
+        return int(row.fetchone()["value"])
+
+    def ensure_table(self, create_sql: str) -> None:
+        """Run a ``CREATE TABLE IF NOT EXISTS ...`` statement of another stage."""
+        if "IF NOT EXISTS" not in create_sql.upper():
+            raise ValueError("ensure_table needs CREATE TABLE IF NOT EXISTS")
+        self.connect().executescript(create_sql)
+
+    # -- runs -------------------------------------------------------------
+    def start_run(self, command: str, card_dir: str | None, options: dict[str, Any]) -> int:
+        cur = self.connect().execute(
+            "INSERT INTO runs(command, started_utc, card_dir, options_json) VALUES (?,?,?,?)",
+            (command, _now_utc(), card_dir, json.dumps(options, default=str, sort_keys=True)),
+        )
+        return int(cur.lastrowid)
+
+    def finish_run(self, run_id: int, status: str, summary: dict[str, Any]) -> None:
+        self.connect().execute(
+            "UPDATE runs SET finished_utc=?, status=?, summary_json=? WHERE run_id=?",
+            (_now_utc(), status, json.dumps(summary, default=str, sort_keys=True), run_id),
+        )
+
+    # -- sources ----------------------------------------------------------
+    def record_source(
+        self,
+        rel_path: str,
+        *,
+        size_bytes: int,
+        sha256: str,
+        kind: str | None,
+        exif: dict[str, Any],
+        status: str,
+        reason: str | None = None,
+        run_id: int | None = None,
+        conn: sqlite3.Connection | None = None,
+    ) -> None:
+        """Insert or update one source file (keyed by relative path and hash).
+
+        A file already ingested keeps its ``ingested`` status and bracket.
+        """
+        conn = conn or self.connect()
+        conn.execute(
+            """INSERT INTO sources(rel_path, size_bytes, sha256, kind, exif_json, status,
+                                   reason, run_id)
+               VALUES (?,?,?,?,?,?,?,?)
+               ON CONFLICT(rel_path, sha256) DO UPDATE SET
+                   exif_json=excluded.exif_json,
+                   status=CASE WHEN sources.status='ingested' THEN sources.status
+                               ELSE excluded.status END,
+                   reason=CASE WHEN sources.status='ingested' THEN sources.reason
+                               ELSE excluded.reason END,
+                   run_id=excluded.run_id""",
+            (
+                rel_path,
+                size_bytes,
+                sha256,
+                kind,
+                json.dumps(exif, default=str, sort_keys=True),
+                status,
+                reason,
+                run_id,
+            ),
+        )
+
+    def source(self, rel_path: str) -> sqlite3.Row | None:
+        return (
+            self.connect()
+            .execute("SELECT * FROM sources WHERE rel_path=? ORDER BY source_id DESC", (rel_path,))
+            .fetchone()
+        )
+
+    def sources(self) -> list[sqlite3.Row]:
+        return self.connect().execute("SELECT * FROM sources ORDER BY rel_path").fetchall()
+
+    # -- brackets ---------------------------------------------------------
+    def record_bracket(
+        self,
+        bracket_id: str,
+        *,
+        camera_body: str,
+        lens_model: str | None,
+        f_number: float,
+        iso: float,
+        camera_time: str,
+        capture_time: str,
+        exposures_s: list[float],
+        output_stem: str,
+        members: list[tuple[str, str]],
+        run_id: int | None = None,
+        conn: sqlite3.Connection | None = None,
+    ) -> None:
+        """Insert a bracket as ``pending`` (no-op if it exists) and link its frames.
+
+        ``members`` lists ``(rel_path, sha256)`` in frame order.
+        """
+        conn = conn or self.connect()
+        conn.execute(
+            """INSERT INTO brackets(bracket_id, camera_body, lens_model, f_number, iso,
+                   camera_time, capture_time, n_frames, exposures_json, output_stem, run_id)
+               VALUES (?,?,?,?,?,?,?,?,?,?,?)
+               ON CONFLICT(bracket_id) DO NOTHING""",
+            (
+                bracket_id,
+                camera_body,
+                lens_model,
+                f_number,
+                iso,
+                camera_time,
+                capture_time,
+                len(members),
+                json.dumps(exposures_s),
+                output_stem,
+                run_id,
+            ),
+        )
+        for index, (rel_path, sha) in enumerate(members):
+            conn.execute(
+                "UPDATE sources SET bracket_id=?, frame_index=? WHERE rel_path=? AND sha256=?",
+                (bracket_id, index, rel_path, sha),
+            )
+
+    def bracket(self, bracket_id: str) -> sqlite3.Row | None:
+        return (
+            self.connect()
+            .execute("SELECT * FROM brackets WHERE bracket_id=?", (bracket_id,))
+            .fetchone()
+        )
+
+    def stem_taken(self, output_stem: str, bracket_id: str) -> bool:
+        """True if another bracket already uses ``output_stem``."""
+        row = (
+            self.connect()
+            .execute(
+                "SELECT 1 FROM brackets WHERE output_stem=? AND bracket_id<>? LIMIT 1",
+                (output_stem, bracket_id),
+            )
+            .fetchone()
+        )
+        return row is not None
+
+    def brackets(self) -> list[sqlite3.Row]:
+        return self.connect().execute("SELECT * FROM brackets ORDER BY camera_time").fetchall()
+
+    def complete_bracket(
+        self,
+        bracket_id: str,
+        *,
+        outputs: list[tuple[str, str, str]],
+        merge_info: dict[str, Any],
+        run_id: int | None,
+        conn: sqlite3.Connection,
+        left_out: dict[str, str] | None = None,
+    ) -> None:
+        """Record a bracket's outputs ``(rel_path, kind, sha256)`` and mark it done.
+
+        Its frames become ``ingested``, except those in ``left_out``
+        (``rel_path -> reason``, e.g. a frame that could not be decoded), which
+        become ``problem``.  Call inside :meth:`transaction`, after every
+        output is in place.
+        """
+        for rel_path, kind, sha in outputs:
+            conn.execute(
+                """INSERT INTO outputs(path, kind, sha256, status, bracket_id, run_id)
+                   VALUES (?,?,?,'done',?,?)
+                   ON CONFLICT(path) DO UPDATE SET kind=excluded.kind, sha256=excluded.sha256,
+                       status='done', bracket_id=excluded.bracket_id, run_id=excluded.run_id""",
+                (rel_path, kind, sha, bracket_id, run_id),
+            )
+        conn.execute(
+            "UPDATE brackets SET status='done', reason=NULL, merge_json=?, run_id=? "
+            "WHERE bracket_id=?",
+            (json.dumps(merge_info, default=str, sort_keys=True), run_id, bracket_id),
+        )
+        conn.execute(
+            "UPDATE sources SET status='ingested', reason=NULL WHERE bracket_id=?",
+            (bracket_id,),
+        )
+        for rel_path, reason in (left_out or {}).items():
+            conn.execute(
+                "UPDATE sources SET status='problem', reason=? WHERE bracket_id=? AND rel_path=?",
+                (reason, bracket_id, rel_path),
+            )
+
+    def fail_bracket(self, bracket_id: str, reason: str, run_id: int | None) -> None:
+        self.connect().execute(
+            "UPDATE brackets SET status='failed', reason=?, run_id=? WHERE bracket_id=?",
+            (reason, run_id, bracket_id),
+        )
+
+    # -- outputs ----------------------------------------------------------
+    def outputs(self, bracket_id: str | None = None) -> list[sqlite3.Row]:
+        conn = self.connect()
+        if bracket_id is None:
+            return conn.execute("SELECT * FROM outputs ORDER BY path").fetchall()
+        return conn.execute(
+            "SELECT * FROM outputs WHERE bracket_id=? ORDER BY path", (bracket_id,)
+        ).fetchall()
+
+    def record_output(
+        self,
+        rel_path: str,
+        kind: str,
+        sha256: str,
+        *,
+        bracket_id: str | None = None,
+        run_id: int | None = None,
+    ) -> None:
+        """Record one output file that is not part of a bracket (e.g. a response curve)."""
+        self.connect().execute(
+            """INSERT INTO outputs(path, kind, sha256, status, bracket_id, run_id)
+               VALUES (?,?,?,'done',?,?)
+               ON CONFLICT(path) DO UPDATE SET sha256=excluded.sha256, status='done',
+                   run_id=excluded.run_id""",
+            (rel_path, kind, sha256, bracket_id, run_id),
+        )
+
+    # -- problems ---------------------------------------------------------
+    def record_problem(
+        self,
+        run_id: int,
+        path: str | None,
+        reason: str,
+        *,
+        bracket_id: str | None = None,
+        fatal: bool = True,
+    ) -> None:
+        self.connect().execute(
+            "INSERT INTO problems(run_id, path, bracket_id, reason, fatal) VALUES (?,?,?,?,?)",
+            (run_id, path, bracket_id, reason, int(fatal)),
+        )
+
+    def problems(self, run_id: int) -> list[sqlite3.Row]:
+        return (
+            self.connect()
+            .execute("SELECT * FROM problems WHERE run_id=? ORDER BY problem_id", (run_id,))
+            .fetchall()
+        )

@@ -1,0 +1,782 @@
+"""Ingest a camera card: brackets -> merged HDR captures in a project folder.
+
+:func:`ingest` walks a card (read-only), reads every image's EXIF and content
+hash, groups the shots into brackets (:mod:`ndfield.capture.brackets`),
+decodes and merges each bracket (:mod:`ndfield.capture.merge`), and writes::
+
+    PROJECT/captures/<local time>.hdr            Radiance RGBE, VIEW= fisheye
+    PROJECT/captures/<local time>.exr            float32 RGB + "overflow" plane
+    PROJECT/captures/<local time>.overflow.png   8-bit mask (255 = saturated
+                                                 in every exposure)
+    PROJECT/responses/<camera body>.rsp          recovered camera response
+    PROJECT/catalog.sqlite                       what was read and written
+
+``<local time>`` is the bracket's first frame in the site's time zone, e.g.
+``2026-03-01T08-00-00``.  Camera clocks carry no time zone: the camera time
+plus ``clock_offset_s`` is taken as wall-clock time in ``tz``.
+
+Robustness
+----------
+* The card is only read: files are opened read-only and nothing is written
+  under the card folder (a project inside the card is refused).
+* Every output is written under a temporary name and renamed into place; the
+  catalog marks a bracket done in one transaction *after* its outputs are in
+  place.  A run killed at any moment leaves no half-written output, and the
+  next run removes stray temporary files and completes the work.
+* Re-running is idempotent: a bracket whose outputs are recorded and still on
+  disk with the recorded SHA-256 is not redone.
+* Expected problems (unreadable file, missing tag, mixed aperture/ISO, lone
+  shot, duplicate exposure time, failed merge) are named with the file and
+  reason in :attr:`IngestSummary.problems`; everything valid is still ingested.
+
+Absolute scale
+--------------
+Merged radiance is relative (``g(128) = 0`` at relative exposure
+``H = t·(S/100)/N²``, see :mod:`ndfield.capture.debevec1997`).  It is scaled
+by a nominal camera constant so values are roughly in W sr⁻¹ m⁻²: the
+reflected-light meter equation ``L = K·N²/(t·S)`` with ``K = 12.5 cd/m²``
+says a surface metered as mid-grey has luminance ``L = K/(100·H)``; a JPEG
+mid-grey is code 118, a raw mid-grey is ``0.65·K/78 ≈ 0.104`` of sensor
+saturation (ISO 12232 saturation-based speed, lens transmittance factor
+q = 0.65).  Luminance is converted to radiance by ``L/179``.  This is only
+nominal (±30 % between cameras); the grey-card calibration of the calibrate
+stage fixes the absolute scale.
+
+Public objects
+--------------
+ingest, IngestSummary, IngestError, nominal_scale, DEFAULT_VIEW
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import os
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from datetime import datetime, timedelta
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ndfield.capture.brackets import DEFAULT_MAX_GAP_S, Bracket, Problem, group_brackets
+from ndfield.capture.catalog import Catalog
+from ndfield.capture.exif import ExifError, ShotInfo, file_kind, read_shot
+
+__all__ = [
+    "ingest",
+    "IngestSummary",
+    "IngestError",
+    "nominal_scale",
+    "DEFAULT_VIEW",
+    "METER_K_CDM2",
+]
+
+#: Radiance view of an equidistant 180° fisheye capture.
+DEFAULT_VIEW = "-vta -vh 180 -vv 180"
+#: Reflected-light meter calibration constant K [cd/m²].
+METER_K_CDM2 = 12.5
+#: 8-bit code value of a surface metered as mid-grey.
+MID_GREY_CODE = 118
+#: Raw value (fraction of saturation) of a surface metered as mid-grey:
+#: 0.65·K/78 (ISO 12232 saturation-based speed, q = 0.65).
+RAW_MID_GREY = 0.65 * METER_K_CDM2 / 78.0
+#: Luminous efficacy used by Radiance for its RGB radiance [lm/W].
+_WHITE_EFFICACY = 179.0
+
+
+class IngestError(ValueError):
+    """A problem with the whole ingest (card missing, bad option): nothing was done."""
+
+
+@dataclasses.dataclass
+class IngestSummary:
+    """What one :func:`ingest` run did.
+
+    Attributes
+    ----------
+    card_dir, project_dir : Path
+    run_id : int
+        Catalog run id.
+    files_seen : int
+        Camera image files found on the card.
+    files_ignored : int
+        Other files (not camera images), left alone.
+    brackets_found, brackets_merged, brackets_skipped, brackets_failed : int
+        Brackets on the card; merged in this run; already done (skipped);
+        not merged.
+    outputs : list of Path
+        Files written in this run.
+    problems : list of Problem
+        Everything that went wrong, with file and reason.
+    seconds : float
+        Wall-clock duration [s].
+    """
+
+    card_dir: Path
+    project_dir: Path
+    run_id: int = 0
+    files_seen: int = 0
+    files_ignored: int = 0
+    brackets_found: int = 0
+    brackets_merged: int = 0
+    brackets_skipped: int = 0
+    brackets_failed: int = 0
+    outputs: list[Path] = dataclasses.field(default_factory=list)
+    problems: list[Problem] = dataclasses.field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        """True if nothing failed (warnings allowed)."""
+        return not any(p.fatal for p in self.problems)
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.ok else 1
+
+    def report(self) -> str:
+        """Human-readable summary naming every problem with file and reason."""
+        lines = [
+            f"ingest {self.card_dir} -> {self.project_dir}",
+            f"  files: {self.files_seen} camera images ({self.files_ignored} other files ignored)",
+            f"  brackets: {self.brackets_found} found, {self.brackets_merged} merged, "
+            f"{self.brackets_skipped} already done, {self.brackets_failed} failed",
+            f"  outputs written: {len(self.outputs)}  ({self.seconds:.1f} s)",
+        ]
+
+        def by_file(problem: Problem) -> str:
+            return problem.path or ""
+
+        fatal = sorted((p for p in self.problems if p.fatal), key=by_file)
+        warn = sorted((p for p in self.problems if not p.fatal), key=by_file)
+        if fatal:
+            lines.append(f"  problems ({len(fatal)}):")
+            lines.extend(f"    {self._show(p)}" for p in fatal)
+        if warn:
+            lines.append(f"  warnings ({len(warn)}):")
+            lines.extend(f"    {self._show(p)}" for p in warn)
+        lines.append("  status: " + ("ok" if self.ok else "FAILED (see problems above)"))
+        return "\n".join(lines)
+
+    def _show(self, problem: Problem) -> str:
+        where = _rel(problem.path, self.card_dir) if problem.path else "(run)"
+        return f"{where}: {problem.reason}"
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "files_seen": self.files_seen,
+            "files_ignored": self.files_ignored,
+            "brackets_found": self.brackets_found,
+            "brackets_merged": self.brackets_merged,
+            "brackets_skipped": self.brackets_skipped,
+            "brackets_failed": self.brackets_failed,
+            "outputs": [str(p) for p in self.outputs],
+            "problems": [self._show(p) for p in self.problems],
+        }
+
+
+def nominal_scale(response: Any | None, linear: bool) -> float:
+    """Factor from merged relative radiance to nominal radiance [W sr⁻¹ m⁻² per unit].
+
+    Parameters
+    ----------
+    response : CameraResponse or None
+        The response used for 8-bit frames (``None`` for raw).
+    linear : bool
+        True for raw (linear) frames.
+
+    Returns
+    -------
+    float
+        ``K / (100 · v_mid · 179)`` where ``v_mid`` is the relative value of a
+        mid-grey pixel: ``exp(g_G(118))`` for 8-bit data, 0.104 for raw.
+    """
+    if linear or response is None:
+        v_mid = RAW_MID_GREY
+    else:
+        v_mid = float(np.exp(np.asarray(response.log_inverse)[1, MID_GREY_CODE]))
+    if not (v_mid > 0 and math.isfinite(v_mid)):
+        raise ValueError(f"bad mid-grey value {v_mid}")
+    return METER_K_CDM2 / (100.0 * v_mid * _WHITE_EFFICACY)
+
+
+def ingest(
+    card_dir: str | os.PathLike[str],
+    project_dir: str | os.PathLike[str],
+    *,
+    response_path: str | os.PathLike[str] | None = None,
+    tz: str = "UTC",
+    clock_offset_s: float = 0.0,
+    quiet: bool = False,
+    progress: bool = True,
+    exact_times: bool = True,
+    f_number: float | None = None,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+    view: str = DEFAULT_VIEW,
+    align: bool = False,
+    color: str = "srgb",
+) -> IngestSummary:
+    """Ingest every bracket of a camera card into a project folder.
+
+    Parameters
+    ----------
+    card_dir : path-like
+        The card (or a copy of it); only read.
+    project_dir : path-like
+        Project folder (created); must not lie inside ``card_dir``.
+    response_path : path-like, optional
+        Camera response ``.rsp`` for 8-bit frames.  Default: the stored
+        ``PROJECT/responses/<body>.rsp`` of the camera body, else recovered
+        from the first bracket of that body and stored there.
+    tz : str
+        IANA time zone of the site (camera clock = local wall-clock time).
+    clock_offset_s : float
+        Seconds to add to the camera clock to get true local time [s].
+    quiet : bool
+        No progress bar.
+    progress : bool
+        Show a progress bar on a terminal (ignored when ``quiet``).
+    exact_times : bool
+        Map nominal 1/3-stop shutter labels to exact 2^(k/3) s times.
+    f_number : float, optional
+        Set-up f-number [-] for shots without one (manual lens).
+    max_gap_s : float
+        Largest pause between frames of one bracket [s].
+    view : str
+        Radiance ``VIEW=`` of the captures (equidistant 180° fisheye default).
+    align : bool
+        Align frames (translation, AlignMTB) before merging (handheld).
+    color : {"srgb"}
+        Primaries of raw decoding.  Only linear sRGB is accepted: captures
+        declare their primaries, and luminance needs known ones.
+
+    Returns
+    -------
+    IngestSummary
+
+    Raises
+    ------
+    IngestError
+        Card missing, project inside the card, unknown time zone, unreadable
+        response file.
+    """
+    started = time.monotonic()
+    card = Path(card_dir).resolve()
+    project = Path(project_dir).resolve()
+    if not card.exists():
+        raise IngestError(f"{card_dir}: card folder does not exist")
+    if not card.is_dir():
+        raise IngestError(f"{card_dir}: not a folder (give the card's root folder)")
+    if project == card or card in project.parents:
+        raise IngestError(f"{project_dir}: the project must not be inside the card {card_dir}")
+    zone = _zone(tz)
+    show = progress and not quiet
+    if color != "srgb":
+        raise IngestError(f"color {color!r}: captures are written with sRGB primaries only")
+
+    explicit_response = None
+    if response_path is not None:
+        from ndfield.capture.debevec1997 import CameraResponse, ResponseFormatError
+
+        try:
+            explicit_response = CameraResponse.load(response_path)
+        except ResponseFormatError as error:
+            raise IngestError(str(error)) from None
+
+    from ndfield.io import remove_partials
+
+    project.mkdir(parents=True, exist_ok=True)
+    summary = IngestSummary(card_dir=card, project_dir=project)
+    options = {
+        "tz": tz,
+        "clock_offset_s": clock_offset_s,
+        "exact_times": exact_times,
+        "f_number": f_number,
+        "max_gap_s": max_gap_s,
+        "view": view,
+        "align": align,
+        "color": color,
+        "response": str(response_path) if response_path else None,
+    }
+    with Catalog(project) as cat:
+        for sub in ("captures", "responses"):
+            remove_partials(project / sub)
+        run_id = cat.start_run("ingest", str(card), options)
+        summary.run_id = run_id
+
+        shots = _read_card(card, summary, exact_times, f_number, show)
+        if not shots:
+            summary.problems.append(
+                Problem(str(card), "no camera images (JPEG, TIFF or raw) found on the card")
+            )
+        brackets, problems = group_brackets(shots, max_gap_s=max_gap_s)
+        summary.problems.extend(problems)
+        summary.brackets_found = len(brackets)
+        _record_sources(cat, card, shots, problems, run_id)
+
+        from ndfield.progress import progress as bar
+
+        used_stems: set[str] = set()
+        for bracket in bar(brackets, total=len(brackets), desc="merging", unit="bracket",
+                           quiet=not show):  # fmt: skip
+            try:
+                _ingest_bracket(
+                    cat, bracket, card, project, zone, clock_offset_s, view, align, color,
+                    explicit_response, response_path, run_id, used_stems, summary,
+                )  # fmt: skip
+            except _library_errors() as error:
+                # disk full, out of memory, a library error: name it, go on with the card
+                reason = f"not ingested: {type(error).__name__}: {error}"
+                summary.problems.append(
+                    Problem(str(bracket.shots[0].path), reason, bracket_id=bracket.bracket_id)
+                )
+                summary.brackets_failed += 1
+                cat.fail_bracket(bracket.bracket_id, reason, run_id)
+
+        summary.seconds = time.monotonic() - started
+        with cat.transaction():
+            for problem in summary.problems:
+                cat.record_problem(
+                    run_id,
+                    _rel(problem.path, card) if problem.path else None,
+                    problem.reason,
+                    bracket_id=problem.bracket_id,
+                    fatal=problem.fatal,
+                )
+        cat.finish_run(run_id, "ok" if summary.ok else "failed", summary.to_json())
+    return summary
+
+
+# --------------------------------------------------------------------------- steps
+
+
+def _library_errors() -> tuple[type[BaseException], ...]:
+    """Errors that stop one bracket but not the card (disk full, memory, OpenCV)."""
+    import cv2
+
+    return (OSError, MemoryError, RuntimeError, ArithmeticError, cv2.error)
+
+
+def _zone(tz: str) -> Any:
+    from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+    try:
+        return ZoneInfo(tz)
+    except (ZoneInfoNotFoundError, ValueError):
+        raise IngestError(
+            f"unknown time zone {tz!r} (use an IANA name such as Europe/Zurich)"
+        ) from None
+
+
+def _rel(path: str | os.PathLike[str], card: Path) -> str:
+    p = Path(path)
+    try:
+        return p.resolve().relative_to(card).as_posix()
+    except ValueError:
+        return str(p)
+
+
+def _walk(card: Path) -> tuple[list[Path], int]:
+    """Camera images under ``card`` in sorted order, and the count of other files."""
+    images: list[Path] = []
+    ignored = 0
+    for root, dirs, files in os.walk(card, followlinks=False):
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        for name in sorted(files):
+            if name.startswith("."):
+                continue
+            path = Path(root) / name
+            if file_kind(path) is None:
+                ignored += 1
+            else:
+                images.append(path)
+    return images, ignored
+
+
+def _read_card(
+    card: Path,
+    summary: IngestSummary,
+    exact_times: bool,
+    f_number: float | None,
+    show: bool,
+) -> list[ShotInfo | ExifError]:
+    from ndfield.progress import progress as bar
+
+    paths, summary.files_ignored = _walk(card)
+    summary.files_seen = len(paths)
+    shots: list[ShotInfo | ExifError] = []
+    for path in bar(paths, total=len(paths), desc="reading", unit="file", quiet=not show):
+        try:
+            shots.append(read_shot(path, exact_times=exact_times, f_number=f_number))
+        except ExifError as error:
+            shots.append(error)
+    return shots
+
+
+def _record_sources(
+    cat: Catalog,
+    card: Path,
+    shots: Sequence[ShotInfo | ExifError],
+    problems: Sequence[Problem],
+    run_id: int,
+) -> None:
+    reasons: dict[str, list[str]] = {}
+    skipped: dict[str, list[str]] = {}
+    for problem in problems:
+        if problem.path:
+            into = reasons if problem.fatal else skipped
+            into.setdefault(str(problem.path), []).append(problem.reason)
+    with cat.transaction() as conn:
+        for item in shots:
+            if isinstance(item, ExifError):
+                size = item.path.stat().st_size if item.path.exists() else 0
+                cat.record_source(
+                    _rel(item.path, card), size_bytes=size, sha256=_sha256_file(item.path),
+                    kind=file_kind(item.path), exif={}, status="problem", reason=item.reason,
+                    run_id=run_id, conn=conn,
+                )  # fmt: skip
+                continue
+            why = reasons.get(str(item.path))
+            note = skipped.get(str(item.path))
+            status = "problem" if why else ("skipped" if note else "pending")
+            cat.record_source(
+                _rel(item.path, card), size_bytes=item.size_bytes, sha256=item.sha256,
+                kind=item.kind, exif=item.to_json(), status=status,
+                reason="; ".join(why or note or []) or None, run_id=run_id, conn=conn,
+            )  # fmt: skip
+
+
+def _sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return ""
+    return digest.hexdigest()
+
+
+def _local_time(camera_time: datetime, zone: Any, clock_offset_s: float) -> datetime:
+    return (camera_time + timedelta(seconds=clock_offset_s)).replace(tzinfo=zone)
+
+
+def _clock_ambiguity(local: datetime) -> str | None:
+    """A warning if the wall-clock time is repeated or skipped by a DST change."""
+    from datetime import timezone
+
+    if local.replace(fold=1).utcoffset() != local.utcoffset():
+        return (
+            f"camera time {local.replace(tzinfo=None).isoformat()} occurs twice in "
+            f"{local.tzinfo} (daylight saving ends); the first (summer) time is used"
+        )
+    if local.astimezone(timezone.utc).astimezone(local.tzinfo).replace(tzinfo=None) != (
+        local.replace(tzinfo=None)
+    ):
+        return (
+            f"camera time {local.replace(tzinfo=None).isoformat()} does not exist in "
+            f"{local.tzinfo} (daylight saving starts); is the camera clock right?"
+        )
+    return None
+
+
+def _outputs_intact(cat: Catalog, project: Path, bracket_id: str) -> bool:
+    rows = cat.outputs(bracket_id)
+    if not rows:
+        return False
+    for row in rows:
+        path = project / row["path"]
+        if row["status"] != "done" or not path.is_file() or _sha256_file(path) != row["sha256"]:
+            return False
+    return True
+
+
+def _ingest_bracket(
+    cat: Catalog,
+    bracket: Bracket,
+    card: Path,
+    project: Path,
+    zone: Any,
+    clock_offset_s: float,
+    view: str,
+    align: bool,
+    color: str,
+    explicit_response: Any,
+    response_path: Any,
+    run_id: int,
+    used_stems: set[str],
+    summary: IngestSummary,
+) -> None:
+    bid = bracket.bracket_id
+    first = bracket.shots[0].path
+    for note in bracket.notes:
+        summary.problems.append(Problem(str(first), note, bracket_id=bid, fatal=False))
+    row = cat.bracket(bid)
+    if row is not None and row["status"] == "done" and _outputs_intact(cat, project, bid):
+        summary.brackets_skipped += 1
+        used_stems.add(row["output_stem"])
+        return
+
+    local = _local_time(bracket.start_time, zone, clock_offset_s)
+    clock_note = _clock_ambiguity(local)
+    if clock_note:
+        summary.problems.append(Problem(str(first), clock_note, bracket_id=bid, fatal=False))
+    if row is not None and row["output_stem"]:
+        stem = row["output_stem"]
+    else:
+        stem = local.strftime("%Y-%m-%dT%H-%M-%S")
+        if stem in used_stems or cat.stem_taken(stem, bid):
+            stem = f"{stem}_{bid[:8]}"
+    used_stems.add(stem)
+    members = [(_rel(s.path, card), s.sha256) for s in bracket.shots]
+    with cat.transaction() as conn:
+        cat.record_bracket(
+            bid, camera_body=bracket.camera_body, lens_model=bracket.shots[0].lens_model,
+            f_number=bracket.f_number, iso=bracket.iso,
+            camera_time=bracket.start_time.isoformat(), capture_time=local.isoformat(),
+            exposures_s=bracket.exposures_s, output_stem=stem, members=members, run_id=run_id,
+            conn=conn,
+        )  # fmt: skip
+
+    def fail(reason: str, path: Any = None) -> None:
+        summary.problems.append(Problem(str(path or first), reason, bracket_id=bid))
+        summary.brackets_failed += 1
+        cat.fail_bracket(bid, reason, run_id)
+
+    from ndfield.capture.decode import DecodeError, load_frame
+
+    def decode(shot: ShotInfo) -> Any:
+        try:
+            return load_frame(shot.path, shot, color=color, raw_dtype="uint16")
+        except DecodeError as error:
+            return error
+
+    # LibRaw and libjpeg release the GIL: decode the frames of a bracket in threads
+    workers = max(1, min(len(bracket.shots), os.cpu_count() or 1, 4))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        decoded = list(pool.map(decode, bracket.shots))
+    frames, shots = [], []
+    left_out: dict[str, str] = {}
+    for shot, item in zip(bracket.shots, decoded, strict=True):
+        if isinstance(item, DecodeError):
+            summary.problems.append(Problem(str(shot.path), item.reason, bracket_id=bid))
+            left_out[_rel(shot.path, card)] = item.reason
+        else:
+            frames.append(item)
+            shots.append(shot)
+    if len(frames) < 2:
+        fail(f"bracket of {len(bracket.shots)} frames has {len(frames)} decodable; not merged")
+        return
+    shapes = {f.pixels.shape for f in frames}
+    if len(shapes) > 1:
+        fail(f"frames of different sizes {sorted(shapes)}; not merged")
+        return
+    linear = {f.linear for f in frames}
+    if len(linear) > 1:
+        fail("bracket mixes raw and 8-bit frames; not merged")
+        return
+    is_linear = linear.pop()
+    exposures = [float(s.relative_exposure or 0.0) for s in shots]
+
+    response, response_source = None, "linear raw"
+    if not is_linear:
+        try:
+            response, response_source = _response_for(
+                cat, project, bracket, frames, exposures, explicit_response, response_path,
+                run_id, summary,
+            )  # fmt: skip
+        except ValueError as error:
+            fail(f"camera response could not be recovered: {error}")
+            return
+
+    from ndfield.capture.merge import merge_bracket
+
+    try:
+        result = _merge(merge_bracket, frames, exposures, response, align)
+    except ValueError as error:
+        fail(f"merge failed: {error}")
+        return
+    scale = nominal_scale(response, is_linear)
+    radiance = np.asarray(result.radiance, dtype=np.float32) * np.float32(scale)
+    if not np.all(np.isfinite(radiance)):
+        fail("merge produced NaN or infinite values; not written")
+        return
+    overflow = np.asarray(result.overflow_mask, dtype=bool)
+    for warning in getattr(result, "warnings", []) or []:
+        summary.problems.append(
+            Problem(str(first), f"bracket {stem}: {warning}", bracket_id=bid, fatal=False)
+        )
+
+    measured = getattr(result, "exposures_measured", None)
+    meta = _meta(bracket, shots, card, local, view, scale, response_source, is_linear, color)
+    written = _write_outputs(project, stem, radiance, overflow, meta)
+    merge_info = {
+        "frames": [m[0] for m in members if m[0] in {_rel(s.path, card) for s in shots}],
+        "exposures_rel": exposures,
+        "measured_exposures_rel": [float(v) for v in measured] if measured is not None else None,
+        "response": response_source,
+        "nominal_scale": scale,
+        "overflow_pixels": int(overflow.sum()),
+        "warnings": [str(w) for w in getattr(result, "warnings", []) or []],
+        "align": align,
+        "shifts": _jsonable_shifts(getattr(result, "shifts", None)),
+    }
+    with cat.transaction() as conn:
+        cat.complete_bracket(
+            bid,
+            outputs=[(p.relative_to(project).as_posix(), kind, sha) for p, kind, sha in written],
+            merge_info=merge_info,
+            run_id=run_id,
+            conn=conn,
+            left_out=left_out,
+        )
+    summary.outputs.extend(p for p, _, _ in written)
+    summary.brackets_merged += 1
+
+
+def _jsonable_shifts(shifts: Any) -> Any:
+    if shifts is None:
+        return None
+    try:
+        return np.asarray(shifts).tolist()
+    except (TypeError, ValueError):
+        return str(shifts)
+
+
+def _merge(merge_bracket: Any, frames: list[Any], exposures: list[float], response: Any,
+           align: bool) -> Any:  # fmt: skip
+    """Merge decoded frames; raw frames are uint16 with saturated pixels at 65535."""
+    pixels = []
+    for frame in frames:
+        data = frame.pixels
+        if frame.linear and data.dtype != np.uint16 and frame.saturated is not None:
+            data = data.copy()
+            data[frame.saturated] = 1.0  # sensor saturation -> no weight in the merge
+        pixels.append(data)
+    scales = {f.value_scale for f in frames}
+    if len(scales) > 1:  # frames with different white balance: bring them to one scale
+        converted = []
+        for data, frame in zip(pixels, frames, strict=True):
+            if data.dtype == np.uint16:
+                value = data.astype(np.float32) * np.float32(frame.value_scale / 65535.0)
+                value[data.max(axis=-1) >= 65535] = 1.0
+            else:
+                value = data
+            converted.append(value)
+        pixels, scales = converted, {1.0}
+    names = [Path(f.path).name for f in frames]
+    result = merge_bracket(pixels, exposures, response=response, align=align, names=names)
+    scale = scales.pop()
+    if scale != 1.0:
+        result.radiance *= np.float32(scale)
+    return result
+
+
+def _response_for(
+    cat: Catalog,
+    project: Path,
+    bracket: Bracket,
+    frames: list[Any],
+    exposures: list[float],
+    explicit: Any,
+    explicit_path: Any,
+    run_id: int,
+    summary: IngestSummary,
+) -> tuple[Any, str]:
+    from ndfield.capture.debevec1997 import (
+        CameraResponse,
+        ResponseFormatError,
+        response_debevec1997,
+    )
+
+    if explicit is not None:
+        return explicit, f"file {explicit_path}"
+    stored = project / "responses" / f"{bracket.camera_body}.rsp"
+    rel = stored.relative_to(project).as_posix()
+    if stored.is_file():
+        try:
+            return CameraResponse.load(stored), f"stored {rel}"
+        except ResponseFormatError as error:
+            summary.problems.append(
+                Problem(str(stored), f"{error}; recovering a new one", fatal=False)
+            )
+    response = response_debevec1997(
+        [f.pixels for f in frames], exposures, camera=bracket.camera_body
+    )
+    response.provenance.setdefault("bracket_id", bracket.bracket_id)
+    response.save(stored)
+    cat.record_output(rel, "response", _sha256_file(stored), bracket_id=None, run_id=run_id)
+    # merge with the curve exactly as stored, so a later run reproduces this output
+    return CameraResponse.load(stored), f"recovered {rel} (Debevec 1997)"
+
+
+def _ascii(text: str) -> str:
+    return text.encode("ascii", "replace").decode("ascii").replace("\n", " ").replace("\t", " ")
+
+
+def _meta(
+    bracket: Bracket,
+    shots: list[ShotInfo],
+    card: Path,
+    local: datetime,
+    view: str,
+    scale: float,
+    response_source: str,
+    linear: bool,
+    color: str,
+) -> Any:
+    from ndfield.io import ImageMeta
+
+    first = shots[0]
+    camera = " ".join(p for p in (first.make, first.model) if p) or "unknown"
+    if first.body_serial:
+        camera += f" #{first.body_serial}"
+    extra = {
+        "NDFIELD_BRACKET": bracket.bracket_id,
+        "NDFIELD_CAMERA": _ascii(camera),
+        "NDFIELD_LENS": _ascii(first.lens_model or "unknown"),
+        "NDFIELD_SOURCES": _ascii(",".join(_rel(s.path, card) for s in shots)),
+        "NDFIELD_EXPOSURES": ",".join(f"{s.exposure_s:.10g}" for s in shots),
+        "NDFIELD_FNUMBER": f"{bracket.f_number:g}",
+        "NDFIELD_ISO": f"{bracket.iso:g}",
+        "NDFIELD_CAMERA_TIME": bracket.start_time.isoformat(),
+        "NDFIELD_RESPONSE": _ascii(response_source.split(" ", 1)[-1].split(" (")[0]),
+        "NDFIELD_SCALE": f"nominal K=12.5 factor {scale:.6g}",
+        "NDFIELD_INPUT": "raw-linear" if linear else "8bit",
+    }
+    # 8-bit frames: the camera's output space, taken as sRGB; raw: decoded to linear sRGB
+    return ImageMeta(primaries="srgb", view=view, capdate=local, extra=extra)
+
+
+def _write_outputs(
+    project: Path,
+    stem: str,
+    radiance: NDArray[np.float32],
+    overflow: NDArray[np.bool_],
+    meta: Any,
+) -> list[tuple[Path, str, str]]:
+    import cv2
+
+    from ndfield.io import write_bytes_atomic, write_exr, write_hdr
+
+    captures = project / "captures"
+    captures.mkdir(parents=True, exist_ok=True)
+    hdr = write_hdr(captures / f"{stem}.hdr", radiance, meta)
+    exr = write_exr(
+        captures / f"{stem}.exr", radiance, meta, planes={"overflow": overflow.astype(np.float32)}
+    )
+    ok, png = cv2.imencode(".png", overflow.astype(np.uint8) * 255)
+    if not ok:
+        raise RuntimeError("cannot encode the overflow mask as PNG")
+    mask_path = captures / f"{stem}.overflow.png"
+    write_bytes_atomic(mask_path, png.tobytes())
+    return [
+        (hdr, "hdr", _sha256_file(hdr)),
+        (exr, "exr", _sha256_file(exr)),
+        (mask_path, "overflow_png", _sha256_file(mask_path)),
+    ]

@@ -1,0 +1,107 @@
+"""``ndfield ingest CARD``: merge every bracket of a camera card into HDR captures."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "ingest",
+        help="merge the exposure brackets of a camera card into HDR captures",
+        description=(
+            "Walk a camera card (read-only), group its shots into exposure brackets, merge "
+            "each into PROJECT/captures/<local time>.hdr and .exr plus an overflow mask, "
+            "and record everything in PROJECT/catalog.sqlite.  Re-running is idempotent; "
+            "an interrupted run is completed by the next one.  Exit status 1 if any file "
+            "or bracket failed (everything valid is still ingested)."
+        ),
+    )
+    parser.add_argument("card", help="card folder (or a copy of it); only read")
+    parser.add_argument(
+        "--out", default="ndfield-project", help="project folder (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--response",
+        metavar="FILE",
+        help="camera response .rsp for JPEG/TIFF (default: the stored curve of the camera "
+        "body in PROJECT/responses/, else recovered from its first bracket)",
+    )
+    parser.add_argument(
+        "--tz", default=None, help="IANA time zone of the site, e.g. Europe/Zurich (camera "
+        "clocks have none; default: the --site file's time_zone, else UTC)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--site", metavar="FILE", default=None, help="site file (TOML) giving the time zone"
+    )
+    parser.add_argument(
+        "--clock-offset",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="seconds to add to the camera clock to get true local time [s]",
+    )
+    parser.add_argument(
+        "--f-number",
+        type=float,
+        default=None,
+        help="set-up f-number for shots whose EXIF has none (manual lens)",
+    )
+    parser.add_argument(
+        "--nominal-times",
+        action="store_true",
+        help="use shutter times as recorded (default: map nominal 1/3-stop labels such as "
+        "1/125 s to their exact 2^(k/3) s values)",
+    )
+    parser.add_argument(
+        "--max-gap",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="largest pause between frames of one bracket [s] (default 10)",
+    )
+    parser.add_argument(
+        "--view",
+        default=None,
+        help="Radiance VIEW of the captures (default: '-vta -vh 180 -vv 180')",
+    )
+    parser.add_argument(
+        "--align", action="store_true", help="align frames before merging (handheld brackets)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from ndfield.capture.brackets import DEFAULT_MAX_GAP_S
+    from ndfield.capture.ingest import DEFAULT_VIEW, IngestError, ingest
+    from ndfield.cli import CliError
+
+    tz = args.tz
+    if tz is None and args.site:
+        from ndfield.model.site import SiteError, read_site
+
+        try:
+            tz = read_site(args.site).time_zone
+        except (OSError, SiteError) as error:
+            raise CliError(f"{args.site}: {error}") from None
+    try:
+        summary = ingest(
+            args.card,
+            args.out,
+            response_path=args.response,
+            tz=tz or "UTC",
+            clock_offset_s=args.clock_offset,
+            quiet=args.quiet,
+            exact_times=not args.nominal_times,
+            f_number=args.f_number,
+            max_gap_s=DEFAULT_MAX_GAP_S if args.max_gap is None else args.max_gap,
+            view=args.view or DEFAULT_VIEW,
+            align=args.align,
+        )
+    except IngestError as error:
+        raise CliError(str(error)) from None
+    print(summary.report(), file=sys.stdout)
+    return summary.exit_code

@@ -1,0 +1,96 @@
+"""``ndfield predict``: every daylight hour of the year (or a period) from a trained model."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "predict",
+        help="predict luminance panoramas for every daylight hour of the weather year",
+        description=(
+            "Predict the luminance panorama of every daylight hour of the site's weather "
+            "file (or --from/--to) into a chunked prediction store (see docs/formats.md), "
+            "with an extrapolation flag and distance per hour."
+        ),
+    )
+    parser.add_argument("project", help="project folder")
+    parser.add_argument("--site", required=True, help="site file (TOML)")
+    parser.add_argument("--model", help="model file (default PROJECT/model.ndmodel)")
+    period = parser.add_mutually_exclusive_group()
+    period.add_argument("--year", action="store_true", help="the whole weather year (default)")
+    period.add_argument("--from", dest="start", help="first day YYYY-MM-DD")
+    parser.add_argument("--to", dest="end", help="last day YYYY-MM-DD")
+    parser.add_argument(
+        "--weather-year",
+        type=int,
+        default=None,
+        help="calendar year given to the weather records (default: the file's)",
+    )
+    parser.add_argument("--out", help="prediction folder (default PROJECT/predictions)")
+    parser.add_argument("--chunk", type=int, default=256, help="hours per chunk file")
+    parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from datetime import date
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from ndfield.cli import CliError
+    from ndfield.model.model_file import ModelFileError, TrainedModel
+    from ndfield.model.room import RoomModelError
+    from ndfield.model.site import SiteError, read_site
+    from ndfield.model.weather import WeatherFormatError
+    from ndfield.model.workflow import predict_site
+    from ndfield.progress import should_show_progress
+
+    project = Path(args.project)
+    try:
+        start = date.fromisoformat(args.start) if args.start else None
+        end = date.fromisoformat(args.end) if args.end else None
+    except ValueError as error:
+        raise CliError(f"--from/--to: {error}") from None
+    bar = tqdm(unit="h", desc="predict", disable=not should_show_progress(args.quiet))
+
+    def on_chunk(done: int, total: int) -> None:
+        bar.total = total
+        bar.update(done - bar.n)
+
+    try:
+        model = TrainedModel.load(Path(args.model) if args.model else project / "model.ndmodel")
+        site = read_site(args.site)
+        weather = site.weather(year=args.weather_year)
+        out = Path(args.out) if args.out else project / "predictions"
+        store = predict_site(
+            model,
+            site,
+            out,
+            start=start,
+            end=end,
+            weather=weather,
+            chunk_hours=args.chunk,
+            device=args.device,
+            on_chunk=on_chunk,
+        )
+    except (
+        ModelFileError,
+        SiteError,
+        RoomModelError,
+        WeatherFormatError,
+        OSError,
+        ValueError,
+    ) as error:
+        raise CliError(str(error)) from None
+    finally:
+        bar.close()
+    flagged = int(store.extrapolated.sum())
+    print(
+        f"{len(store)} hours predicted into {out}; {flagged} flagged as extrapolated "
+        f"({100 * flagged / max(len(store), 1):.0f} %)"
+    )
+    return 0

@@ -1,0 +1,144 @@
+"""``ndfield train``: learn a room's light transport from a month of calibrated captures."""
+
+from __future__ import annotations
+
+import argparse
+import re
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "train",
+        help="train the two-branch network on calibrated panoramas of a project",
+        description=(
+            "Train the two-branch dense network (Liu 2019) on a project's calibrated "
+            "panoramas (PROJECT/panoramas/index.csv, or any panorama folder with --panoramas). "
+            "Sky maps and sun patches come from the site's weather and crude room model. "
+            "An interrupted run resumes from its checkpoint."
+        ),
+    )
+    parser.add_argument("project", help="project folder")
+    parser.add_argument("--site", required=True, help="site file (TOML)")
+    parser.add_argument("--panoramas", help="panorama folder with index.csv")
+    choose = parser.add_mutually_exclusive_group()
+    choose.add_argument(
+        "--set", dest="selection", help="training hours: month:M, 9day, 12day, 4day or kmeans:N"
+    )
+    choose.add_argument("--kmeans", type=int, metavar="N", help="k-means over sun and sky, N hours")
+    parser.add_argument("--from", dest="start", help="first day YYYY-MM-DD")
+    parser.add_argument("--to", dest="end", help="last day YYYY-MM-DD")
+    parser.add_argument(
+        "--preset",
+        default="fast",
+        choices=("fast", "balanced", "paper"),
+        help="network size and schedule (speed vs accuracy)",
+    )
+    parser.add_argument("--resolution", default="128x64", help="panorama size WxH (W = 2H)")
+    parser.add_argument("--budget", help="wall-clock budget, e.g. 600s, 10m, 1h")
+    parser.add_argument("--out", help="model file (default PROJECT/model.ndmodel)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
+    parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=run)
+
+
+def parse_budget(text: str | None) -> float | None:
+    """``"90s"``, ``"10m"``, ``"1.5h"`` or plain seconds -> seconds."""
+    from ndfield.cli import CliError
+
+    if text is None:
+        return None
+    match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([smh]?)\s*", text)
+    if not match:
+        raise CliError(f"--budget {text!r}: expected e.g. 600s, 10m or 1h")
+    return float(match.group(1)) * {"": 1, "s": 1, "m": 60, "h": 3600}[match.group(2)]
+
+
+def run(args: argparse.Namespace) -> int:
+    from datetime import date
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from ndfield.cli import CliError
+    from ndfield.commands.synth_site import parse_size
+    from ndfield.model.panorama_folder import PanoramaFolderError
+    from ndfield.model.room import RoomModelError
+    from ndfield.model.selection import SelectionError
+    from ndfield.model.site import SiteError, read_site
+    from ndfield.model.weather import WeatherFormatError
+    from ndfield.model.workflow import TrainOptions, train_from_folder
+    from ndfield.progress import should_show_progress
+
+    project = Path(args.project)
+    width, _ = parse_size(args.resolution)
+    folder = Path(args.panoramas) if args.panoramas else _default_panoramas(project)
+    selection = f"kmeans:{args.kmeans}" if args.kmeans else args.selection
+    try:
+        start = date.fromisoformat(args.start) if args.start else None
+        end = date.fromisoformat(args.end) if args.end else None
+    except ValueError as error:
+        raise CliError(f"--from/--to: {error}") from None
+    checkpoint = project / "model.ckpt.pt"
+    if args.restart:
+        checkpoint.unlink(missing_ok=True)
+    options = TrainOptions(
+        width=width,
+        preset=args.preset,
+        selection=selection,
+        start=start,
+        end=end,
+        budget_s=parse_budget(args.budget),
+        seed=args.seed,
+        device=args.device,
+        checkpoint=checkpoint,
+    )
+    from ndfield.model.train import PRESETS
+
+    bar = tqdm(
+        total=PRESETS[args.preset].max_epochs,
+        unit="epoch",
+        desc="train",
+        disable=not should_show_progress(args.quiet),
+    )
+
+    def on_epoch(epoch: int, train_loss: float, val_loss: float, eta_s: float) -> None:
+        bar.update(1)
+        bar.set_postfix(loss=f"{train_loss:.4f}", val=f"{val_loss:.4f}", eta=f"{eta_s:.0f}s")
+
+    try:
+        site = read_site(args.site)
+        project.mkdir(parents=True, exist_ok=True)
+        model, log = train_from_folder(folder, site, options, on_epoch=on_epoch)
+    except (
+        SiteError,
+        RoomModelError,
+        WeatherFormatError,
+        PanoramaFolderError,
+        SelectionError,
+        OSError,
+        ValueError,
+    ) as error:
+        raise CliError(str(error)) from None
+    finally:
+        bar.close()
+    out = Path(args.out) if args.out else project / "model.ndmodel"
+    model.save(out)
+    checkpoint.unlink(missing_ok=True)
+    info = model.info
+    print(
+        f"trained on {info['training_hours']} hours (validation {info['validation_hours']}), "
+        f"{info['epochs']} epochs, best validation loss {info['best_validation_loss']:.4g} "
+        f"({log.stopped_because}); gamma {info['gamma']:.3f}, sun branch "
+        f"{'on' if info['sun_branch'] else 'off (no direct sun enters)'}, "
+        f"{info['sky_pixels']} sky pixels from the sky map"
+    )
+    print(f"model: {out}")
+    return 0
+
+
+def _default_panoramas(project):  # noqa: ANN001, ANN202 - Path in, Path out
+    """PROJECT/panoramas when it has an index, else PROJECT itself."""
+    candidate = project / "panoramas"
+    return candidate if (candidate / "index.csv").exists() else project
