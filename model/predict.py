@@ -8,6 +8,8 @@ Prediction store layout (a folder)::
                                 distance, extrapolated, chunk, offset
     PRED/chunks/lum_00000.npy   float32 luminance [cd/m²], shape (n, H, W),
                                 panorama convention of ndfield.units
+    PRED/valid.png              8-bit mask of the pixels the model predicts (255);
+                                the others (no data in the captures) are 0 in the chunks
 
 Chunks are plain ``.npy`` files (``numpy.load(..., mmap_mode="r")`` reads
 them lazily); ``ndfield export`` writes any hour as a Radiance ``.hdr`` for
@@ -25,6 +27,7 @@ from collections.abc import Callable, Iterator
 from datetime import datetime
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 from numpy.typing import NDArray
@@ -101,6 +104,10 @@ def predict_hours(
         "chunk_hours": chunk_hours,
     }
     write_bytes_atomic(root / "meta.json", json.dumps(meta, indent=2).encode())
+    ok, png = cv2.imencode(".png", model.valid.astype(np.uint8) * 255)
+    if not ok:
+        raise RuntimeError("could not encode the validity mask")
+    write_bytes_atomic(root / "valid.png", png.tobytes())
     distance, flag = model.coverage.assess(conditions, model.ranges)
     net_mask = model.network_pixels
     rows: list[dict[str, object]] = []
@@ -220,6 +227,17 @@ class PredictionStore:
     @property
     def times(self) -> list[datetime]:
         return [datetime.fromisoformat(row["time"]) for row in self.index]
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """(H, W) pixels holding predictions (all pixels for stores without a mask)."""
+        path = self.root / "valid.png"
+        if not path.exists():
+            return np.ones((self.meta["height"], self.meta["width"]), dtype=bool)
+        mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if mask is None:
+            raise ValueError(f"{path}: not a readable mask")
+        return mask > 0
 
     @property
     def extrapolated(self) -> NDArray[np.bool_]:

@@ -22,7 +22,13 @@ from ndfield.model.panorama_folder import PanoramaFolderError, PanoramaRecord, r
 from ndfield.model.site import Site
 from ndfield.model.weather import WeatherData
 
-__all__ = ["build_training_set", "downsample_equirect", "hour_irradiance"]
+__all__ = [
+    "build_training_set",
+    "downsample_equirect",
+    "downsample_valid",
+    "hour_irradiance",
+    "read_valid_mask",
+]
 
 
 def downsample_equirect(lum_cdm2: NDArray[np.floating], width: int) -> NDArray[np.float32]:
@@ -41,6 +47,25 @@ def downsample_equirect(lum_cdm2: NDArray[np.floating], width: int) -> NDArray[n
     flux = (lum_cdm2 * omega).reshape(height // factor, factor, width, factor).sum(axis=(1, 3))
     area = omega.reshape(height // factor, factor, width, factor).sum(axis=(1, 3))
     return (flux / area).astype(np.float32)
+
+
+def read_valid_mask(path) -> NDArray[np.bool_]:  # noqa: ANN001 - path-like
+    """An 8-bit PNG validity mask (non-zero = valid), read without changing the file."""
+    import cv2
+
+    mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if mask is None:
+        raise PanoramaFolderError(f"{path}: not a readable mask image")
+    return mask > 0
+
+
+def downsample_valid(valid: NDArray[np.bool_], width: int) -> NDArray[np.bool_]:
+    """A reduced pixel is valid only if every source pixel in its block is."""
+    height, source_width = valid.shape
+    factor = source_width // width
+    if factor < 1 or factor * width != source_width:
+        raise ValueError(f"cannot reduce mask width {source_width} to {width}")
+    return valid.reshape(height // factor, factor, width, factor).all(axis=(1, 3))
 
 
 def build_training_set(
@@ -62,7 +87,10 @@ def build_training_set(
     for i, record in enumerate(records):
         lum[i] = downsample_equirect(read_luminance(record.file), width)
     skymap, sunpatch = inputs(conditions)
-    mask = np.ones((height, width), dtype=bool) if valid is None else valid
+    mask = np.ones((height, width), dtype=bool) if valid is None else valid.copy()
+    for record in records:  # a pixel is trained on only where every capture holds data
+        if record.valid is not None:
+            mask &= downsample_valid(read_valid_mask(record.valid), width)
     return TrainingSet(
         conditions, lum, skymap, sunpatch, mask, equirect_solid_angle_sr(width, height)
     )
