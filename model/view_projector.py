@@ -129,7 +129,7 @@ class FisheyeViewProjector:
         if pano.shape[1:] != (self.height, self.width):
             raise ValueError(f"expected panoramas of {self.width}x{self.height}, got {pano.shape}")
         operator, circle = self._operator(yaw_deg, pitch_deg)
-        flat = torch.from_numpy(np.ascontiguousarray(pano.reshape(len(pano), -1).T))
+        flat = torch.from_numpy(np.array(pano.reshape(len(pano), -1).T, order="C"))
         views = (operator @ flat).T.numpy().reshape(len(pano), self.size_px, self.size_px)
         ok = np.broadcast_to(circle, views.shape).copy()
         if valid is not None:
