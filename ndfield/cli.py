@@ -19,7 +19,25 @@ from ndfield import __version__
 __all__ = ["main", "build_parser", "COMMAND_MODULES", "CliError"]
 
 #: Modules that each register one or more subcommands, in ``--help`` order.
-COMMAND_MODULES: tuple[str, ...] = ("ndfield.commands.info",)
+COMMAND_MODULES: tuple[str, ...] = (
+    "ndfield.commands.demo",
+    "ndfield.commands.plan",
+    "ndfield.commands.synth_card",
+    "ndfield.commands.meter",
+    "ndfield.commands.log",
+    "ndfield.commands.ingest",
+    "ndfield.commands.response",
+    "ndfield.commands.calibrate",
+    "ndfield.commands.synth_site",
+    "ndfield.commands.sky",
+    "ndfield.commands.sunpatch",
+    "ndfield.commands.train",
+    "ndfield.commands.predict",
+    "ndfield.commands.dgp",
+    "ndfield.commands.glare",
+    "ndfield.commands.report",
+    "ndfield.commands.info",
+)
 
 
 class CliError(Exception):

@@ -17,6 +17,7 @@ Each step is the command a researcher would run, called in-process.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import time
@@ -88,16 +89,25 @@ def run_demo(
     camera_zone = f"Etc/GMT{offset_h:+.0f}"  # the camera clock keeps standard time
     timings: dict[str, float] = {}
 
+    logs = root / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+
     def step(name: str, argv: list[str] | None = None, action: Callable[[], object] = None):
         say(f"[demo] {name} ...")
         began = time.perf_counter()
+        log_path = logs / f"{len(timings) + 1:02d}-{name.split(' (')[0].replace(' ', '-')}.log"
+        with open(log_path, "w") as log, contextlib.redirect_stdout(log):
+            if argv is not None:
+                print("$ ndfield " + " ".join(argv), flush=True)
+                code = main(argv)
+            else:
+                result = action()
         if argv is not None:
-            code = main(argv)
             if code != 0:
-                raise DemoError(f"step '{name}' failed: ndfield {' '.join(argv)} exited {code}")
+                raise DemoError(
+                    f"step '{name}' failed: ndfield {' '.join(argv)} exited {code} (see {log_path})"
+                )
             result = None
-        else:
-            result = action()
         timings[name] = time.perf_counter() - began
         say(f"[demo] {name} done in {timings[name]:.0f} s")
         return result
