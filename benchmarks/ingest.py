@@ -9,7 +9,7 @@ of LibRaw's decode time.
 Run from the repository root::
 
     python -m benchmarks.ingest            # 2048 px fisheye, 2 brackets of 7
-    python -m benchmarks.ingest --quick    # 256 px, 1 bracket
+    python -m benchmarks.ingest --quick    # 1024 px, 1 bracket
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from benchmarks.report import machine_line, markdown_table, median_seconds, update_section
+from benchmarks.report import machine_line, markdown_table, update_section
 
 
 def _decode_dng(paths: list[Path]) -> None:
@@ -34,6 +34,37 @@ def _decode_dng(paths: list[Path]) -> None:
                 output_color=rawpy.ColorSpace.sRGB, user_flip=0,
                 highlight_mode=rawpy.HighlightMode.Clip, adjust_maximum_thr=0.0,
             )  # fmt: skip
+
+
+def _decode_dng_threads(paths: list[Path]) -> None:
+    """The same decode, with the thread pool ``ingest`` decodes a bracket with."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    workers = max(1, min(len(paths), os.cpu_count() or 1, 4))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(lambda p: _decode_dng([p]), paths))
+
+
+def _decode_ndfield(paths: list[Path]) -> None:
+    from ndfield.capture.decode import load_frame
+
+    for path in paths:
+        load_frame(path, raw_dtype="uint16")
+
+
+def _interleaved_medians(actions: dict[str, object], repeats: int) -> dict[str, float]:
+    """Median time of each action [s], the repeats interleaved (A, B, C, A, B, C, ...)."""
+    import statistics
+    import time
+
+    times: dict[str, list[float]] = {name: [] for name in actions}
+    for _ in range(max(1, repeats)):
+        for name, action in actions.items():
+            start = time.perf_counter()
+            action()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(values) for name, values in times.items()}
 
 
 def _decode_jpeg(paths: list[Path]) -> None:
@@ -55,7 +86,7 @@ def main(argv: list[str] | None = None) -> None:
     from ndfield.capture.ingest import ingest
     from ndfield.capture.synthetic_card import write_card
 
-    size_px, brackets = (256, 1) if args.quick else (2048, 2)
+    size_px, brackets = (1024, 1) if args.quick else (2048, 2)
     rows = []
     work = Path(tempfile.mkdtemp(prefix="ndfield-bench-ingest-"))
     try:
@@ -68,8 +99,6 @@ def main(argv: list[str] | None = None) -> None:
                 ingest(card, work / "warm", quiet=True)
                 response = next((work / "warm" / "responses").glob("*.rsp"))
                 CameraResponse.load(response)
-            decode = _decode_dng if raw else _decode_jpeg
-            t_decode = median_seconds(lambda d=decode, f=files: d(f), args.repeats)
             counter = iter(range(10**6))
 
             def run_ingest(c=card, r=response, counter=counter):
@@ -78,23 +107,34 @@ def main(argv: list[str] | None = None) -> None:
                 if not summary.ok:
                     raise RuntimeError(summary.report())
 
-            t_ingest = median_seconds(run_ingest, args.repeats)
+            actions = {
+                "decode": lambda f=files, d=(_decode_dng if raw else _decode_jpeg): d(f),
+                "ingest": run_ingest,
+            }
+            if raw:
+                actions["threads"] = lambda f=files: _decode_dng_threads(f)
+                actions["ndfield"] = lambda f=files: _decode_ndfield(f)
+            t = _interleaved_medians(actions, args.repeats)
             mpix = len(files) * size_px * size_px / 1e6
             rows.append(
                 [
                     "DNG (LibRaw linear)" if raw else "JPEG (Pillow)",
                     f"{len(files)} x {size_px}x{size_px}",
-                    f"{t_decode:.3f}",
-                    f"{t_ingest:.3f}",
-                    f"{t_ingest / t_decode:.2f}",
-                    f"{mpix / t_ingest:.1f}",
+                    f"{t['decode']:.3f}",
+                    f"{t['threads']:.3f}" if raw else "",
+                    f"{t['ndfield']:.3f}" if raw else "",
+                    f"{t['ingest']:.3f}",
+                    f"{t['ingest'] / t['decode']:.2f}",
+                    f"{t['ingest'] / t['threads']:.2f}" if raw else "",
+                    f"{mpix / t['ingest']:.1f}",
                 ]
             )
     finally:
         shutil.rmtree(work, ignore_errors=True)
     table = markdown_table(
-        ["input", "frames", "decode only [s]", "whole ingest [s]", "ingest / decode",
-         "ingest [MP/s]"],
+        ["input", "frames", "decode only [s]", "decode, ingest's threads [s]",
+         "ndfield decode [s]", "whole ingest [s]", "ingest / decode",
+         "ingest / threaded decode", "ingest [MP/s]"],
         rows,
     )  # fmt: skip
     command = "python -m benchmarks.ingest" + (" --quick" if args.quick else "")
@@ -102,11 +142,17 @@ def main(argv: list[str] | None = None) -> None:
         [
             "## Ingest: whole card vs decoding alone",
             machine_line(),
-            f"Reproduce: `{command}`.  Median of {args.repeats} runs; the whole ingest "
-            "reads, hashes, parses EXIF, decodes, merges and writes .hdr, .exr, the "
-            "overflow PNG and the catalog.  JPEG ingests use a stored camera response "
-            "(recovery runs once per camera body).  Target: RAW ingest within 1.5x of "
-            "LibRaw's decode.",
+            f"Reproduce: `{command}`.  Median of {args.repeats} runs, interleaved "
+            "(decode, ingest, ... in turn, so a change in machine load hits all alike), "
+            "on the same files.  'decode only': LibRaw (rawpy) or Pillow decoding every "
+            "file one after another; 'decode, ingest's threads': the same LibRaw decode "
+            "in the thread pool ingest decodes a bracket with (up to 4 threads), the "
+            "fair floor for 'ingest / threaded decode'; 'ndfield decode': "
+            "`load_frame` as ingest calls it (16-bit, saturation mask), serially.  The "
+            "whole ingest reads, hashes, parses EXIF, decodes, merges and writes .hdr, "
+            ".exr, the overflow PNG and the catalog.  JPEG ingests use a stored camera "
+            "response (recovery runs once per camera body).  Target: RAW ingest within "
+            "1.5x of LibRaw's decode.",
             table,
         ]
     )

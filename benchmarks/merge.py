@@ -34,7 +34,7 @@ import time
 import cv2
 import numpy as np
 
-from benchmarks.report import machine_line, markdown_table, median_seconds, update_section
+from benchmarks.report import machine_line, markdown_table, update_section
 from ndfield.capture.debevec1997 import response_debevec1997
 from ndfield.capture.merge import merge_bracket, relative_exposure
 from ndfield.capture.synthetic_camera import SyntheticCamera
@@ -107,7 +107,14 @@ def opencv(frames, exposures):
 
 
 def raw_check(size_px: int, repeats: int) -> list[list[object]] | None:
-    """LibRaw decode alone vs ndfield's RAW path (decode + merge) on one DNG bracket."""
+    """LibRaw decode alone vs ndfield's RAW decode and decode + merge, on one DNG bracket.
+
+    All three read the same files from memory, serially, one frame after another;
+    the repeats are interleaved (LibRaw, decode, decode + merge, LibRaw, ...) so a
+    change in machine load hits all three alike; medians are reported.  ndfield
+    decodes as ``ingest`` does (16-bit, saturated pixels at 65535) and merges with
+    its measured exposures.
+    """
     try:
         import rawpy
 
@@ -116,6 +123,8 @@ def raw_check(size_px: int, repeats: int) -> list[list[object]] | None:
         from ndfield.capture.synthetic_card import write_card
     except ImportError:
         return None
+    import io
+    import statistics
     import tempfile
     from pathlib import Path
 
@@ -126,34 +135,40 @@ def raw_check(size_px: int, repeats: int) -> list[list[object]] | None:
         blobs = [p.read_bytes() for p in paths]
 
         def libraw_only():
-            import io
-
             for blob in blobs:
                 with rawpy.imread(io.BytesIO(blob)) as raw:
                     raw.postprocess(
                         gamma=(1, 1), no_auto_bright=True, output_bps=16, use_camera_wb=False,
                         use_auto_wb=False, user_wb=[1.0, 1.0, 1.0, 1.0], user_flip=0,
+                        output_color=rawpy.ColorSpace.sRGB,
                         highlight_mode=rawpy.HighlightMode.Clip, adjust_maximum_thr=0.0,
                     )  # fmt: skip
 
-        def ours_raw():
-            frames = []
-            for path, shot, blob in zip(paths, shots, blobs, strict=True):
-                frame = load_frame(path, shot, data=blob)
-                pixels = frame.pixels
-                if frame.saturated is not None and frame.saturated.any():
-                    pixels = pixels.copy()
-                    pixels[frame.saturated] = 1.0
-                frames.append(pixels)
-            merge_bracket(frames, [s.relative_exposure for s in shots])
+        def decode():
+            return [
+                load_frame(path, shot, data=blob, raw_dtype="uint16")
+                for path, shot, blob in zip(paths, shots, blobs, strict=True)
+            ]
 
-        t_libraw = median_seconds(libraw_only, repeats)
-        t_ours = median_seconds(ours_raw, repeats)
+        def decode_merge():
+            frames = decode()
+            merge_bracket([f.pixels for f in frames], [s.relative_exposure for s in shots])
+
+        actions = {"libraw": libraw_only, "decode": decode, "merge": decode_merge}
+        times: dict[str, list[float]] = {name: [] for name in actions}
+        for _ in range(max(1, repeats)):
+            for name, action in actions.items():
+                start = time.perf_counter()
+                action()
+                times[name].append(time.perf_counter() - start)
+        t = {name: statistics.median(values) for name, values in times.items()}
     n_mp = size_px * size_px / 1e6
     return [
-        [f"{n_mp:.2f}", len(paths), "LibRaw decode only", f"{t_libraw:.3f}", ""],
-        [f"{n_mp:.2f}", len(paths), "ndfield decode + merge", f"{t_ours:.3f}",
-         f"{t_ours / t_libraw:.2f}x"],
+        [f"{n_mp:.2f}", len(paths), "LibRaw decode only", f"{t['libraw']:.3f}", ""],
+        [f"{n_mp:.2f}", len(paths), "ndfield decode (with saturation mask)",
+         f"{t['decode']:.3f}", f"{t['decode'] / t['libraw']:.2f}x"],
+        [f"{n_mp:.2f}", len(paths), "ndfield decode + merge", f"{t['merge']:.3f}",
+         f"{t['merge'] / t['libraw']:.2f}x"],
     ]  # fmt: skip
 
 
@@ -356,9 +371,11 @@ def main(argv: list[str] | None = None) -> int:
         ]
         + (
             [
-                "RAW: one DNG bracket of the synthetic card; LibRaw (rawpy) linear decode of "
-                "every frame alone, against ndfield's whole RAW path (decode with saturation "
-                "mask by ndfield.capture.decode, then merge with measured exposures):",
+                "RAW: one DNG bracket of the synthetic card, the same files from memory, "
+                "serially; LibRaw (rawpy) linear decode of every frame alone, against "
+                "ndfield's decode (ndfield.capture.decode: 16-bit as ingest uses it, with "
+                "the saturation mask) and its decode + merge (measured exposures).  "
+                "Repeats interleaved, medians:",
                 raw_table,
             ]
             if raw_rows is not None

@@ -230,25 +230,22 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
     # A pixel is saturated if any CFA site of its 2x2 Bayer cell is at the white
     # level, or if LibRaw clipped any of its channels at 65535 (a white-balanced
     # channel clips below the sensor white level).
+    height, width = rgb16.shape[:2]
     mask = _quad_any(sat_sites)
-    if mask.shape != rgb16.shape[:2]:
-        mask = (
-            cv2.resize(
-                mask.astype(np.uint8),
-                (rgb16.shape[1], rgb16.shape[0]),
-                interpolation=cv2.INTER_NEAREST,
-            )
-            > 0
-        )
-    mask |= rgb16.max(axis=-1) >= 65535
+    if mask.shape != (height, width):
+        mask = cv2.resize(mask.view(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST) > 0
+    channel_max = cv2.max(cv2.max(rgb16[..., 0], rgb16[..., 1]), rgb16[..., 2])
+    mask |= channel_max >= 65535
     # LibRaw normalises the multipliers to their smallest, so green (multiplier 1)
     # came out scaled by 1/min(wb): min(wb) brings 1.0 back to the green white level.
     value_scale = float(min(wb))
     if raw_dtype == "uint16":
         pixels = rgb16
-        pixels[mask] = 65535
+        # saturated pixels to 65535 in every channel (OR with all ones), in place
+        np.bitwise_or(pixels, (mask.view(np.uint8) * np.uint16(65535))[..., None], out=pixels)
     else:
-        pixels = rgb16.astype(np.float32) * np.float32(value_scale / 65535.0)
+        pixels = rgb16.astype(np.float32)
+        pixels *= np.float32(value_scale / 65535.0)
         value_scale = 1.0
     return Frame(
         path=path,
@@ -265,7 +262,12 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
 def _quad_any(sites: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """True for every pixel of a 2x2 cell (at even row/column) with any True site."""
     h, w = sites.shape
-    padded = np.zeros((h + h % 2, w + w % 2), dtype=bool)
-    padded[:h, :w] = sites
-    cells = padded.reshape(padded.shape[0] // 2, 2, padded.shape[1] // 2, 2).any(axis=(1, 3))
-    return np.repeat(np.repeat(cells, 2, axis=0), 2, axis=1)[:h, :w]
+    if h % 2 or w % 2:
+        padded = np.zeros((h + h % 2, w + w % 2), dtype=bool)
+        padded[:h, :w] = sites
+        sites = padded
+    # OR of the four CFA sites of each cell, from strided views (no copies)
+    cells = (sites[0::2, 0::2] | sites[0::2, 1::2]) | (sites[1::2, 0::2] | sites[1::2, 1::2])
+    full = np.empty((cells.shape[0], 2, cells.shape[1], 2), dtype=bool)
+    full[...] = cells[:, None, :, None]
+    return full.reshape(sites.shape)[:h, :w]

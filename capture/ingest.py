@@ -250,7 +250,9 @@ def ingest(
     view : str
         Radiance ``VIEW=`` of the captures (equidistant 180° fisheye default).
     align : bool
-        Align frames (translation, AlignMTB) before merging (handheld).
+        Align frames (translation, median threshold bitmaps of exposure-neighbour pairs;
+        see :mod:`ndfield.capture.align`) before recovering the response and merging
+        (handheld brackets).
     color : {"srgb"}
         Primaries of raw decoding.  Only linear sRGB is accepted: captures
         declare their primaries, and luminance needs known ones.
@@ -588,7 +590,7 @@ def _ingest_bracket(
         try:
             response, response_source = _response_for(
                 cat, project, bracket, frames, exposures, explicit_response, response_path,
-                run_id, summary,
+                run_id, summary, align=align,
             )  # fmt: skip
         except ValueError as error:
             fail(f"camera response could not be recovered: {error}")
@@ -687,6 +689,7 @@ def _response_for(
     explicit_path: Any,
     run_id: int,
     summary: IngestSummary,
+    align: bool = False,
 ) -> tuple[Any, str]:
     from ndfield.capture.debevec1997 import (
         CameraResponse,
@@ -705,14 +708,38 @@ def _response_for(
             summary.problems.append(
                 Problem(str(stored), f"{error}; recovering a new one", fatal=False)
             )
-    response = response_debevec1997(
-        [f.pixels for f in frames], exposures, camera=bracket.camera_body
-    )
+    pixels = [f.pixels for f in frames]
+    if align:  # a handheld bracket: pair the pixels of one scene point, not of one sensor site
+        pixels = _aligned_common(pixels, exposures, [Path(f.path).name for f in frames])
+    response = response_debevec1997(pixels, exposures, camera=bracket.camera_body)
     response.provenance.setdefault("bracket_id", bracket.bracket_id)
+    if align:
+        response.provenance.setdefault("aligned", True)
     response.save(stored)
     cat.record_output(rel, "response", _sha256_file(stored), bracket_id=None, run_id=run_id)
     # merge with the curve exactly as stored, so a later run reproduces this output
     return CameraResponse.load(stored), f"recovered {rel} (Debevec 1997)"
+
+
+def _aligned_common(
+    pixels: list[NDArray], exposures: list[float], names: list[str]
+) -> list[NDArray]:
+    """Frames aligned (8-bit proxy, 2.2 gamma) and cropped to the area every frame covers."""
+    from ndfield.capture.align import align_mtb, apply_shifts
+
+    order = np.argsort(np.asarray(exposures, dtype=np.float64), kind="stable")
+    shifts = np.zeros((len(pixels), 2), dtype=np.int64)
+    shifts[order] = align_mtb(
+        [pixels[i] for i in order], exposures=[exposures[i] for i in order],
+        names=[names[i] for i in order],
+    )  # fmt: skip
+    if not np.any(shifts):
+        return pixels
+    moved, _ = apply_shifts(pixels, shifts)
+    h, w = pixels[0].shape[:2]
+    y0, y1 = int(max(shifts[:, 0].max(), 0)), h + int(min(shifts[:, 0].min(), 0))
+    x0, x1 = int(max(shifts[:, 1].max(), 0)), w + int(min(shifts[:, 1].min(), 0))
+    return [np.ascontiguousarray(m[y0:y1, x0:x1]) for m in moved]
 
 
 def _ascii(text: str) -> str:

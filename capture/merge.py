@@ -273,15 +273,17 @@ def merge_bracket(
     warnings: list[str] = []
     shifts = None
     valid = None
+    lut = response.linear_lut() if response is not None else None
     if align and len(frames) > 1:
-        shifts = align_mtb(frames, max_shift_px=max_shift_px, names=names)
+        shifts = align_mtb(
+            frames, max_shift_px=max_shift_px, names=names, exposures=nominal, lut=lut
+        )
         if np.any(shifts):
             frames, valid = apply_shifts(frames, shifts)
             pairs = zip(names, shifts, strict=True)
             moved = [f"{n} ({dy:+d}, {dx:+d})" for n, (dy, dx) in pairs if dy or dx]
             warnings.append("aligned: " + ", ".join(moved) + " px (dy, dx)")
 
-    lut = response.linear_lut() if response is not None else None
     measured = None
     used = nominal
     if measure_exposures and len(frames) > 1:

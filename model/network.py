@@ -57,16 +57,20 @@ class TwoBranchDense(nn.Module):
         layers: list[nn.Module] = []
         width_in = shape.room_inputs
         for _ in range(shape.room_depth):
-            layers += [nn.Linear(width_in, shape.room_width), nn.ReLU()]
+            layers += [nn.Linear(width_in, shape.room_width), nn.ReLU(inplace=True)]
             width_in = shape.room_width
         self.room = nn.Sequential(*layers)
         if shape.sun_width > 0:
-            self.sun: nn.Module | None = nn.Sequential(nn.Linear(1, shape.sun_width), nn.ReLU())
+            self.sun: nn.Module | None = nn.Sequential(
+                nn.Linear(1, shape.sun_width), nn.ReLU(inplace=True)
+            )
         else:
             self.sun = None
         joined = width_in + max(shape.sun_width, 0)
         self.head = nn.Sequential(
-            nn.Linear(joined, shape.head_width), nn.ReLU(), nn.Linear(shape.head_width, 1)
+            nn.Linear(joined, shape.head_width),
+            nn.ReLU(inplace=True),
+            nn.Linear(shape.head_width, 1),
         )
 
     def forward(self, room: torch.Tensor, sun: torch.Tensor | None = None) -> torch.Tensor:

@@ -40,7 +40,13 @@ from ndfield.model.synthetic_year import time_stem
 from ndfield.projections import fisheye_pixels_from_directions, panorama_to_fisheye
 from ndfield.units import radiance_from_luminance
 
-__all__ = ["GreyTarget", "CampaignFiles", "write_campaign", "grey_target_for"]
+__all__ = [
+    "GreyTarget",
+    "CampaignFiles",
+    "write_campaign",
+    "write_uniform_field_card",
+    "grey_target_for",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,3 +158,33 @@ def _scene(
         view=FISHEYE_VIEW,
         window_azimuth_deg=float(yaw_deg),
     )
+
+
+def write_uniform_field_card(
+    out_dir: str | os.PathLike[str],
+    *,
+    fisheye_px: int = 256,
+    lum_cdm2: tuple[float, ...] = (200.0, 2000.0),
+    seed: int = 0,
+) -> Path:
+    """A vignetting calibration series: brackets of a uniform luminance field (an
+    integrating sphere or a uniformly lit dome), one per luminance, shot with the same
+    camera, lens and aperture as the campaign.  Returns the card folder.
+    """
+    from datetime import datetime
+
+    from ndfield.capture.synthetic_scene import uniform_scene
+
+    scenes = [uniform_scene(fisheye_px, value) for value in lum_cdm2]
+    card = Path(out_dir)
+    if not (card / "truth" / "manifest.json").exists():
+        write_card(
+            card,
+            brackets=len(scenes),
+            start=datetime(2026, 2, 27, 10, 0),
+            every=timedelta(minutes=5),
+            scene=lambda i, _t: scenes[i],
+            size_px=fisheye_px,
+            seed=seed,
+        )
+    return card

@@ -267,17 +267,32 @@ def predict_table(
     device: torch.device | None = None,
     chunk: int = 1 << 17,
 ) -> np.ndarray:
-    """Predicted network units (N, P) for every (hour, pixel) of a table."""
+    """Predicted network units (N, P) for every (hour, pixel) of a table.
+
+    Whole hours are predicted together: the per-pixel columns are shared by every
+    hour and the per-hour columns by every pixel, so a chunk's input matrix is
+    assembled with one concatenation of broadcast views.
+    """
     device = device or next(net.parameters()).device
     t = _to_tensors(table, device)
     n_hours, n_pixels = table.skymap.shape
     out = np.empty((n_hours, n_pixels), dtype=np.float32)
-    flat = out.reshape(-1)
+    hours_per_chunk = max(1, chunk // max(n_pixels, 1))
+    pixel_cols = torch.stack([t["px"], t["py"]], dim=1)  # (P, 2)
     net.eval()
-    with torch.no_grad():
-        for start in range(0, n_hours * n_pixels, chunk):
-            index = torch.arange(start, min(start + chunk, n_hours * n_pixels), device=device)
-            h, p = index // n_pixels, index % n_pixels
-            room, sun = _batch(t, h, p)
-            flat[start : start + index.numel()] = net(room, sun).float().cpu().numpy()
+    with torch.inference_mode():
+        for start in range(0, n_hours, hours_per_chunk):
+            stop = min(start + hours_per_chunk, n_hours)
+            n = stop - start
+            room = torch.cat(
+                [
+                    pixel_cols.expand(n, n_pixels, 2),
+                    t["hour"][start:stop, None, :].expand(n, n_pixels, t["hour"].shape[1]),
+                    t["avg"].expand(n, n_pixels)[..., None],
+                    t["skymap"][start:stop, :, None],
+                ],
+                dim=2,
+            ).reshape(n * n_pixels, -1)
+            sun = t["sunpatch"][start:stop].reshape(-1, 1)
+            out[start:stop] = net(room, sun).float().cpu().numpy().reshape(n, n_pixels)
     return out

@@ -42,6 +42,8 @@ class DemoSettings:
     capture_from: date = date(DEMO_YEAR, 3, 1)
     capture_to: date = date(DEMO_YEAR, 3, 31)
     fisheye_px: int = 128
+    shot_yaws_deg: tuple[float, ...] = (0.0, 180.0)  # back-to-back, from the heading
+    panorama_px: int = 256
     resolution: str = "128x64"
     train_budget: str = "4m"
     glare_size_px: int = 128
@@ -53,19 +55,54 @@ class DemoError(RuntimeError):
     """A step of the demo failed (names the step)."""
 
 
-def _setup_toml(target, heading_deg: float) -> str:
+LENS_NAME = "Synthetic 8mm f/3.5 Circular Fisheye"  # the synthetic camera's EXIF LensModel
+
+
+def _setup_toml(target, heading_deg: float, yaws_deg: tuple[float, ...], width_px: int) -> str:
     x, y = target.centre_px
+    yaws = ", ".join(f"{yaw:g}" for yaw in yaws_deg)
     return f"""# Camera set-up of the demo campaign (see docs/setup.md)
 [lens]
 projection = "equidistant"
-fov = 180.0
+fov_deg = 180.0
 
-[camera]
-heading = {heading_deg}
+[head]
+heading_deg = {heading_deg:g}
+yaw_deg = [{yaws}]
+set_max_gap_s = 120.0
 
 [grey_card]
 circle = [{x:.3f}, {y:.3f}, {target.radius_px:.3f}]
+
+[vignetting]
+profiles = "vignetting.json"
+lens = "{LENS_NAME}"
+
+[panorama]
+width_px = {width_px}
+refine = false
 """
+
+
+def _vignetting_profile(root: Path, settings: DemoSettings, camera_zone: str) -> Path:
+    """Shoot a uniform field, ingest it, fit the lens's vignetting profile and store it."""
+    from ndfield.calibrate.vignetting import characterise_vignetting_uniform, save_profile
+    from ndfield.capture.ingest import ingest
+    from ndfield.io import read_exr
+    from ndfield.model.synthetic_captures import write_uniform_field_card
+
+    card = write_uniform_field_card(
+        root / "field" / "vignetting-card", fisheye_px=settings.fisheye_px, seed=settings.seed
+    )
+    project = root / "vignetting"
+    summary = ingest(card, project, tz=camera_zone, quiet=True, progress=False)
+    if summary.exit_code != 0:
+        raise DemoError(f"vignetting series: ingest failed:\n{summary.report()}")
+    images = [read_exr(path)[0] for path in sorted((project / "captures").glob("*.exr"))]
+    profile = characterise_vignetting_uniform(
+        images, lens=LENS_NAME, f_number=11.0, notes="demo: uniform field, 2 luminances"
+    )
+    return save_profile(root / "vignetting.json", profile)
 
 
 def run_demo(
@@ -122,11 +159,25 @@ def run_demo(
             hours,
             root / "field",
             fisheye_px=settings.fisheye_px,
+            pano_width=2 * settings.fisheye_px,
             seed=settings.seed,
+            yaws_deg=tuple(site.camera_heading_deg + yaw for yaw in settings.shot_yaws_deg),
         ),
     )
+    step(
+        "vignetting profile (uniform-field series)",
+        action=lambda: _vignetting_profile(root, settings, camera_zone),
+    )
     setup = root / "setup.toml"
-    write_bytes_atomic(setup, _setup_toml(campaign.grey_target, site.camera_heading_deg).encode())
+    write_bytes_atomic(
+        setup,
+        _setup_toml(
+            campaign.grey_target,
+            site.camera_heading_deg,
+            settings.shot_yaws_deg,
+            settings.panorama_px,
+        ).encode(),
+    )
     step(
         "ingest",
         ["ingest", str(campaign.cards), "--out", str(project), "--tz", camera_zone, "--quiet"],

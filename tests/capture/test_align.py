@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ndfield.capture.align import AlignmentError, align_mtb, apply_shifts, proxy_8bit
+from ndfield.capture.align import (
+    AlignmentError,
+    align_mtb,
+    apply_shifts,
+    measure_shifts,
+    proxy_8bit,
+)
 from tests.capture import bracket_synth as bs
 
 
@@ -67,3 +73,87 @@ def test_proxy_8bit_handles_nan_and_ranges():
     proxy = proxy_8bit(frame)
     assert proxy.dtype == np.uint8 and proxy[0, 0] == 0 and proxy[1, 1] == 255
     assert proxy[2, 2] == round(255 * 0.5 ** (1 / 2.2))
+
+
+# ------------------------------------------------------------- handheld synthetic cards
+
+
+def _handheld_bracket(tmp_path, raw, size_px, seed):
+    """Decoded frames in exposure order, their exposures, and the true alignment shifts."""
+    from ndfield.capture.decode import load_frame
+    from ndfield.capture.synthetic_card import write_card
+
+    manifest = write_card(
+        tmp_path / "card", brackets=1, handheld=True, size_px=size_px, seed=seed, raw=raw
+    )
+    bracket = manifest.brackets[0]
+    order = np.argsort(bracket.exposures_s)
+    files = [bracket.files[i] for i in order]
+    frames = [load_frame(f, raw_dtype="uint16").pixels for f in files]
+    exposures = [bracket.exposures_s[i] for i in order]
+    # the card moves the scene by (dx, dy); aligning moves it back by (-dy, -dx)
+    true = np.array([(-dy, -dx) for dx, dy in (bracket.shifts_px[i] for i in order)])
+    return frames, exposures, true, manifest
+
+
+@pytest.mark.parametrize("raw", [False, True], ids=["jpeg", "dng"])
+@pytest.mark.parametrize("size_px", [128, 256])
+@pytest.mark.parametrize("seed", [0, 2])
+def test_align_handheld_card_recovers_true_shifts(tmp_path, raw, size_px, seed):
+    frames, exposures, true, _ = _handheld_bracket(tmp_path, raw, size_px, seed)
+    assert np.abs(true).max() <= 2.0 and np.abs(true).max() > 1.0
+    shifts = align_mtb(frames, exposures=exposures)
+    assert shifts[len(frames) // 2].tolist() == [0, 0]
+    assert np.abs(shifts - np.rint(true)).max() <= 1, (shifts.tolist(), np.round(true, 2))
+    if raw:  # linear data: the sub-pixel estimate is within about half a pixel along the chain
+        fine = measure_shifts(frames, exposures=exposures)
+        assert np.abs(fine - true).max() < 0.65, np.round(fine - true, 2)
+
+
+def test_align_jpeg_card_with_camera_response(tmp_path):
+    frames, exposures, true, manifest = _handheld_bracket(tmp_path, False, 256, 1)
+    lut = np.exp(manifest.camera.inverse_log_response())
+    fine = measure_shifts(frames, exposures=exposures, lut=lut)
+    assert np.abs(fine - true).max() < 0.5, np.round(fine - true, 2)
+    assert np.abs(fine - true).mean() < 0.15
+
+
+def test_align_mostly_black_frame():
+    """A short frame whose median is black (only highlights exposed) still aligns.
+
+    Bitmaps thresholded at such a frame's own median are empty; the pair proxies
+    clip both frames to the range both expose well.
+    """
+    radiance = _scene(seed=3)
+    radiance[100:140, 100:160] *= 400.0  # a bright window
+    offsets = [(2, -3), (0, 0)]
+    exposures = [0.0005, 0.4]
+    pairs = zip(offsets, exposures, strict=True)
+    frames = [bs.expose(_crop(radiance, dy, dx), h) for (dy, dx), h in pairs]
+    assert np.median(frames[0]) <= 2  # black almost everywhere
+    assert align_mtb(frames, exposures=exposures).tolist() == [list(offsets[0]), [0, 0]]
+
+
+def test_measure_shifts_sub_pixel():
+    import cv2
+
+    from ndfield.capture.synthetic_camera import shift_image
+
+    radiance = cv2.GaussianBlur(_scene(seed=4).astype(np.float32), (0, 0), 1.5)
+    base = _crop(radiance, 0, 0, size=160)
+    frames = [shift_image(base, 0.3, -1.6) * np.float32(0.02), base * np.float32(0.08)]
+    fine = measure_shifts(frames, exposures=[0.02, 0.08], reference=1)
+    # content moved by (dx, dy) = (0.3, -1.6): aligning moves it by (dy, dx) = (1.6, -0.3)
+    np.testing.assert_allclose(fine[0], [1.6, -0.3], atol=0.05)
+    assert align_mtb(frames, exposures=[0.02, 0.08], reference=1).tolist() == [[2, 0], [0, 0]]
+
+
+def test_align_needs_no_exposures():
+    """The ratio of neighbouring frames is measured from the pixels."""
+    radiance = _scene(seed=5)
+    offsets = [(1, 2), (0, 0), (-2, 1)]
+    frames = [
+        bs.expose(_crop(radiance, dy, dx), h)
+        for (dy, dx), h in zip(offsets, [0.1, 0.4, 1.6], strict=True)
+    ]
+    assert align_mtb(frames).tolist() == [list(o) for o in offsets]

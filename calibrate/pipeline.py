@@ -1,0 +1,940 @@
+"""The calibrate stage: every capture of a project -> calibrated fisheye and panorama.
+
+:func:`calibrate_project` runs over the captures of ``PROJECT`` (the ``done`` brackets of
+the catalog written by ``ndfield ingest``, or, when the catalog has none, every
+``PROJECT/captures/*.exr`` / ``*.hdr`` with the capture time of its header) and for each
+capture, in this order:
+
+1. ND filter: multiply by the set-up's ``nd_factor`` (1 without a filter).
+2. Vignetting: divide by the stored profile of the lens at the capture's f-number
+   (:mod:`ndfield.calibrate.vignetting`).  Only a measured, stored profile is used; with
+   none configured the step is skipped and the provenance says so.
+3. Grey card: factor = meter / picture over the set-up's card region
+   (:mod:`ndfield.calibrate.grey_card`) with the luminance readings matched to the bracket
+   by time (:func:`ndfield.capture.meter_log.match_readings`, before and after within
+   60 s).  A multi-shot set is metered once: its readings (before its first shot, after
+   its last) belong to its first shot (``yaw_deg[0]``), whose view holds the grey target
+   and whose direction the illuminance meter faces; the other shots take that shot's
+   factor.  With no reading at all the nominal scale stays.
+4. Luminous overflow (Jakubiec et al. 2016, :mod:`ndfield.calibrate.overflow`): the
+   overflow mask from ingest (the ``overflow`` plane of the EXR or the ``.overflow.png``),
+   plus the pixels above the set-up's ``threshold_cdm2`` when given, gets the illuminance
+   the picture misses compared with the matched vertical-illuminance reading.  A capture
+   without a reading (or without a mask) is calibrated *without* the fix; it is named in
+   the summary's warnings and its header says why.
+5. Panorama: the set's calibrated fisheyes are stitched (:mod:`ndfield.calibrate.stitch`)
+   into a north-aligned equirectangular panorama; a single fisheye leaves the hidden half
+   invalid (``valid`` mask).
+
+Outputs (all written atomically)::
+
+    PROJECT/calibrated/<stem>.hdr, .exr    calibrated fisheye (VIEW=, provenance header;
+                                           the EXR keeps the overflow plane)
+    PROJECT/panoramas/<stem>.hdr, .exr     calibrated panorama (EXR: "valid" plane)
+    PROJECT/panoramas/<stem>.valid.png     8-bit mask, 255 = valid pixel
+    PROJECT/panoramas/index.csv            model.panorama_folder index: file, time, valid,
+                                           ev_meter_lux, grey_factor, overflow
+    PROJECT/catalog.sqlite                 table ``calibrations`` (provenance, outputs)
+
+``<stem>`` is the stem of the set's first capture.  Re-running redoes nothing whose
+inputs (capture files, set-up, profile, matched readings) are unchanged and whose outputs
+are still on disk with their recorded SHA-256; a capture that fails (unreadable file, bad
+reading, missing profile...) is named with the reason and the rest go on; the exit code
+is 1 when anything failed.
+
+Public objects: :func:`calibrate_project`, :class:`CalibrationSummary`,
+:class:`CaptureInfo`, :func:`list_captures`, :func:`lens_from_view`,
+:data:`CALIBRATIONS_TABLE`, :data:`PIPELINE_VERSION`.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import math
+import os
+import re
+import warnings
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from ndfield.calibrate.setup import CameraSetup, setup_to_dict
+from ndfield.capture.catalog import Catalog
+from ndfield.io import (
+    ExrFormatError,
+    HdrFormatError,
+    ImageMeta,
+    read_exr,
+    read_hdr,
+    write_bytes_atomic,
+    write_exr,
+    write_hdr,
+)
+
+__all__ = [
+    "calibrate_project",
+    "CalibrationSummary",
+    "CaptureInfo",
+    "list_captures",
+    "lens_from_view",
+    "CALIBRATIONS_TABLE",
+    "PIPELINE_VERSION",
+]
+
+#: Version of the calibration procedure; part of every input signature.
+PIPELINE_VERSION = "ndfield-calibrate-1"
+
+#: Table the calibrate stage keeps in ``PROJECT/catalog.sqlite``.
+CALIBRATIONS_TABLE = """
+CREATE TABLE IF NOT EXISTS calibrations (
+    panorama TEXT PRIMARY KEY,
+    captures_json TEXT NOT NULL,
+    time TEXT NOT NULL,
+    signature TEXT NOT NULL,
+    status TEXT NOT NULL,
+    reason TEXT,
+    provenance_json TEXT NOT NULL DEFAULT '{}',
+    outputs_json TEXT NOT NULL DEFAULT '{}',
+    index_json TEXT NOT NULL DEFAULT '{}',
+    run_id INTEGER,
+    updated_utc TEXT NOT NULL
+);
+"""
+
+_VIEW_TYPES = {"-vta": "equidistant", "-vth": "orthographic", "-vts": "stereographic"}
+
+
+@dataclasses.dataclass(frozen=True)
+class CaptureInfo:
+    """One merged capture to calibrate.
+
+    Attributes
+    ----------
+    stem : str
+        File stem, e.g. ``2026-03-01T08-00-00``.
+    path : Path
+        The capture (``.exr`` preferred, else ``.hdr``).
+    time : datetime
+        Capture time (first exposure), tz-aware local time.
+    end : datetime
+        End of the bracket's last exposure, tz-aware.
+    bracket_id : str or None
+        Catalog bracket, when known.
+    """
+
+    stem: str
+    path: Path
+    time: datetime
+    end: datetime
+    bracket_id: str | None = None
+
+
+@dataclasses.dataclass
+class CalibrationSummary:
+    """What a calibrate run did.
+
+    Attributes
+    ----------
+    calibrated : list of str
+        Panorama stems calibrated in this run.
+    up_to_date : list of str
+        Panorama stems whose outputs were already current (not redone).
+    failed : list of (str, str)
+        (capture or set, reason) of everything that failed.
+    warnings : list of (str, str)
+        (capture, message) of calibrations done with a step skipped or flagged.
+    outputs : list of Path
+        Files written in this run.
+    """
+
+    calibrated: list[str] = dataclasses.field(default_factory=list)
+    up_to_date: list[str] = dataclasses.field(default_factory=list)
+    failed: list[tuple[str, str]] = dataclasses.field(default_factory=list)
+    warnings: list[tuple[str, str]] = dataclasses.field(default_factory=list)
+    outputs: list[Path] = dataclasses.field(default_factory=list)
+
+    @property
+    def exit_code(self) -> int:
+        """1 if anything failed, else 0."""
+        return 1 if self.failed else 0
+
+    def report(self) -> str:
+        """Human-readable summary."""
+        lines = [
+            f"calibrated {len(self.calibrated)} panorama(s), {len(self.up_to_date)} already "
+            f"up to date, {len(self.failed)} failed"
+        ]
+        lines += [f"  warning: {name}: {message}" for name, message in self.warnings]
+        lines += [f"  FAILED: {name}: {reason}" for name, reason in self.failed]
+        return "\n".join(lines)
+
+
+class _CaptureError(Exception):
+    """A capture that cannot be calibrated (message names the problem)."""
+
+
+# --------------------------------------------------------------------------- helpers
+def _now_utc() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _ascii(text: str) -> str:
+    clean = text.encode("ascii", "replace").decode("ascii")
+    return re.sub(r"[\t\r\n]+", " ", clean)
+
+
+def lens_from_view(view: str | None) -> tuple[str, float] | None:
+    """(projection, field of view [deg]) of a Radiance fisheye ``VIEW`` string, or None.
+
+    >>> lens_from_view("-vta -vh 190 -vv 190")
+    ('equidistant', 190.0)
+    """
+    if not view:
+        return None
+    tokens = view.split()
+    projection = next((_VIEW_TYPES[t] for t in tokens if t in _VIEW_TYPES), None)
+    if projection is None:
+        return None
+    fov = 180.0
+    for key in ("-vh", "-vv"):
+        if key in tokens:
+            index = tokens.index(key)
+            try:
+                fov = float(tokens[index + 1])
+            except (IndexError, ValueError):
+                return None
+            break
+    return projection, fov
+
+
+def _parse_time(text: str | None, what: str) -> datetime:
+    if not text:
+        raise _CaptureError(f"no capture time ({what})")
+    try:
+        when = datetime.fromisoformat(text)
+    except ValueError:
+        raise _CaptureError(f"capture time {text!r} is not ISO 8601 ({what})") from None
+    if when.tzinfo is None or when.utcoffset() is None:
+        raise _CaptureError(f"capture time {text!r} has no UTC offset ({what})")
+    return when
+
+
+def _capture_file(project: Path, stem: str) -> Path | None:
+    for suffix in (".exr", ".hdr"):
+        candidate = project / "captures" / f"{stem}{suffix}"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _bracket_end(conn: Any, row: Any, start: datetime) -> datetime:
+    """End of a bracket's last exposure from the EXIF times of its frames."""
+    exposures = json.loads(row["exposures_json"] or "[]")
+    fallback = start + timedelta(seconds=float(sum(exposures)))
+    try:
+        camera_start = datetime.fromisoformat(row["camera_time"])
+    except (TypeError, ValueError):
+        return fallback
+    ends = []
+    for (exif_text,) in conn.execute(
+        "SELECT exif_json FROM sources WHERE bracket_id=?", (row["bracket_id"],)
+    ):
+        try:
+            exif = json.loads(exif_text or "{}")
+            taken = datetime.fromisoformat(exif["capture_time"])
+            ends.append((taken - camera_start).total_seconds() + float(exif.get("exposure_s", 0)))
+        except (KeyError, TypeError, ValueError):
+            continue
+    if not ends:
+        return fallback
+    return start + timedelta(seconds=max(0.0, max(ends)))
+
+
+def list_captures(
+    project: str | os.PathLike[str],
+) -> tuple[list[CaptureInfo], list[tuple[str, str]]]:
+    """The captures of a project, oldest first, and the problems finding them.
+
+    The catalog's ``done`` brackets are used when there are any; otherwise every
+    ``PROJECT/captures/*.exr`` (or ``*.hdr`` without an EXR twin) with the capture time of
+    its header (``NDFIELD_CAPTIME`` / EXR ``capdate``, with UTC offset).
+
+    Returns
+    -------
+    captures : list of CaptureInfo
+    problems : list of (str, str)
+        (file or bracket, reason) of captures that cannot be used.
+    """
+    root = Path(project)
+    captures: list[CaptureInfo] = []
+    problems: list[tuple[str, str]] = []
+    rows: list[Any] = []
+    if (root / "catalog.sqlite").is_file():
+        with Catalog(root) as cat:
+            conn = cat.connect()
+            rows = conn.execute(
+                "SELECT * FROM brackets WHERE status='done' AND output_stem IS NOT NULL "
+                "ORDER BY capture_time"
+            ).fetchall()
+            for row in rows:
+                stem = row["output_stem"]
+                path = _capture_file(root, stem)
+                if path is None:
+                    problems.append((stem, "catalog lists it but captures/ has no .exr/.hdr"))
+                    continue
+                try:
+                    start = _parse_time(row["capture_time"], "catalog")
+                except _CaptureError as error:
+                    problems.append((stem, str(error)))
+                    continue
+                end = _bracket_end(conn, row, start)
+                captures.append(CaptureInfo(stem, path, start, end, row["bracket_id"]))
+    if not rows:
+        folder = root / "captures"
+        paths = sorted(folder.glob("*.exr")) if folder.is_dir() else []
+        exr_stems = {p.stem for p in paths}
+        if folder.is_dir():
+            paths += [p for p in sorted(folder.glob("*.hdr")) if p.stem not in exr_stems]
+        for path in paths:
+            try:
+                meta = read_exr(path)[1] if path.suffix == ".exr" else read_hdr(path)[1]
+                if meta.capdate is None:
+                    raise _CaptureError("no capture time in the header")
+                if meta.capdate.tzinfo is None or meta.capdate.utcoffset() is None:
+                    raise _CaptureError("the header's capture time has no UTC offset")
+            except (OSError, HdrFormatError, ExrFormatError, _CaptureError) as error:
+                problems.append((str(path), str(error)))
+                continue
+            exposures = [
+                float(v) for v in meta.extra.get("NDFIELD_EXPOSURES", "").split(",") if v.strip()
+            ]
+            end = meta.capdate + timedelta(seconds=float(sum(exposures)))
+            captures.append(CaptureInfo(path.stem, path, meta.capdate, end))
+    captures.sort(key=lambda c: c.time)
+    return captures, problems
+
+
+def _group_sets(
+    captures: list[CaptureInfo], per_set: int, max_gap_s: float
+) -> tuple[list[list[CaptureInfo]], list[tuple[str, str]]]:
+    """Consecutive captures in sets of ``per_set`` (each within ``max_gap_s`` of the last)."""
+    if per_set == 1:
+        return [[c] for c in captures], []
+    sets, problems, run = [], [], []
+    for capture in captures:
+        if run and (capture.time - run[-1].end).total_seconds() > max_gap_s:
+            problems.append(_incomplete(run, per_set))
+            run = []
+        run.append(capture)
+        if len(run) == per_set:
+            sets.append(run)
+            run = []
+    if run:
+        problems.append(_incomplete(run, per_set))
+    return sets, problems
+
+
+def _incomplete(run: list[CaptureInfo], per_set: int) -> tuple[str, str]:
+    names = ", ".join(c.stem for c in run)
+    return (
+        names,
+        f"incomplete set: {len(run)} of the {per_set} shots of the head (yaw_deg in the "
+        f"set-up) were taken within set_max_gap_s of each other; not stitched",
+    )
+
+
+# --------------------------------------------------------------------------- one capture
+@dataclasses.dataclass
+class _Calibrated:
+    capture: CaptureInfo
+    image: NDArray[np.float32]
+    overflow: NDArray[np.bool_] | None
+    meta: ImageMeta
+    projection: str
+    fov_deg: float
+    centre_px: tuple[float, float] | None
+    radius_px: float | None
+    provenance: dict[str, Any]
+    grey_factor: float | None
+    warnings: list[str]
+
+
+def _read_capture(info: CaptureInfo) -> tuple[NDArray[np.float32], ImageMeta, NDArray | None]:
+    try:
+        if info.path.suffix == ".exr":
+            rgb, meta, planes = read_exr(info.path)
+            plane = planes.get("overflow")
+            overflow = None if plane is None else plane > 0.5
+        else:
+            rgb, meta = read_hdr(info.path)
+            overflow = None
+    except (OSError, HdrFormatError, ExrFormatError) as error:
+        raise _CaptureError(f"cannot read {info.path}: {error}") from None
+    if overflow is None:
+        png = info.path.with_name(f"{info.stem}.overflow.png")
+        if png.is_file():
+            mask = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
+            if mask is None or mask.shape != rgb.shape[:2]:
+                raise _CaptureError(f"{png}: unreadable or not the size of the capture")
+            overflow = mask > 0
+    if not np.all(np.isfinite(rgb)):
+        raise _CaptureError(f"{info.path}: holds NaN or infinite pixels")
+    return rgb, meta, overflow
+
+
+def _lens_of(setup: CameraSetup, meta: ImageMeta) -> tuple[str, float, str]:
+    """The set-up's [lens] when given, else the capture's VIEW, else the default."""
+    from_view = lens_from_view(meta.view)
+    if setup.lens_given or from_view is None:
+        return setup.projection, setup.fov_deg, "set-up file" if setup.lens_given else "default"
+    return from_view[0], from_view[1], f"capture VIEW {meta.view!r}"
+
+
+def _calibrate_capture(
+    info: CaptureInfo,
+    setup: CameraSetup,
+    readings: Any,
+) -> _Calibrated:
+    from ndfield.calibrate.grey_card import GreyCardWarning, apply_grey_card, grey_card_factor
+    from ndfield.calibrate.vignetting import correct_vignetting, load_profile
+    from ndfield.projections import detect_image_circle
+
+    image, meta, overflow = _read_capture(info)
+    notes: list[str] = []
+    prov: dict[str, Any] = {"capture": info.path.name, "time": info.time.isoformat()}
+    projection, fov, lens_source = _lens_of(setup, meta)
+    prov["lens"] = f"{projection} {fov:g} deg ({lens_source})"
+    centre: tuple[float, float] | None = None
+    radius: float | None = None
+    if setup.circle == "auto":
+        try:
+            centre, radius = detect_image_circle(image)
+        except ValueError as error:
+            raise _CaptureError(f"image circle not found: {error}") from None
+        prov["circle"] = f"detected centre ({centre[0]:.1f}, {centre[1]:.1f}) r {radius:.1f} px"
+    elif isinstance(setup.circle, tuple):
+        centre, radius = setup.circle
+        prov["circle"] = f"set-up centre ({centre[0]:g}, {centre[1]:g}) r {radius:g} px"
+    else:
+        prov["circle"] = "inscribed"
+
+    # 1. ND filter
+    if setup.nd_factor != 1.0:
+        image = (image * np.float32(setup.nd_factor)).astype(np.float32)
+    prov["nd_factor"] = setup.nd_factor
+
+    # 2. vignetting (stored profiles only)
+    if setup.vignetting_profiles is None:
+        prov["vignetting"] = "not corrected: no vignetting profile configured in the set-up"
+        notes.append("vignetting not corrected (no stored profile configured)")
+    else:
+        f_number = setup.vignetting_f_number
+        if f_number is None:
+            try:
+                f_number = float(meta.extra.get("NDFIELD_FNUMBER", "nan"))
+            except ValueError:
+                f_number = math.nan
+        if not (f_number and math.isfinite(f_number) and f_number > 0):
+            raise _CaptureError(
+                "the capture header has no f-number (NDFIELD_FNUMBER) to pick the vignetting "
+                "profile; set [vignetting] f_number in the set-up"
+            )
+        try:
+            profile = load_profile(setup.vignetting_profiles, setup.vignetting_lens or "", f_number)
+        except (KeyError, ValueError, OSError) as error:
+            message = error.args[0] if isinstance(error, KeyError) else str(error)
+            raise _CaptureError(f"vignetting: {message}") from None
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            image = correct_vignetting(
+                image, profile, projection, fov, centre_px=centre, radius_px=radius
+            )
+        notes += [str(w.message) for w in caught]
+        coeffs = ",".join(f"{c:.6g}" for c in profile.coefficients)
+        prov["vignetting"] = (
+            f"profile {profile.key!r} from {setup.vignetting_profiles.name} "
+            f"(V coefficients {coeffs}, to {profile.theta_max_deg:g} deg)"
+        )
+
+    # 3. grey card
+    grey_factor = None
+    if readings is not None and readings.unstable:
+        changes = [
+            f"{name} {100 * value:+.0f} %"
+            for name, value in (("Ev", readings.ev_change), ("grey card", readings.grey_change))
+            if value is not None
+        ]
+        notes.append(
+            "the light changed during the bracket (before -> after readings: "
+            f"{', '.join(changes) or 'rose from 0'})"
+        )
+    if setup.grey_card is None:
+        prov["grey_card"] = "not scaled: no grey-card region in the set-up"
+    elif readings is None or readings.grey_cdm2 is None:
+        prov["grey_card"] = "not scaled: no luminance reading matched to the bracket"
+        notes.append("grey card not scaled: no luminance reading matched to the bracket")
+    else:
+        before = readings.grey_before_cdm2
+        after = readings.grey_after_cdm2
+        first, second = (before, after) if before is not None else (after, None)
+        valid = None if overflow is None else ~overflow
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", GreyCardWarning)
+            try:
+                result = grey_card_factor(image, setup.grey_card, first, second, valid=valid)
+            except ValueError as error:
+                raise _CaptureError(f"grey card: {error}") from None
+        notes += [str(w.message) for w in caught if issubclass(w.category, GreyCardWarning)]
+        image = apply_grey_card(image, result)
+        grey_factor = result.factor
+        readings_text = " / ".join(f"{v:g}" for v in result.readings_cdm2)
+        prov["grey_card"] = (
+            f"factor {result.factor:.6g} = meter {result.meter_cdm2:.6g} / picture "
+            f"{result.image_cdm2:.6g} cd/m2 over {result.n_pixels} px "
+            f"(readings {readings_text} cd/m2)"
+        )
+    prov["grey_factor"] = grey_factor
+    prov["reading_ids"] = list(readings.reading_ids) if readings is not None else []
+    return _Calibrated(
+        info, image, overflow, meta, projection, fov, centre, radius, prov, grey_factor, notes
+    )
+
+
+def _overflow_step(cal: _Calibrated, setup: CameraSetup, readings: Any) -> None:
+    """Step 4, after the grey-card factor of every shot of the set is known."""
+    from ndfield.calibrate.illuminance import luminance_map
+    from ndfield.calibrate.overflow import correct_overflow_jakubiec2016
+
+    mask = cal.overflow
+    if setup.overflow_threshold_cdm2 is not None:
+        above = luminance_map(cal.image) >= setup.overflow_threshold_cdm2
+        mask = above if mask is None else (mask | above)
+    ev = None if readings is None else readings.ev_lux
+    try:
+        result = correct_overflow_jakubiec2016(
+            cal.image,
+            mask,
+            ev,
+            cal.projection,  # type: ignore[arg-type]
+            cal.fov_deg,
+            centre_px=cal.centre_px,
+            radius_px=cal.radius_px,
+        )
+    except ValueError as error:
+        raise _CaptureError(f"overflow fix: {error}") from None
+    cal.image = result.image
+    cal.provenance["overflow"] = f"{result.status}: {result.reason}"
+    cal.provenance["overflow_status"] = result.status
+    cal.provenance["ev_meter_lux"] = result.ev_meter_lux
+    cal.provenance["ev_image_lux"] = result.ev_image_lux
+    cal.provenance["ev_corrected_lux"] = result.ev_corrected_lux
+    if result.status in ("no_reading", "no_mask", "capped"):
+        cal.warnings.append(f"overflow fix {result.status}: {result.reason}")
+
+
+# --------------------------------------------------------------------------- one set
+def _header_extra(prov: dict[str, Any]) -> dict[str, str]:
+    keys = {
+        "lens": "NDFIELD_CAL_LENS",
+        "circle": "NDFIELD_CAL_CIRCLE",
+        "nd_factor": "NDFIELD_ND_FACTOR",
+        "vignetting": "NDFIELD_VIGNETTING",
+        "grey_card": "NDFIELD_GREY_CARD",
+        "grey_factor": "NDFIELD_GREY_FACTOR",
+        "overflow": "NDFIELD_OVERFLOW",
+        "ev_meter_lux": "NDFIELD_EV_METER_LUX",
+        "ev_image_lux": "NDFIELD_EV_IMAGE_LUX",
+        "ev_corrected_lux": "NDFIELD_EV_CORRECTED_LUX",
+        "reading_ids": "NDFIELD_READING_IDS",
+    }
+    out = {"NDFIELD_CALIBRATION": PIPELINE_VERSION}
+    for key, header in keys.items():
+        value = prov.get(key)
+        if value is None or value == []:
+            continue
+        if isinstance(value, list):
+            value = ",".join(str(v) for v in value)
+        elif isinstance(value, float):
+            value = f"{value:.8g}"
+        out[header] = _ascii(str(value))
+    return out
+
+
+def _write_fisheye(project: Path, cal: _Calibrated) -> list[Path]:
+    from ndfield.projections import radiance_view
+
+    extra = {**cal.meta.extra, **_header_extra(cal.provenance)}
+    extra["NDFIELD_SOURCE_CAPTURE"] = _ascii(cal.capture.path.name)
+    view = radiance_view(cal.projection, cal.fov_deg) or cal.meta.view  # type: ignore[arg-type]
+    extra["NDFIELD_PROJECTION"] = cal.projection
+    extra["NDFIELD_FOV_DEG"] = f"{cal.fov_deg:g}"
+    meta = ImageMeta(primaries=cal.meta.primaries, view=view, capdate=cal.capture.time, extra=extra)
+    folder = project / "calibrated"
+    planes = {} if cal.overflow is None else {"overflow": cal.overflow.astype(np.float32)}
+    return [
+        write_hdr(folder / f"{cal.capture.stem}.hdr", cal.image, meta),
+        write_exr(folder / f"{cal.capture.stem}.exr", cal.image, meta, planes=planes),
+    ]
+
+
+def _signature(
+    shots: list[CaptureInfo], setup: CameraSetup, readings: list[Any], width: int
+) -> str:
+    digest = hashlib.sha256(PIPELINE_VERSION.encode())
+    digest.update(json.dumps(setup_to_dict(setup), sort_keys=True, default=str).encode())
+    digest.update(str(width).encode())
+    if setup.vignetting_profiles is not None and setup.vignetting_profiles.is_file():
+        digest.update(setup.vignetting_profiles.read_bytes())
+    for shot, match in zip(shots, readings, strict=True):
+        digest.update(shot.path.name.encode())
+        digest.update(_sha256(shot.path).encode())
+        png = shot.path.with_name(f"{shot.stem}.overflow.png")
+        if shot.path.suffix != ".exr" and png.is_file():
+            digest.update(_sha256(png).encode())
+        values = None
+        if match is not None:
+            values = [
+                match.ev_before_lux,
+                match.ev_after_lux,
+                match.grey_before_cdm2,
+                match.grey_after_cdm2,
+                sorted(match.reading_ids),
+            ]
+        digest.update(json.dumps(values).encode())
+    return digest.hexdigest()
+
+
+def _up_to_date(project: Path, row: Any, signature: str) -> bool:
+    if row is None or row["status"] != "done" or row["signature"] != signature:
+        return False
+    outputs = json.loads(row["outputs_json"] or "{}")
+    if not outputs:
+        return False
+    for rel, sha in outputs.items():
+        path = project / rel
+        if not path.is_file() or _sha256(path) != sha:
+            return False
+    return True
+
+
+def _process_set(
+    project: Path,
+    shots: list[CaptureInfo],
+    setup: CameraSetup,
+    readings: list[Any],
+    width_px: int | None,
+    supersample: int | None,
+) -> tuple[list[Path], dict[str, Any], dict[str, str], list[tuple[str, str]]]:
+    from ndfield.calibrate.stitch import auto_panorama_width, stitch_fisheyes
+
+    cals = []
+    for shot, match in zip(shots, readings, strict=True):
+        try:
+            cals.append(_calibrate_capture(shot, setup, match))
+        except _CaptureError as error:
+            raise _CaptureError(f"{shot.path.name}: {error}") from None
+    scaled = [c.grey_factor for c in cals if c.grey_factor is not None]
+    if scaled and len(scaled) < len(cals):
+        mean_factor = float(np.mean(scaled))
+        for cal in cals:
+            if cal.grey_factor is None:
+                cal.image = (cal.image * np.float32(mean_factor)).astype(np.float32)
+                cal.grey_factor = mean_factor
+                cal.provenance["grey_card"] = (
+                    f"factor {mean_factor:.6g}: mean of the other shots of the set "
+                    "(no reading of its own)"
+                )
+                cal.provenance["grey_factor"] = mean_factor
+                cal.warnings = [w for w in cal.warnings if not w.startswith("grey card not")]
+                cal.warnings.append(
+                    f"grey card: no reading of its own; scaled by the set's mean factor "
+                    f"{mean_factor:.4g}"
+                )
+    for cal, match in zip(cals, readings, strict=True):
+        try:
+            _overflow_step(cal, setup, match)
+        except _CaptureError as error:
+            raise _CaptureError(f"{cal.capture.path.name}: {error}") from None
+    lenses = {(c.projection, c.fov_deg) for c in cals}
+    if len(lenses) > 1:
+        raise _CaptureError(f"the shots of one set have different lenses {sorted(lenses)}")
+    projection, fov = lenses.pop()
+    first = cals[0]
+    width = width_px or setup.width_px
+    if not width:
+        width = auto_panorama_width(first.image.shape[:2], fov, first.radius_px)
+    result = stitch_fisheyes(
+        [c.image for c in cals],
+        list(setup.yaw_deg),
+        width,
+        projection,  # type: ignore[arg-type]
+        fov,
+        heading_deg=setup.heading_deg,
+        pitch_deg=setup.pitch_deg,
+        centre_px=[c.centre_px for c in cals],
+        radius_px=[c.radius_px for c in cals],
+        refine=setup.refine,
+        dof=setup.refine_dof,
+        max_refine_deg=setup.max_refine_deg,
+        feather_deg=setup.feather_deg,
+        supersample=supersample,
+    )
+    written: list[Path] = []
+    for cal in cals:
+        written += _write_fisheye(project, cal)
+    stem = first.capture.stem
+    extra = {"NDFIELD_PROJECTION": "equirect", "NDFIELD_CALIBRATION": PIPELINE_VERSION}
+    extra["NDFIELD_CAPTURES"] = _ascii(",".join(c.capture.path.name for c in cals))
+    extra["NDFIELD_HEADING_DEG"] = f"{setup.heading_deg:g}"
+    extra["NDFIELD_SHOT_YAWS_DEG"] = ",".join(f"{y:.4f}" for y in result.yaw_deg)
+    extra["NDFIELD_SHOT_PITCHES_DEG"] = ",".join(f"{p:.4f}" for p in result.pitch_deg)
+    extra["NDFIELD_STITCH"] = _ascii(
+        "; ".join(result.notes) or ("refined" if result.refined else "nominal rotations")
+    )
+    for k, cal in enumerate(cals):
+        for key, value in _header_extra(cal.provenance).items():
+            if key != "NDFIELD_CALIBRATION":
+                extra[key if len(cals) == 1 else f"{key}_{k}"] = value
+    meta = ImageMeta(primaries=first.meta.primaries, capdate=first.capture.time, extra=extra)
+    pano_dir = project / "panoramas"
+    written.append(write_hdr(pano_dir / f"{stem}.hdr", result.pano, meta))
+    written.append(
+        write_exr(
+            pano_dir / f"{stem}.exr",
+            result.pano,
+            meta,
+            planes={"valid": result.valid.astype(np.float32)},
+        )
+    )
+    ok, png = cv2.imencode(".png", result.valid.astype(np.uint8) * 255)
+    if not ok:
+        raise _CaptureError("cannot encode the validity mask as PNG")
+    mask_path = pano_dir / f"{stem}.valid.png"
+    write_bytes_atomic(mask_path, png.tobytes())
+    written.append(mask_path)
+    provenance = {
+        "setup": setup_to_dict(setup),
+        "shots": [c.provenance for c in cals],
+        "stitch": {
+            "yaw_deg": result.yaw_deg,
+            "pitch_deg": result.pitch_deg,
+            "roll_deg": result.roll_deg,
+            "nominal_yaw_deg": result.nominal_yaw_deg,
+            "corrections_deg": result.corrections_deg,
+            "inliers": result.inliers,
+            "notes": result.notes,
+            "width_px": width,
+        },
+    }
+    statuses = {c.provenance.get("overflow_status", "") for c in cals}
+    index = {
+        "file": f"{stem}.hdr",
+        "time": first.capture.time.isoformat(),
+        "valid": mask_path.name,
+        "ev_meter_lux": _join_values(c.provenance.get("ev_meter_lux") for c in cals),
+        "grey_factor": _join_values(c.grey_factor for c in cals),
+        "overflow": "/".join(sorted(s for s in statuses if s)),
+    }
+    shot_warnings = [(c.capture.stem, w) for c in cals for w in c.warnings]
+    return written, provenance, index, shot_warnings
+
+
+def _join_values(values: Any) -> str:
+    return ";".join("" if v is None else f"{v:.6g}" for v in values)
+
+
+# --------------------------------------------------------------------------- the project
+def calibrate_project(
+    project: str | os.PathLike[str],
+    setup: CameraSetup | str | os.PathLike[str] | None = None,
+    *,
+    width_px: int | None = None,
+    supersample: int | None = None,
+    max_gap_s: float = 60.0,
+    quiet: bool = False,
+) -> CalibrationSummary:
+    """Calibrate every capture of a project and write its panoramas.
+
+    Parameters
+    ----------
+    project : path-like
+        Project folder written by ``ndfield ingest`` (or holding ``captures/*.exr``).
+    setup : CameraSetup or path-like, optional
+        The camera set-up (or its TOML file); default: a single equidistant fisheye
+        described by each capture's ``VIEW`` header, heading 0 (north), no grey card, no
+        vignetting profile.
+    width_px : int, optional
+        Panorama width [px]; overrides the set-up's ``width_px`` (default 1024; 0 there
+        matches the fisheye's resolution).
+    supersample : int, optional
+        Sub-samples per panorama pixel side for the warp (default automatic).
+    max_gap_s : float
+        Longest time between a meter reading and its bracket [s].
+    quiet : bool
+        No progress bar.
+
+    Returns
+    -------
+    CalibrationSummary
+
+    Raises
+    ------
+    FileNotFoundError
+        The project folder does not exist.
+    ndfield.calibrate.setup.SetupError
+        The set-up file is invalid.
+    """
+    from ndfield.calibrate.setup import read_setup
+    from ndfield.capture.meter_log import load_readings, match_readings
+    from ndfield.model.panorama_folder import write_index
+    from ndfield.progress import progress
+
+    root = Path(project)
+    if not root.is_dir():
+        raise FileNotFoundError(f"project folder {root} does not exist")
+    if setup is None:
+        setup = CameraSetup()
+    elif not isinstance(setup, CameraSetup):
+        setup = read_setup(setup)
+    summary = CalibrationSummary()
+    captures, problems = list_captures(root)
+    summary.failed += problems
+    sets, set_problems = _group_sets(captures, setup.shots_per_set, setup.set_max_gap_s)
+    summary.failed += set_problems
+    readings = load_readings(root) if captures else []
+    # The meters are read once per set, before its first shot and after its last: the
+    # readings belong to the set's first shot (yaw_deg[0]), whose view holds the grey
+    # target and whose direction the illuminance meter faces.  The other shots take its
+    # grey-card factor and have no vertical-illuminance reading of their own.
+    windows = [(shots[0].time, shots[-1].end) for shots in sets]
+    set_matched = match_readings(readings, windows, max_gap_s=max_gap_s)
+    unmatched = match_readings([], [(c.time, c.end) for c in captures], max_gap_s=max_gap_s)
+    by_stem = {c.stem: m for c, m in zip(captures, unmatched, strict=True)}
+    for shots, match in zip(sets, set_matched, strict=True):
+        by_stem[shots[0].stem] = match
+
+    with Catalog(root) as cat:
+        cat.ensure_table(CALIBRATIONS_TABLE)
+        conn = cat.connect()
+        run_id = cat.start_run(
+            "calibrate",
+            None,
+            {"setup": str(setup.source) if setup.source else None, "width_px": width_px},
+        )
+        for shots in progress(sets, total=len(sets), desc="calibrate", unit="set", quiet=quiet):
+            stem = shots[0].stem
+            rel_pano = f"panoramas/{stem}.hdr"
+            shot_readings = [by_stem[s.stem] for s in shots]
+            try:
+                signature = _signature(shots, setup, shot_readings, width_px or 0)
+            except OSError as error:
+                summary.failed.append((stem, f"cannot read the capture: {error}"))
+                continue
+            row = conn.execute(
+                "SELECT * FROM calibrations WHERE panorama=?", (rel_pano,)
+            ).fetchone()
+            if _up_to_date(root, row, signature):
+                summary.up_to_date.append(stem)
+                continue
+            try:
+                written, provenance, index, shot_warnings = _process_set(
+                    root, shots, setup, shot_readings, width_px, supersample
+                )
+            except (_CaptureError, ValueError) as error:
+                reason = str(error)
+                summary.failed.append((stem, reason))
+                with cat.transaction() as tx:
+                    _record(tx, rel_pano, shots, signature, "failed", reason, {}, {}, {}, run_id)
+                continue
+            outputs = {p.relative_to(root).as_posix(): _sha256(p) for p in written}
+            with cat.transaction() as tx:
+                _record(
+                    tx, rel_pano, shots, signature, "done", None, provenance, outputs, index, run_id
+                )
+            summary.calibrated.append(stem)
+            summary.outputs += written
+            summary.warnings += shot_warnings
+        rows = conn.execute(
+            "SELECT index_json FROM calibrations WHERE status='done' ORDER BY time"
+        ).fetchall()
+        index_rows = [json.loads(r["index_json"]) for r in rows]
+        index_rows = [r for r in index_rows if (root / "panoramas" / r["file"]).is_file()]
+        if index_rows and _index_changed(root / "panoramas" / "index.csv", index_rows):
+            summary.outputs.append(write_index(root / "panoramas", index_rows))
+        cat.finish_run(
+            run_id,
+            "failed" if summary.failed else "done",
+            {
+                "calibrated": summary.calibrated,
+                "up_to_date": len(summary.up_to_date),
+                "failed": summary.failed,
+            },
+        )
+    return summary
+
+
+def _index_changed(path: Path, rows: list[dict[str, str]]) -> bool:
+    """Whether ``index.csv`` would change (it is rewritten only then)."""
+    fields = ["file", "time"] + sorted({k for row in rows for k in row} - {"file", "time"})
+    buffer = io.StringIO(newline="")
+    writer = csv.DictWriter(buffer, fieldnames=fields)
+    writer.writeheader()
+    writer.writerows(rows)
+    try:
+        with open(path, newline="") as handle:
+            return handle.read() != buffer.getvalue()
+    except OSError:
+        return True
+
+
+def _record(
+    tx: Any,
+    rel_pano: str,
+    shots: list[CaptureInfo],
+    signature: str,
+    status: str,
+    reason: str | None,
+    provenance: dict[str, Any],
+    outputs: dict[str, str],
+    index: dict[str, str],
+    run_id: int,
+) -> None:
+    tx.execute(
+        """INSERT INTO calibrations(panorama, captures_json, time, signature, status, reason,
+               provenance_json, outputs_json, index_json, run_id, updated_utc)
+           VALUES (?,?,?,?,?,?,?,?,?,?,?)
+           ON CONFLICT(panorama) DO UPDATE SET captures_json=excluded.captures_json,
+               time=excluded.time, signature=excluded.signature, status=excluded.status,
+               reason=excluded.reason, provenance_json=excluded.provenance_json,
+               outputs_json=excluded.outputs_json, index_json=excluded.index_json,
+               run_id=excluded.run_id, updated_utc=excluded.updated_utc""",
+        (
+            rel_pano,
+            json.dumps([s.path.name for s in shots]),
+            shots[0].time.isoformat(),
+            signature,
+            status,
+            reason,
+            json.dumps(provenance, default=str, sort_keys=True),
+            json.dumps(outputs, sort_keys=True),
+            json.dumps(index, sort_keys=True),
+            run_id,
+            _now_utc(),
+        ),
+    )
