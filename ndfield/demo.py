@@ -239,12 +239,15 @@ def _evaluate(project: Path, site, weather, settings: DemoSettings) -> dict[str,
     valid = store.valid
     errors = log10_errors(pred, truth, equirect_solid_angle_sr(width, width // 2), valid)
     summary: dict[str, object] = {"hours_compared": len(positions), **errors}
-    if valid.all():
-        dgp_true = dgp_panoramas(truth, size_px=settings.glare_size_px).dgp
-        dgp_pred = dgp_panoramas(pred, size_px=settings.glare_size_px).dgp
-        residual = float(((dgp_pred - dgp_true) ** 2).sum())
-        total = float(((dgp_true - dgp_true.mean()) ** 2).sum())
-        summary.update(
-            {"dgp_r2": 1 - residual / max(total, 1e-30), "dgp_mse": residual / dgp_true.size}
-        )
+    dgp_true = dgp_panoramas(truth, size_px=settings.glare_size_px, valid=valid).dgp
+    dgp_pred = dgp_panoramas(pred, size_px=settings.glare_size_px, valid=valid).dgp
+    residual = float(((dgp_pred - dgp_true) ** 2).sum())
+    total = float(((dgp_true - dgp_true.mean()) ** 2).sum())
+    summary.update(
+        {
+            "dgp_r2": 1 - residual / max(total, 1e-30),
+            "dgp_mse": residual / dgp_true.size,
+            "dgp_views_compared": int(dgp_true.size),
+        }
+    )
     return summary

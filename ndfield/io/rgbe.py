@@ -58,18 +58,32 @@ def float_to_rgbe(rgb: NDArray[np.floating]) -> NDArray[np.uint8]:
     >>> float_to_rgbe(np.array([[1.0, 0.5, 0.25]])).tolist()
     [[128, 64, 32, 129]]
     """
-    rgb64 = np.asarray(rgb, dtype=np.float64)
-    if not np.all(np.isfinite(rgb64)):
+    pixels = np.asarray(rgb)
+    if pixels.dtype != np.float32:
+        # float64 input keeps float64 so values beyond float32's range are refused, not inf
+        pixels = pixels.astype(np.float64 if pixels.dtype == np.float64 else np.float32)
+    if pixels.shape[-1] != 3:
+        raise ValueError(f"expected a last axis of 3 (R, G, B), got shape {pixels.shape}")
+    red, green, blue = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    # per-channel maxima: a reduction over a length-3 last axis is slow in numpy
+    peak = np.maximum(np.maximum(red, green), blue)
+    low = np.minimum(np.minimum(red, green), blue)
+    if not np.isfinite(peak).all() or np.isnan(low).any():
         raise ValueError("RGBE cannot store NaN or infinite values")
-    if np.any(rgb64 < 0):
+    if (low < 0).any():
         raise ValueError("RGBE cannot store negative values")
-    peak = rgb64.max(axis=-1)
+    if pixels.dtype == np.float64 and peak.size and peak.max() > np.finfo(np.float32).max:
+        raise ValueError("value too large for RGBE")
+    peak = peak.astype(np.float32, copy=False)
     mantissa, exponent = np.frexp(peak)
     visible = peak > 1e-32
     scale = np.zeros_like(peak)
-    scale[visible] = mantissa[visible] * 256.0 / peak[visible]
-    out = np.zeros(rgb64.shape[:-1] + (4,), dtype=np.uint8)
-    out[..., :3] = np.minimum(np.floor(rgb64 * scale[..., None]), 255).astype(np.uint8)
+    np.divide(mantissa * np.float32(256.0), peak, out=scale, where=visible)
+    out = np.empty(pixels.shape[:-1] + (4,), dtype=np.uint8)
+    for channel in range(3):
+        value = pixels[..., channel] * scale
+        np.minimum(value, 255.0, out=value)
+        out[..., channel] = value.astype(np.uint8)  # truncation, as Radiance's setcolr
     out[..., 3] = np.where(visible, np.clip(exponent + 128, 0, 255), 0).astype(np.uint8)
     return out
 
@@ -271,8 +285,11 @@ def _encode_scanlines(rgbe: NDArray[np.uint8]) -> bytes:
 def _encode_plane(plane: NDArray[np.uint8]) -> bytes:
     """Run-length encode one byte plane of a scanline (Radiance's ``fwritecolrs``)."""
     size = plane.size
-    starts = np.flatnonzero(np.r_[True, plane[1:] != plane[:-1]])
-    lengths = np.diff(np.r_[starts, size])
+    change = np.empty(size, dtype=bool)
+    change[0] = True
+    np.not_equal(plane[1:], plane[:-1], out=change[1:])
+    starts = np.flatnonzero(change)
+    lengths = np.diff(starts, append=size)
     out = bytearray()
     literal_from = 0
     is_run = lengths >= _MINRUN
@@ -290,10 +307,22 @@ def _encode_plane(plane: NDArray[np.uint8]) -> bytes:
 
 
 def _append_literals(out: bytearray, values: NDArray[np.uint8]) -> None:
-    for begin in range(0, values.size, 128):
-        piece = values[begin : begin + 128]
-        out.append(piece.size)
-        out += piece.tobytes()
+    """Literal codes: a count byte (1-128) before each piece of up to 128 bytes."""
+    size = values.size
+    if size == 0:
+        return
+    if size <= 128:
+        out.append(size)
+        out += values.tobytes()
+        return
+    pieces = -(-size // 128)
+    block = np.empty(size + pieces, dtype=np.uint8)
+    heads = np.arange(pieces) * 129
+    block[heads] = np.minimum(128, size - np.arange(pieces) * 128)
+    body = np.ones(size + pieces, dtype=bool)
+    body[heads] = False
+    block[body] = values
+    out += block.tobytes()
 
 
 def _decode_scanlines(data: bytes, offset: int, height: int, width: int) -> NDArray[np.uint8]:
