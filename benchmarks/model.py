@@ -26,14 +26,18 @@ import argparse
 import dataclasses
 import multiprocessing as mp
 import resource
+import tempfile
 import time
 from datetime import date
+from pathlib import Path
 
 import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, update_section
 
 SITE_YEAR = 2026
+#: Rendered truth years are kept here between configurations (not part of the results).
+CACHE_DIR = str(Path(tempfile.gettempdir()) / "ndfield-bench-model")
 
 
 @dataclasses.dataclass
@@ -47,7 +51,7 @@ class Config:
     sky_from_map: bool = True
 
 
-def _truth_and_inputs(width: int):
+def _truth_and_inputs(width: int, cache_dir: str | None = None):
     from ndfield.model.hours import site_daylight_hours
     from ndfield.model.inputs import ModelInputs
     from ndfield.model.site import read_site
@@ -59,11 +63,18 @@ def _truth_and_inputs(width: int):
     hours = site_daylight_hours(
         site, weather, start=date(SITE_YEAR, 1, 1), end=date(SITE_YEAR, 12, 31)
     )
-    renderer = RoomRenderer(site.room(), site.camera_position_m, width=width, supersample=3)
-    truth = np.empty((len(hours), width // 2, width), dtype=np.float32)
-    for start in range(0, len(hours), 256):
-        part = np.arange(start, min(start + 256, len(hours)))
-        truth[part] = renderer.render(hours.sky.select(part)).lum_cdm2
+    cached = None if cache_dir is None else Path(cache_dir) / f"truth_{SITE_YEAR}_{width}.npy"
+    if cached is not None and cached.exists():
+        truth = np.load(cached)
+    else:
+        renderer = RoomRenderer(site.room(), site.camera_position_m, width=width, supersample=3)
+        truth = np.empty((len(hours), width // 2, width), dtype=np.float32)
+        for start in range(0, len(hours), 256):
+            part = np.arange(start, min(start + 256, len(hours)))
+            truth[part] = renderer.render(hours.sky.select(part)).lum_cdm2
+        if cached is not None:
+            cached.parent.mkdir(parents=True, exist_ok=True)
+            np.save(cached, truth)
     inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
     return site, hours, truth, inputs
 
@@ -82,7 +93,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     from ndfield.model.workflow import TrainOptions, train_model
 
     began = time.perf_counter()
-    site, hours, truth, inputs = _truth_and_inputs(config.width)
+    site, hours, truth, inputs = _truth_and_inputs(config.width, CACHE_DIR)
     render_s = time.perf_counter() - began
     conditions = inputs.annotate(hours.conditions) if config.window_features else hours.conditions
     train_idx = select_hours(conditions, config.selection, seed=0)
@@ -129,7 +140,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
             "test_hours": len(test_idx),
             "epochs": len(log.val_loss),
             "stopped": log.stopped_because,
-            "render_s": render_s,
+            "truth_s": render_s,
             "train_s": train_s,
             "predict_year_s": predict_s,
             "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
@@ -155,23 +166,36 @@ def _run(config: Config) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="one small configuration")
+    parser.add_argument("--budget", type=float, default=300.0, help="training budget [s]")
+    parser.add_argument("--only", nargs="*", help="run configurations whose name has these")
     args = parser.parse_args()
     if args.quick:
         configs = [Config("fast, 64x32, March", width=64, budget_s=120)]
     else:
+        budget = args.budget
         configs = [
-            Config("fast 128x64 March", budget_s=600),
-            Config("balanced 128x64 March", preset="balanced", budget_s=1200),
-            Config("fast 64x32 March", width=64, budget_s=600),
-            Config("fast 256x128 March", width=256, budget_s=900),
-            Config("fast 128x64 March, no window features", window_features=False),
-            Config("fast 128x64 March, sky pixels by the network", sky_from_map=False),
-            Config("fast 128x64 June", selection="month:6"),
-            Config("fast 128x64 December", selection="month:12"),
-            Config("fast 128x64 9-day set", selection="9day"),
-            Config("fast 128x64 k-means 200", selection="kmeans:200"),
+            Config("fast 128x64 March", budget_s=budget),
+            Config("fast 64x32 March", width=64, budget_s=budget),
+            Config("fast 256x128 March", width=256, budget_s=budget),
+            Config("balanced 128x64 March", preset="balanced", budget_s=2 * budget),
+            Config("fast 128x64 March, no window features", window_features=False, budget_s=budget),
+            Config(
+                "fast 128x64 March, sky pixels by the network", sky_from_map=False, budget_s=budget
+            ),
+            Config("fast 128x64 December", selection="month:12", budget_s=budget),
+            Config("fast 128x64 9-day set", selection="9day", budget_s=budget),
+            Config("fast 128x64 k-means 200", selection="kmeans:200", budget_s=budget),
+            Config("fast 128x64 June", selection="month:6", budget_s=budget),
         ]
-    results = [_run(config) for config in configs]
+        if args.only:
+            configs = [c for c in configs if any(key in c.name for key in args.only)]
+    results = []
+    for config in configs:
+        results.append(_run(config))
+        _write_section(results, args.quick)
+
+
+def _write_section(results: list[dict], quick: bool) -> None:
     rows = [
         [
             r["name"],
@@ -208,7 +232,7 @@ def main() -> None:
     )
     text = f"""## Model: one month of captures -> the rest of the year (`benchmarks/model.py`)
 
-Reproduce: `python -m benchmarks.model` ({"`--quick`" if args.quick else "full table"}).
+Reproduce: `python -m benchmarks.model` ({"`--quick`" if quick else "full table"}).
 {machine_line()}
 
 Synthetic site: the embedded demo office (`ndfield/data/demo_site.toml`), every

@@ -37,7 +37,8 @@ from ndfield.model.hours import SiteHours
 from ndfield.model.room import RoomModel
 from ndfield.model.synthetic_site import RoomRenderer
 from ndfield.model.synthetic_year import time_stem
-from ndfield.projections import fisheye_pixels_from_directions, panorama_to_fisheye
+from ndfield.model.view_projector import FisheyeViewProjector
+from ndfield.projections import fisheye_pixels_from_directions
 from ndfield.units import radiance_from_luminance
 
 __all__ = [
@@ -94,6 +95,7 @@ def write_campaign(
     cards.mkdir(parents=True, exist_ok=True)
     yaws = tuple(yaws_deg) if yaws_deg else (heading_deg,)
     renderer = RoomRenderer(room, camera_m, width=pano_width, supersample=2)
+    projector = FisheyeViewProjector(pano_width, fisheye_px)
     target = grey_target_for(fisheye_px)
     rng = np.random.default_rng(seed)
     rows: list[dict[str, str]] = []
@@ -102,7 +104,7 @@ def write_campaign(
         panoramas = renderer.render(hours.sky.select(index)).lum_cdm2
         for k, hour in enumerate(index):
             time = hours.conditions.times[hour]
-            scenes = [_scene(panoramas[k], yaw, fisheye_px, hours, hour) for yaw in yaws]
+            scenes = [_scene(panoramas[k], yaw, projector, hours, hour) for yaw in yaws]
             card = cards / time_stem(time)
             clock = time.replace(tzinfo=None)  # the camera clock: standard time, no zone
             if not (card / "truth" / "manifest.json").exists():
@@ -143,9 +145,13 @@ def write_campaign(
 
 
 def _scene(
-    pano_cdm2: np.ndarray, yaw_deg: float, size_px: int, hours: SiteHours, hour: int
+    pano_cdm2: np.ndarray,
+    yaw_deg: float,
+    projector: FisheyeViewProjector,
+    hours: SiteHours,
+    hour: int,
 ) -> SyntheticScene:
-    fisheye, valid = panorama_to_fisheye(pano_cdm2, yaw_deg, 0.0, size_px)
+    fisheye, valid = projector.project(pano_cdm2, yaw_deg)
     radiance = radiance_from_luminance(np.maximum(fisheye, 0.0)) * valid[..., None]
     return SyntheticScene(
         radiance=radiance.astype(np.float32),

@@ -43,7 +43,7 @@ class DemoSettings:
     capture_to: date = date(DEMO_YEAR, 3, 31)
     fisheye_px: int = 128
     shot_yaws_deg: tuple[float, ...] = (0.0, 180.0)  # back-to-back, from the heading
-    panorama_px: int = 256
+    panorama_px: int = 128
     resolution: str = "128x64"
     train_budget: str = "4m"
     glare_size_px: int = 128
