@@ -38,7 +38,12 @@ from ndfield.units import PRIMARIES_CHROMATICITIES
 
 __all__ = ["read_hdr", "write_hdr", "float_to_rgbe", "rgbe_to_float", "HdrFormatError"]
 
-_MINRUN = 4  # shortest run worth a run code, as in Radiance's color.c
+_MINRUN = 4  # shortest run a decoder must accept as a run code (Radiance's color.c)
+#: Shortest run the writer codes as a run: a 4-7 byte run inside a literal span saves at
+#: most 5 bytes but splits the span (one more count byte); coding only runs of 8 or more
+#: keeps the files within a few per cent of Radiance's own and writes noisy HDR planes
+#: several times faster.
+_RUN_WORTH_CODING = 8
 _CAPDATE_FORMAT = "%Y:%m:%d %H:%M:%S"
 _KEY_PATTERN = re.compile(r"^[A-Z][A-Z0-9_]*$")
 
@@ -292,7 +297,7 @@ def _encode_plane(plane: NDArray[np.uint8]) -> bytes:
     lengths = np.diff(starts, append=size)
     out = bytearray()
     literal_from = 0
-    is_run = lengths >= _MINRUN
+    is_run = lengths >= _RUN_WORTH_CODING
     for start, length in zip(starts[is_run].tolist(), lengths[is_run].tolist(), strict=True):
         _append_literals(out, plane[literal_from:start])
         value = int(plane[start])
