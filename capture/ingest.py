@@ -793,10 +793,17 @@ def _write_outputs(
 
     captures = project / "captures"
     captures.mkdir(parents=True, exist_ok=True)
-    hdr = write_hdr(captures / f"{stem}.hdr", radiance, meta)
-    exr = write_exr(
-        captures / f"{stem}.exr", radiance, meta, planes={"overflow": overflow.astype(np.float32)}
-    )
+    # OpenEXR compresses in C++ without the GIL: write it while the RGBE encoder runs
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        exr_job = pool.submit(
+            write_exr,
+            captures / f"{stem}.exr",
+            radiance,
+            meta,
+            planes={"overflow": overflow.astype(np.float32)},
+        )
+        hdr = write_hdr(captures / f"{stem}.hdr", radiance, meta)
+        exr = exr_job.result()
     ok, png = cv2.imencode(".png", overflow.astype(np.uint8) * 255)
     if not ok:
         raise RuntimeError("cannot encode the overflow mask as PNG")
