@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import parse_panorama_size
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -43,19 +45,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
-def _parse_size(text: str) -> tuple[int, int]:
-    from ndfield.cli import CliError
-
-    try:
-        width_text, height_text = text.lower().split("x")
-        width, height = int(width_text), int(height_text)
-    except ValueError:
-        raise CliError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 128x64") from None
-    if height < 1 or width != 2 * height:
-        raise CliError(f"--size {text!r}: an equirectangular map needs width = 2 x height")
-    return width, height
-
-
 def run(args: argparse.Namespace) -> int:
     import datetime as dt
 
@@ -72,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.weather import WeatherFormatError
     from ndfield.units import radiance_from_luminance
 
-    width, height = _parse_size(args.size)
+    width, height = parse_panorama_size(args.size)
     try:
         site = read_site(args.site)
     except SiteError as error:

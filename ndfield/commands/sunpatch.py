@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import parse_panorama_size
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -41,19 +43,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--out", required=True, help="output picture (.hdr or .exr)")
     parser.set_defaults(handler=run)
-
-
-def _parse_size(text: str) -> tuple[int, int]:
-    from ndfield.cli import CliError
-
-    try:
-        width_text, height_text = text.lower().split("x")
-        width, height = int(width_text), int(height_text)
-    except ValueError:
-        raise CliError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 128x64") from None
-    if height < 1 or width != 2 * height:
-        raise CliError(f"--size {text!r}: an equirectangular map needs width = 2 x height")
-    return width, height
 
 
 def _direct_normal_lux(args: argparse.Namespace, site, time, sun) -> tuple[float, str]:
@@ -109,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.sunpatch import SunPatchRenderer
     from ndfield.units import radiance_from_luminance
 
-    width, height = _parse_size(args.size)
+    width, height = parse_panorama_size(args.size)
     if args.supersample < 1:
         raise CliError(f"--supersample must be >= 1, got {args.supersample}")
     try:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import parse_panorama_size
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -27,19 +29,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
-def parse_size(text: str) -> tuple[int, int]:
-    """``"128x64"`` -> (128, 64), checking the 2:1 panorama shape."""
-    from ndfield.cli import CliError
-
-    try:
-        width, height = (int(part) for part in text.lower().split("x"))
-    except ValueError:
-        raise CliError(f"--size {text!r}: expected WxH, e.g. 128x64") from None
-    if width != 2 * height or height < 2:
-        raise CliError(f"--size {text!r}: a panorama needs width = 2 x height")
-    return width, height
-
-
 def run(args: argparse.Namespace) -> int:
     from datetime import date
 
@@ -53,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.weather import WeatherFormatError
     from ndfield.progress import should_show_progress
 
-    width, _ = parse_size(args.size)
+    width, _ = parse_panorama_size(args.size)
     try:
         start = date.fromisoformat(args.start) if args.start else date(args.year, 1, 1)
         end = date.fromisoformat(args.end) if args.end else date(args.year, 12, 31)

@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ndfield.cli import CliError
-    from ndfield.commands.synth_site import parse_size
+    from ndfield.commands.common import parse_panorama_size
     from ndfield.model.panorama_folder import PanoramaFolderError
     from ndfield.model.room import RoomModelError
     from ndfield.model.selection import SelectionError
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.progress import should_show_progress
 
     project = Path(args.project)
-    width, _ = parse_size(args.resolution)
+    width, _ = parse_panorama_size(args.resolution)
     folder = Path(args.panoramas) if args.panoramas else _default_panoramas(project)
     selection = f"kmeans:{args.kmeans}" if args.kmeans else args.selection
     try:
