@@ -18,7 +18,9 @@ by exact block means.
 
 from __future__ import annotations
 
+import contextlib
 import warnings
+from collections.abc import Iterator
 
 import numpy as np
 import torch
@@ -27,6 +29,17 @@ from numpy.typing import ArrayLike, NDArray
 from ndfield.projections import camera_basis, equirect_pixels_from_directions
 
 __all__ = ["FisheyeViewProjector"]
+
+
+@contextlib.contextmanager
+def _one_thread() -> Iterator[None]:
+    """Run torch on one thread inside the block, restoring the previous setting."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 class FisheyeViewProjector:
@@ -130,7 +143,8 @@ class FisheyeViewProjector:
             raise ValueError(f"expected panoramas of {self.width}x{self.height}, got {pano.shape}")
         operator, circle = self._operator(yaw_deg, pitch_deg)
         flat = torch.from_numpy(np.array(pano.reshape(len(pano), -1).T, order="C"))
-        views = (operator @ flat).T.numpy().reshape(len(pano), self.size_px, self.size_px)
+        with _one_thread():  # torch's sparse product is several times slower on 2 threads
+            views = (operator @ flat).T.numpy().reshape(len(pano), self.size_px, self.size_px)
         ok = np.broadcast_to(circle, views.shape).copy()
         if valid is not None:
             bad = (~np.broadcast_to(np.asarray(valid, bool), pano.shape)).astype(np.float32)
