@@ -56,6 +56,7 @@ class TrainOptions:
     start: date | None = None
     end: date | None = None
     budget_s: float | None = None
+    max_epochs: int | None = None
     seed: int = 0
     sky_from_map: bool = True
     window_features: bool = True

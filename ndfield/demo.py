@@ -46,6 +46,7 @@ class DemoSettings:
     panorama_px: int = 128
     resolution: str = "128x64"
     train_budget: str = "4m"
+    train_epochs: int | None = None
     glare_size_px: int = 128
     evaluate_every: int = 10
     seed: int = 0
@@ -198,6 +199,7 @@ def run_demo(
             "--quiet",
             "--seed",
             str(settings.seed),
+            *(["--epochs", str(settings.train_epochs)] if settings.train_epochs else []),
         ],
     )
     step(

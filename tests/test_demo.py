@@ -15,7 +15,8 @@ def test_demo_runs_every_stage_and_scores_against_truth(tmp_path):
         fisheye_px=64,
         panorama_px=64,
         resolution="32x16",
-        train_budget="15s",
+        train_budget="10m",
+        train_epochs=6,
         glare_size_px=64,
         evaluate_every=60,
     )

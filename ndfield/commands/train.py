@@ -35,6 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--resolution", default="128x64", help="panorama size WxH (W = 2H)")
     parser.add_argument("--budget", help="wall-clock budget, e.g. 600s, 10m, 1h")
+    parser.add_argument("--epochs", type=int, help="at most this many epochs (default: preset)")
     parser.add_argument("--out", help="model file (default PROJECT/model.ndmodel)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
