@@ -241,6 +241,8 @@ selection named, scored on **every other daylight hour**. Errors are
 solid-angle-weighted on log10 luminance (values below 1 cd/m² taken as 1); DGP is
 evalglare's algorithm on 10 horizontal 128 px views per hour, every 8th test hour.
 "predict year" includes computing the sky maps and sun patches of all daylight hours.
+"peak RSS" is the benchmark process's, which holds the true year and every prediction
+in memory at once (`ndfield predict` streams one chunk of hours at a time).
 Training stops at the preset's epochs, early stopping, or the time budget.
 
 {table}
