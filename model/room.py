@@ -389,7 +389,8 @@ def room_to_radiance(room: RoomModel) -> str:
 
     Walls, ceiling, floor and boxes are ``plastic`` (grey, no specularity, so
     purely Lambertian), the ground is a large ``plastic`` polygon at
-    ``z = -floor_height`` (200 m around the room), open windows (transmittance
+    ``z = -floor_height`` (200 m around the room; 1 mm lower for a ground-floor
+    room, so it is never coplanar with the floor), open windows (transmittance
     1) are holes, glazed ones ``trans`` polygons with full specular
     transmission (``trans`` grey, spec 0, rough 0, trans 1, tspec 1: a pure
     specular transmitter of the window's transmittance at every angle, which
@@ -460,7 +461,9 @@ def room_to_radiance(room: RoomModel) -> str:
         "ceiling",
         np.array([[0, 0, h], [w, 0, h], [w, d, h], [0, d, h]], dtype=np.float64),
     )
-    g, zg = 200.0, -room.floor_height_m
+    # 1 mm below the floor's plane for a ground-floor room, so that the floor, not the
+    # ground, is what rays from inside hit (coplanar polygons would alias)
+    g, zg = 200.0, -room.floor_height_m - (1e-3 if room.floor_height_m < 1e-3 else 0.0)
     polygon(
         material("refl", room.ground_reflectance),
         "ground",
