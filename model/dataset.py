@@ -144,6 +144,27 @@ class TrainingSet:
         if not self.valid.any():
             raise ValueError("no valid pixels to train on")
 
+    def feature_table(
+        self,
+        hours: NDArray[np.int64],
+        pixel_mask: NDArray[np.bool_],
+        avg_cdm2: NDArray[np.float32],
+        transform: LuminanceTransform,
+        ranges: FeatureRanges,
+    ) -> FeatureTable:
+        """Features and targets of the given hours over ``pixel_mask``, in network units."""
+        return build_feature_table(
+            pixel_mask,
+            self.conditions.subset(hours),
+            self.skymap_cdm2[hours],
+            self.sunpatch_cdm2[hours],
+            avg_cdm2,
+            self.solid_angle_sr,
+            transform,
+            ranges,
+            self.lum_cdm2[hours],
+        )
+
     def average_cdm2(self, hours: NDArray[np.int64] | None = None) -> NDArray[np.float32]:
         """Per-pixel mean luminance [cd/m²] over the given (training) hours only."""
         chosen = self.lum_cdm2 if hours is None else self.lum_cdm2[hours]

@@ -27,7 +27,6 @@ from ndfield.model.coverage import TrainingCoverage
 from ndfield.model.dataset import (
     HourConditions,
     TrainingSet,
-    build_feature_table,
     split_hours,
 )
 from ndfield.model.hours import site_daylight_hours
@@ -142,18 +141,8 @@ def train_model(
             direct_sun_reaches_room(inputs.room, hours.altitude_deg, hours.azimuth_deg).any()
         )
 
-    def table(index: np.ndarray):
-        return build_feature_table(
-            net_pixels,
-            data.conditions.subset(index),
-            data.skymap_cdm2[index],
-            data.sunpatch_cdm2[index],
-            avg,
-            data.solid_angle_sr,
-            transform,
-            ranges,
-            data.lum_cdm2[index],
-        )
+    def table(index):
+        return data.feature_table(index, net_pixels, avg, transform, ranges)
 
     net, log = train_network(
         table(train_idx),

@@ -24,17 +24,7 @@ def trained():
     avg = data.average_cdm2(train)
 
     def table(index):
-        return build_feature_table(
-            data.valid,
-            data.conditions.subset(index),
-            data.skymap_cdm2[index],
-            data.sunpatch_cdm2[index],
-            avg,
-            data.solid_angle_sr,
-            transform,
-            ranges,
-            data.lum_cdm2[index],
-        )
+        return data.feature_table(index, data.valid, avg, transform, ranges)
 
     net, _ = train_network(
         table(train), table(val), Preset(NetworkShape(16, 1, 8, 16), 2, 4096, 1024, 512, 10, 5)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ndfield.model.dataset import TrainingSet, build_feature_table, split_hours
+from ndfield.model.dataset import TrainingSet, split_hours
 from ndfield.model.network import NetworkShape
 from ndfield.model.preprocess import FeatureRanges, LuminanceTransform
 from ndfield.model.train import Preset, predict_table, train_network
@@ -20,17 +20,7 @@ def _tables(data: TrainingSet, transform: LuminanceTransform):
     ranges = FeatureRanges()
 
     def table(index):
-        return build_feature_table(
-            data.valid,
-            data.conditions.subset(index),
-            data.skymap_cdm2[index],
-            data.sunpatch_cdm2[index],
-            avg,
-            data.solid_angle_sr,
-            transform,
-            ranges,
-            data.lum_cdm2[index],
-        )
+        return data.feature_table(index, data.valid, avg, transform, ranges)
 
     return table(train), table(val), avg, val
 
