@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import multiprocessing as mp
 import resource
 import tempfile
@@ -189,10 +190,14 @@ def main() -> None:
         ]
         if args.only:
             configs = [c for c in configs if any(key in c.name for key in args.only)]
-    results = []
+    # results of earlier runs (other configurations) are kept, so --only adds rows
+    store = Path(CACHE_DIR) / ("results-quick.json" if args.quick else "results.json")
+    saved = json.loads(store.read_text()) if store.exists() else {}
     for config in configs:
-        results.append(_run(config))
-        _write_section(results, args.quick)
+        saved[config.name] = _run(config)
+        store.parent.mkdir(parents=True, exist_ok=True)
+        store.write_text(json.dumps(saved, indent=1))
+        _write_section(list(saved.values()), args.quick)
 
 
 def _write_section(results: list[dict], quick: bool) -> None:
