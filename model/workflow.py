@@ -144,10 +144,13 @@ def train_model(
     def table(index):
         return data.feature_table(index, net_pixels, avg, transform, ranges)
 
+    preset = PRESETS[options.preset]
+    if options.max_epochs is not None:
+        preset = dataclasses.replace(preset, max_epochs=max(1, options.max_epochs))
     net, log = train_network(
         table(train_idx),
         table(val_idx),
-        PRESETS[options.preset],
+        preset,
         use_sun_branch=use_sun,
         budget_s=options.budget_s,
         seed=options.seed,

@@ -91,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
         start=start,
         end=end,
         budget_s=parse_budget(args.budget),
+        max_epochs=args.epochs,
         seed=args.seed,
         device=args.device,
         checkpoint=checkpoint,
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.train import PRESETS
 
     bar = tqdm(
-        total=PRESETS[args.preset].max_epochs,
+        total=args.epochs or PRESETS[args.preset].max_epochs,
         unit="epoch",
         desc="train",
         disable=not should_show_progress(args.quiet),

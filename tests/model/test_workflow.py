@@ -27,8 +27,8 @@ def test_train_and_predict_commands_beat_the_mean(tmp_path):
                 str(DEMO_SITE),
                 "--resolution",
                 "32x16",
-                "--budget",
-                "40s",
+                "--epochs",
+                "12",
                 "--quiet",
             ]
         )
@@ -36,6 +36,7 @@ def test_train_and_predict_commands_beat_the_mean(tmp_path):
     )
     model = TrainedModel.load(project / "model.ndmodel")
     assert model.info["sun_branch"] and model.info["window_features"]
+    assert model.info["epochs"] == 12
     truth_dir = tmp_path / "truth"
     assert (
         main(["synth-site", str(truth_dir), "--from", "2026-03-20", "--to", "2026-03-21", *base])
