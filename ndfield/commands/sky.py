@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import parse_panorama_size
+from ndfield.commands.common import hour_irradiance, parse_panorama_size
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,8 +48,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import datetime as dt
 
-    import numpy as np
-
     from ndfield.cli import CliError
     from ndfield.io import ImageMeta, write_image
     from ndfield.model.site import SiteError, read_site
@@ -58,7 +56,6 @@ def run(args: argparse.Namespace) -> int:
         sky_parameters_perez1993,
         sun_disc_perez1993,
     )
-    from ndfield.model.weather import WeatherFormatError
     from ndfield.units import radiance_from_luminance
 
     width, height = parse_panorama_size(args.size)
@@ -70,26 +67,7 @@ def run(args: argparse.Namespace) -> int:
         time = site.localize(dt.datetime.fromisoformat(args.time))
     except ValueError:
         raise CliError(f"--time {args.time!r}: not an ISO 8601 time") from None
-    if (args.dni is None) != (args.dhi is None):
-        raise CliError("give both --dni and --dhi, or neither (to use the weather file)")
-    source = "command line"
-    if args.dni is None:
-        try:
-            weather = site.weather()
-            index = weather.record_index(time)
-        except (SiteError, WeatherFormatError, ValueError, OSError) as error:
-            raise CliError(str(error)) from None
-        dni, dhi = float(weather.dni_wm2[index]), float(weather.dhi_wm2[index])
-        if not (np.isfinite(dni) and np.isfinite(dhi)):
-            raise CliError(
-                f"{weather.meta.path}: record {weather.times[index].isoformat()} has missing "
-                "DNI or DHI; give --dni and --dhi"
-            )
-        source = f"{weather.meta.path.name} record {weather.times[index].isoformat()}"
-    else:
-        dni, dhi = args.dni, args.dhi
-    if dni < 0 or dhi < 0:
-        raise CliError(f"DNI and DHI must be >= 0 W/m2, got {dni} and {dhi}")
+    dni, dhi, source = hour_irradiance(args, site, time)
 
     sun = site.sun_position([time])
     params = sky_parameters_perez1993(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import parse_panorama_size
+from ndfield.commands.common import hour_irradiance, parse_panorama_size
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -50,9 +50,7 @@ def _direct_normal_lux(args: argparse.Namespace, site, time, sun) -> tuple[float
     import numpy as np
 
     from ndfield.cli import CliError
-    from ndfield.model.site import SiteError
     from ndfield.model.sky_perez1993 import sky_parameters_perez1993, sun_disc_perez1993
-    from ndfield.model.weather import WeatherFormatError
 
     if args.edn is not None:
         if args.dni is not None or args.dhi is not None:
@@ -60,26 +58,7 @@ def _direct_normal_lux(args: argparse.Namespace, site, time, sun) -> tuple[float
         if not (np.isfinite(args.edn) and args.edn >= 0):
             raise CliError(f"--edn must be >= 0 lux, got {args.edn}")
         return float(args.edn), "command line (--edn)"
-    if (args.dni is None) != (args.dhi is None):
-        raise CliError("give both --dni and --dhi, or neither (to use the weather file)")
-    source = "command line"
-    if args.dni is None:
-        try:
-            weather = site.weather()
-            index = weather.record_index(time)
-        except (SiteError, WeatherFormatError, ValueError, OSError) as error:
-            raise CliError(str(error)) from None
-        dni, dhi = float(weather.dni_wm2[index]), float(weather.dhi_wm2[index])
-        if not (np.isfinite(dni) and np.isfinite(dhi)):
-            raise CliError(
-                f"{weather.meta.path}: record {weather.times[index].isoformat()} has missing "
-                "DNI or DHI; give --dni and --dhi or --edn"
-            )
-        source = f"{weather.meta.path.name} record {weather.times[index].isoformat()}"
-    else:
-        dni, dhi = args.dni, args.dhi
-    if not (dni >= 0 and dhi >= 0):
-        raise CliError(f"DNI and DHI must be >= 0 W/m2, got {dni} and {dhi}")
+    dni, dhi, source = hour_irradiance(args, site, time, "give --dni and --dhi or --edn")
     params = sky_parameters_perez1993(
         [dni], [dhi], sun.altitude_deg, sun.azimuth_deg, sun.day_of_year
     )
