@@ -39,6 +39,8 @@ from benchmarks.report import machine_line, markdown_table, update_section
 SITE_YEAR = 2026
 #: Rendered truth years are kept here between configurations (not part of the results).
 CACHE_DIR = str(Path(tempfile.gettempdir()) / "ndfield-bench-model")
+#: Bumped when the synthetic site's physics changes (cached truths are then re-rendered).
+TRUTH_VERSION = "disc-splat"
 
 
 @dataclasses.dataclass
@@ -50,6 +52,13 @@ class Config:
     budget_s: float | None = 600.0
     window_features: bool = True
     sky_from_map: bool = True
+    #: False: the ablation where the network also learns the sun disc seen through
+    #: the window (fed to it in the sun-patch input), as Liu's network does
+    sun_disc_physics: bool = True
+    #: network arithmetic of the year's prediction (``ndfield predict --precision``)
+    precision: str = "float32"
+    #: also predict and score the year with these precisions (same trained network)
+    also_precisions: tuple[str, ...] = ()
 
 
 def _truth_and_inputs(width: int, cache_dir: str | None = None):
@@ -64,7 +73,11 @@ def _truth_and_inputs(width: int, cache_dir: str | None = None):
     hours = site_daylight_hours(
         site, weather, start=date(SITE_YEAR, 1, 1), end=date(SITE_YEAR, 12, 31)
     )
-    cached = None if cache_dir is None else Path(cache_dir) / f"truth_{SITE_YEAR}_{width}.npy"
+    cached = (
+        None
+        if cache_dir is None
+        else Path(cache_dir) / f"truth_{SITE_YEAR}_{width}_{TRUTH_VERSION}.npy"
+    )
     if cached is not None and cached.exists():
         truth = np.load(cached)
     else:
@@ -101,6 +114,10 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     test_idx = np.setdiff1d(np.arange(len(hours)), train_idx)
     omega = equirect_solid_angle_sr(config.width, config.width // 2)
     sky, sun = inputs(conditions.subset(train_idx))
+    learn = None
+    if not config.sun_disc_physics:  # the disc goes to the network, which learns it all
+        sun = sun + inputs.sun_disc(conditions.subset(train_idx))
+        learn = np.ones(sun.shape, dtype=bool)
     data = TrainingSet(
         conditions.subset(train_idx),
         truth[train_idx],
@@ -108,6 +125,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
         sun,
         np.ones(omega.shape, dtype=bool),
         omega,
+        learn,
     )
     options = TrainOptions(
         width=config.width,
@@ -120,40 +138,54 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     model, log = train_model(data, inputs, options, year_conditions=hours.conditions)
     train_s = time.perf_counter() - start
     # predict the whole year, inputs included, as `ndfield predict` does
-    start = time.perf_counter()
-    pred = np.empty_like(truth)
-    for first in range(0, len(hours), 256):
-        part = np.arange(first, min(first + 256, len(hours)))
-        sub = conditions.subset(part)
-        skymap, sunpatch = inputs(sub)
-        pred[part] = predict_arrays(model, sub, skymap, sunpatch)
-    predict_s = time.perf_counter() - start
-    errors = log10_errors(pred[test_idx], truth[test_idx], omega)
-    dgp_idx = test_idx[::8]
-    dgp_true = _dgp(truth[dgp_idx]).ravel()
-    dgp_pred = _dgp(pred[dgp_idx]).ravel()
-    ss_res = float(((dgp_pred - dgp_true) ** 2).sum())
-    ss_tot = float(((dgp_true - dgp_true.mean()) ** 2).sum())
-    queue.put(
-        {
-            **dataclasses.asdict(config),
-            "train_hours": len(train_idx),
-            "test_hours": len(test_idx),
-            "epochs": len(log.val_loss),
-            "stopped": log.stopped_because,
-            "truth_s": render_s,
-            "train_s": train_s,
-            "predict_year_s": predict_s,
-            "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
-            **errors,
-            "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
-            "dgp_mse": ss_res / dgp_true.size,
-            "gamma": model.info["gamma"],
-        }
-    )
+    results = []
+    for precision in (config.precision, *config.also_precisions):
+        start = time.perf_counter()
+        pred = np.empty_like(truth)
+        for first in range(0, len(hours), 256):
+            part = np.arange(first, min(first + 256, len(hours)))
+            sub = conditions.subset(part)
+            skymap, sunpatch = inputs(sub)
+            pred[part] = predict_arrays(
+                model,
+                sub,
+                skymap,
+                sunpatch,
+                precision=precision,
+                sun_disc_cdm2=inputs.sun_disc(sub),
+            )
+        predict_s = time.perf_counter() - start
+        errors = log10_errors(pred[test_idx], truth[test_idx], omega)
+        dgp_idx = test_idx[::8]
+        dgp_true = _dgp(truth[dgp_idx]).ravel()
+        dgp_pred = _dgp(pred[dgp_idx]).ravel()
+        ss_res = float(((dgp_pred - dgp_true) ** 2).sum())
+        ss_tot = float(((dgp_true - dgp_true.mean()) ** 2).sum())
+        name = config.name if precision == config.precision else f"{config.name}, {precision}"
+        results.append(
+            {
+                **dataclasses.asdict(config),
+                "name": name,
+                "precision": precision,
+                "train_hours": len(train_idx),
+                "test_hours": len(test_idx),
+                "epochs": len(log.val_loss),
+                "stopped": log.stopped_because,
+                "truth_s": render_s,
+                "train_s": train_s,
+                "predict_year_s": predict_s,
+                "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
+                **errors,
+                "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
+                "dgp_mse": ss_res / dgp_true.size,
+                "gamma": model.info["gamma"],
+            }
+        )
+        del pred
+    queue.put(results)
 
 
-def _run(config: Config) -> dict:
+def _run(config: Config) -> list[dict]:
     ctx = mp.get_context("spawn")
     queue = ctx.Queue()
     process = ctx.Process(target=run_config, args=(config, queue))
@@ -167,19 +199,34 @@ def _run(config: Config) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="one small configuration")
-    parser.add_argument("--budget", type=float, default=300.0, help="training budget [s]")
-    parser.add_argument("--only", nargs="*", help="run configurations whose name has these")
+    parser.add_argument(
+        "--budget", type=float, default=900.0, help="training budget [s] (paper: 3x)"
+    )
+    parser.add_argument(
+        "--only",
+        nargs="*",
+        help="run configurations whose name has these ('radiance': the rtrace timing)",
+    )
+    parser.add_argument(
+        "--radiance-hours", type=int, default=2, help="hours rendered with rtrace -ab 4"
+    )
     args = parser.parse_args()
     if args.quick:
         configs = [Config("fast, 64x32, March", width=64, budget_s=120)]
     else:
         budget = args.budget
         configs = [
-            Config("fast 128x64 March", budget_s=budget),
+            Config("fast 128x64 March", budget_s=budget, also_precisions=("bfloat16",)),
             Config("fast 64x32 March", width=64, budget_s=budget),
             Config("fast 256x128 March", width=256, budget_s=budget),
             Config("balanced 128x64 March", preset="balanced", budget_s=2 * budget),
             Config("fast 128x64 March, no window features", window_features=False, budget_s=budget),
+            Config(
+                "fast 128x64 March, sun disc learned by the network",
+                sun_disc_physics=False,
+                budget_s=budget,
+            ),
+            Config("paper 128x64 March", preset="paper", budget_s=3 * budget),
             Config(
                 "fast 128x64 March, sky pixels by the network", sky_from_map=False, budget_s=budget
             ),
@@ -189,18 +236,105 @@ def main() -> None:
             Config("fast 128x64 June", selection="month:6", budget_s=budget),
         ]
         if args.only:
-            configs = [c for c in configs if any(key in c.name for key in args.only)]
+            exact = [c for c in configs if c.name in args.only]
+            configs = exact or [c for c in configs if any(key in c.name for key in args.only)]
     # results of earlier runs (other configurations) are kept, so --only adds rows
     store = Path(CACHE_DIR) / ("results-quick.json" if args.quick else "results.json")
     saved = json.loads(store.read_text()) if store.exists() else {}
-    for config in configs:
-        saved[config.name] = _run(config)
+    if not args.quick and (not args.only or "radiance" in args.only):
+        saved["_radiance"] = _radiance_year(width=128, n_hours=args.radiance_hours)
         store.parent.mkdir(parents=True, exist_ok=True)
         store.write_text(json.dumps(saved, indent=1))
-        _write_section(list(saved.values()), args.quick)
+    for config in configs:
+        for result in _run(config):
+            saved[result["name"]] = result
+        store.parent.mkdir(parents=True, exist_ok=True)
+        store.write_text(json.dumps(saved, indent=1))
+        _write_section(saved, args.quick)
 
 
-def _write_section(results: list[dict], quick: bool) -> None:
+def _radiance_year(width: int, n_hours: int) -> dict:
+    """Seconds of gendaylit + oconv + rtrace -ab 4 per hour of the demo room at ``width``.
+
+    One ray per panorama pixel (its centre) with the ambient settings of
+    benchmarks/synth_vs_radiance.py's full run, on hours from an overcast to a
+    clear sky; the median is scaled to the year's daylight hours.
+    """
+    from benchmarks.synth_vs_radiance import (
+        FULL_CHOICES,
+        HOUR_CHOICES,
+        RTRACE_FULL,
+        RadianceRun,
+        _pick,
+        _separate_ground,
+    )
+    from ndfield.model.hours import site_daylight_hours
+    from ndfield.model.site import read_site
+    from tests.conftest import DEMO_SITE
+
+    site = read_site(DEMO_SITE)
+    weather = site.weather(year=SITE_YEAR)
+    year_hours = len(
+        site_daylight_hours(site, weather, start=date(SITE_YEAR, 1, 1), end=date(SITE_YEAR, 12, 31))
+    )
+    room = _separate_ground(site.room())
+    picks = [FULL_CHOICES[i] for i in (0, 1, 2, 3, 4, 5)[:n_hours]]
+    seconds = []
+    with tempfile.TemporaryDirectory() as folder:
+        run = RadianceRun(room, np.asarray(site.camera_position_m), Path(folder), width, 1)
+        for i in picks:
+            hour = _pick(site, *HOUR_CHOICES[i][1:], HOUR_CHOICES[i][0])
+            start = time.perf_counter()
+            sky_text, _, k = run.sky(hour)
+            run.trace(sky_text, RTRACE_FULL, k)
+            seconds.append(time.perf_counter() - start)
+            print(f"rtrace {HOUR_CHOICES[i][0]}: {seconds[-1]:.1f} s", flush=True)
+    return {
+        "width": width,
+        "hours_timed": len(seconds),
+        "seconds_per_hour": float(np.median(seconds)),
+        "year_hours": year_hours,
+        "options": " ".join(RTRACE_FULL),
+    }
+
+
+def _radiance_text(saved: dict) -> str:
+    radiance = saved.get("_radiance")
+    ours = saved.get("fast 128x64 March")
+    if radiance is None or ours is None:
+        return ""
+    year_s = radiance["seconds_per_hour"] * radiance["year_hours"]
+    ours_s = ours["train_s"] + ours["predict_year_s"]
+    predict_only = ours["predict_year_s"]
+    table = markdown_table(
+        ["method", "a year of 128x64 panoramas", "ratio"],
+        [
+            [
+                f"Radiance `rtrace {radiance['options']}`, 1 core, median of "
+                f"{radiance['hours_timed']} hours x {radiance['year_hours']} hours",
+                f"{year_s / 3600:.1f} h",
+                "1x",
+            ],
+            [
+                "ndfield, fast preset: train on March + predict the year",
+                f"{ours_s:.0f} s",
+                f"{year_s / ours_s:.0f}x",
+            ],
+            [
+                "ndfield, predicting the year with a trained model",
+                f"{predict_only:.0f} s",
+                f"{year_s / predict_only:.0f}x",
+            ],
+        ],
+    )
+    return (
+        "Against conventional simulation (same machine, same room, one ray per pixel; "
+        "Liu 2019 reports ~40x):\n\n" + table + "\n"
+    )
+
+
+def _write_section(saved: dict, quick: bool) -> None:
+    results = [r for key, r in saved.items() if not key.startswith("_")]
     rows = [
         [
             r["name"],
@@ -253,6 +387,10 @@ Training stops at the preset's epochs, early stopping, or the time budget.
 {table}
 
 {reference}
+
+{_radiance_text(saved)}
+Precision: the `, bfloat16` row predicts with the same trained network as the row
+above it, with `ndfield predict --precision bfloat16` (bfloat16 matrix products).
 """
     update_section("model", text)
 

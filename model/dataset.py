@@ -120,6 +120,10 @@ class TrainingSet:
         single fisheye, not the tripod).
     solid_angle_sr : ndarray (H, W)
         Per-pixel solid angle [sr] (loss and metric weights).
+    learn : ndarray (N, H, W) bool, optional
+        (hour, pixel) samples the network may learn from; False where the
+        value is given by physics instead (the sun disc seen through a window).
+        None: every valid pixel of every hour.
     """
 
     conditions: HourConditions
@@ -128,6 +132,7 @@ class TrainingSet:
     sunpatch_cdm2: NDArray[np.float32]
     valid: NDArray[np.bool_]
     solid_angle_sr: NDArray[np.float64]
+    learn: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.conditions)
@@ -143,6 +148,10 @@ class TrainingSet:
             raise ValueError("solid_angle_sr must match the validity mask")
         if not self.valid.any():
             raise ValueError("no valid pixels to train on")
+        if self.learn is not None:
+            self.learn = np.asarray(self.learn, dtype=bool)
+            if self.learn.shape != (n, *shape):
+                raise ValueError(f"learn has shape {self.learn.shape}, expected {(n, *shape)}")
 
     def feature_table(
         self,
@@ -163,12 +172,24 @@ class TrainingSet:
             transform,
             ranges,
             self.lum_cdm2[hours],
+            None if self.learn is None else self.learn[hours],
         )
 
     def average_cdm2(self, hours: NDArray[np.int64] | None = None) -> NDArray[np.float32]:
-        """Per-pixel mean luminance [cd/m²] over the given (training) hours only."""
-        chosen = self.lum_cdm2 if hours is None else self.lum_cdm2[hours]
-        return chosen.mean(axis=0).astype(np.float32)
+        """Per-pixel mean luminance [cd/m²] over the given (training) hours only.
+
+        Samples outside ``learn`` (the sun disc) are left out of the mean; a
+        pixel with none left averages to 0.
+        """
+        index = np.arange(len(self.conditions)) if hours is None else np.asarray(hours)
+        chosen = self.lum_cdm2[index].astype(np.float64)
+        if self.learn is None:
+            return chosen.mean(axis=0).astype(np.float32)
+        keep = self.learn[index]
+        count = keep.sum(axis=0)
+        total = np.where(keep, chosen, 0.0).sum(axis=0)
+        mean = np.where(count > 0, total / np.maximum(count, 1), 0.0)
+        return mean.astype(np.float32)
 
 
 @dataclasses.dataclass
@@ -188,6 +209,7 @@ class FeatureTable:
     sunpatch: NDArray[np.float32]  # (N, P)
     target: NDArray[np.float32] | None  # (N, P) or None when predicting
     weight: NDArray[np.float32]  # (P,) solid angle, normalised to mean 1
+    learn: NDArray[np.bool_] | None = None  # (N, P) samples to learn from; None: all
 
     def gather(
         self, hours: NDArray[np.int64], pixels: NDArray[np.int64]
@@ -213,6 +235,7 @@ def build_feature_table(
     transform: LuminanceTransform,
     ranges: FeatureRanges,
     target_cdm2: NDArray[np.float32] | None = None,
+    learn: NDArray[np.bool_] | None = None,
 ) -> FeatureTable:
     """Transform hours and pixels into network units.
 
@@ -222,6 +245,8 @@ def build_feature_table(
         Pixels to include (valid pixels the network models).
     skymap_cdm2, sunpatch_cdm2, target_cdm2 : (N, H, W)
         Luminance maps [cd/m²]; ``target_cdm2`` only for training/validation.
+    learn : (N, H, W) bool, optional
+        Samples to learn from (see :class:`TrainingSet`).
     avg_cdm2 : (H, W)
         Mean luminance of the training captures [cd/m²].
     """
@@ -244,6 +269,7 @@ def build_feature_table(
         sunpatch=per_pixel(sunpatch_cdm2),
         target=None if target_cdm2 is None else per_pixel(target_cdm2),
         weight=(weight / weight.mean()).astype(np.float32),
+        learn=None if learn is None else learn.reshape(n, height * width)[:, flat],
     )
 
 

@@ -3,10 +3,14 @@
 Both are computed, never learned (Liu 2019 feeds them to the network; here
 they also decide which pixels the network needs to model at all):
 
-* the sky map of an hour is the Perez all-weather sky
-  (:mod:`ndfield.model.sky_perez1993`) with the sun as a flux-conserving disc;
+* the sky map of an hour is the Perez all-weather sky and ground
+  (:mod:`ndfield.model.sky_perez1993`), without the sun;
 * the sun patch is the direct-sun-only panorama of the crude room model
-  (:mod:`ndfield.model.sunpatch`);
+  (:mod:`ndfield.model.sunpatch`): the sunlit surfaces, without the disc;
+* the sun disc seen straight through a window (:meth:`ModelInputs.sun_disc`)
+  is pure geometry and weather: a 0.5° source a million times brighter than
+  the room, in one or two pixels, that no month of captures teaches a network
+  to place.  It is added to the prediction and never learned;
 * pixels that see the sky or the ground straight through a window (the whole
   pixel, no frame, no box in the way) are the sky map times the glazing's
   transmittance: :func:`window_view` finds them once per room and camera.
@@ -141,14 +145,27 @@ class ModelInputs:
     def __call__(
         self, conditions: HourConditions
     ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
-        """(skymap, sunpatch), each (N, H, W) [cd/m²], for the hours."""
+        """(skymap, sunpatch), each (N, H, W) [cd/m²], for the hours; neither holds the sun disc."""
         sky = conditions_sky(conditions, self.ground_reflectance)
-        skymap = sky_maps_perez1993(sky, self.width, self.height, sun="disc")
+        skymap = sky_maps_perez1993(sky, self.width, self.height, sun="analytic")
         edn = np.where(sky.sun_visible, sky.direct_normal_lux, 0.0)
         sunpatch = self.sunpatch_renderer.render_many(
-            conditions.altitude_deg, conditions.azimuth_deg, edn
+            conditions.altitude_deg, conditions.azimuth_deg, edn, disc=False
         )
         return skymap, sunpatch
+
+    def sun_disc(self, conditions: HourConditions) -> NDArray[np.float32]:
+        """The sun disc seen through the windows, (N, H, W) [cd/m²].
+
+        Zero except in the pixels of a disc the camera sees through glazing;
+        their luminance carries the transmitted direct-normal illuminance
+        (Perez 1990 efficacy) of the visible part of the disc.
+        """
+        sky = conditions_sky(conditions, self.ground_reflectance)
+        edn = np.where(sky.sun_visible, sky.direct_normal_lux, 0.0)
+        return self.sunpatch_renderer.sun_disc_many(
+            conditions.altitude_deg, conditions.azimuth_deg, edn
+        )
 
     def annotate(self, conditions: HourConditions) -> HourConditions:
         """The same hours with the illuminance their windows pass [lux].

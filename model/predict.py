@@ -47,6 +47,8 @@ __all__ = [
 
 #: ``inputs(conditions) -> (skymap_cdm2, sunpatch_cdm2)``, each (n, H, W) [cd/m²].
 InputsFunction = Callable[[HourConditions], tuple[NDArray[np.float32], NDArray[np.float32]]]
+#: ``sun_disc(conditions) -> sun_disc_cdm2``, (n, H, W) [cd/m²].
+SunDiscFunction = Callable[[HourConditions], NDArray[np.float32]]
 
 INDEX_COLUMNS = (
     "hour",
@@ -72,6 +74,8 @@ def predict_hours(
     chunk_hours: int = 256,
     device: torch.device | None = None,
     on_chunk: Callable[[int, int], None] | None = None,
+    precision: str = "float32",
+    sun_disc: SunDiscFunction | None = None,
 ) -> PredictionStore:
     """Predict every hour of ``conditions`` into a prediction store at ``out_dir``.
 
@@ -87,6 +91,11 @@ def predict_hours(
         Hours per chunk file (bounds memory).
     on_chunk : callable, optional
         ``on_chunk(done_hours, total_hours)`` progress callback.
+    precision : str
+        Network arithmetic, one of :data:`ndfield.model.train.PRECISIONS`.
+    sun_disc : callable, optional
+        The sun disc seen through the windows of a chunk of hours (added to
+        the prediction, never learned; :meth:`ModelInputs.sun_disc`).
     """
     root = Path(out_dir)
     (root / "chunks").mkdir(parents=True, exist_ok=True)
@@ -102,6 +111,7 @@ def predict_hours(
         "model": model.info,
         "hours": len(conditions),
         "chunk_hours": chunk_hours,
+        "precision": precision,
     }
     write_bytes_atomic(root / "meta.json", json.dumps(meta, indent=2).encode())
     ok, png = cv2.imencode(".png", model.valid.astype(np.uint8) * 255)
@@ -118,7 +128,8 @@ def predict_hours(
         if not _chunk_complete(chunk_path, len(index), height, width):
             part = conditions.subset(index)
             skymap, sunpatch = inputs(part)
-            lum = _predict_chunk(model, part, skymap, sunpatch, net_mask, device)
+            disc = None if sun_disc is None else sun_disc(part)
+            lum = _predict_chunk(model, part, skymap, sunpatch, net_mask, device, precision, disc)
             with atomic_path(chunk_path) as tmp:
                 with open(tmp, "wb") as handle:
                     np.save(handle, lum)
@@ -163,9 +174,16 @@ def predict_arrays(
     skymap: NDArray[np.float32],
     sunpatch: NDArray[np.float32],
     device: torch.device | None = None,
+    precision: str = "float32",
+    sun_disc_cdm2: NDArray[np.float32] | None = None,
 ) -> NDArray[np.float32]:
-    """Predicted luminance (N, H, W) [cd/m²] of hours whose inputs are in memory."""
-    return _predict_chunk(model, conditions, skymap, sunpatch, model.network_pixels, device)
+    """Predicted luminance (N, H, W) [cd/m²] of hours whose inputs are in memory.
+
+    ``sun_disc_cdm2`` (N, H, W), the sun disc seen through the windows, is added.
+    """
+    return _predict_chunk(
+        model, conditions, skymap, sunpatch, model.network_pixels, device, precision, sun_disc_cdm2
+    )
 
 
 def _predict_chunk(
@@ -175,6 +193,8 @@ def _predict_chunk(
     sunpatch: NDArray[np.float32],
     net_mask: NDArray[np.bool_],
     device: torch.device | None,
+    precision: str = "float32",
+    sun_disc_cdm2: NDArray[np.float32] | None = None,
 ) -> NDArray[np.float32]:
     n = len(part)
     height, width = model.valid.shape
@@ -199,12 +219,16 @@ def _predict_chunk(
         model.transform,
         model.ranges,
     )
-    units = predict_table(model.net, table, device)
+    units = predict_table(model.net, table, device, precision=precision)
     lum = np.zeros((n, height * width), dtype=np.float32)
     lum[:, table.pixel_index] = model.transform.inverse(units)
     lum = lum.reshape(n, height, width)
     if model.sky_pixels.any():
         lum[:, model.sky_pixels] = (skymap * model.sky_transmittance[None])[:, model.sky_pixels]
+    if sun_disc_cdm2 is not None:
+        if sun_disc_cdm2.shape != lum.shape:
+            raise ValueError(f"sun disc must be {lum.shape}; got {sun_disc_cdm2.shape}")
+        lum += np.where(model.valid[None], sun_disc_cdm2, 0.0).astype(np.float32)
     return lum
 
 

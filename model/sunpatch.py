@@ -417,6 +417,7 @@ class SunPatchRenderer:
         sun_azimuth_deg: ArrayLike,
         e_dn_lux: ArrayLike,
         chunk: int | None = None,
+        disc: bool = True,
     ) -> NDArray[np.float32]:
         """Sun patches for N hours: luminance (N, H, W) [cd/m²], float32.
 
@@ -428,20 +429,11 @@ class SunPatchRenderer:
             Direct-normal illuminance [lux], >= 0.
         chunk : int, optional
             Hours traced together (default: about 250,000 ray-hour pairs).
+        disc : bool
+            Include the sun disc seen through the windows (:meth:`sun_disc_many`);
+            False gives the sunlit surfaces alone.
         """
-        alt = np.atleast_1d(np.asarray(sun_altitude_deg, dtype=np.float64))
-        az = np.atleast_1d(np.asarray(sun_azimuth_deg, dtype=np.float64))
-        e_dn = np.atleast_1d(np.asarray(e_dn_lux, dtype=np.float64))
-        if not (alt.shape == az.shape == e_dn.shape) or alt.ndim != 1:
-            raise ValueError(
-                f"altitude, azimuth and e_dn_lux need one shape (N,), got "
-                f"{alt.shape}, {az.shape}, {e_dn.shape}"
-            )
-        for name, values in (("sun_altitude_deg", alt), ("sun_azimuth_deg", az)):
-            if not np.all(np.isfinite(values)):
-                raise ValueError(f"{name} must be finite")
-        if not np.all(np.isfinite(e_dn)) or np.any(e_dn < 0):
-            raise ValueError("e_dn_lux must be finite and >= 0 [lux]")
+        alt, az, e_dn = _sun_arrays(sun_altitude_deg, sun_azimuth_deg, e_dn_lux)
         h, w, kk = self.height, self.width, self.supersample**2
         out = np.zeros((len(alt), h, w), dtype=np.float32)
         active = np.nonzero((alt >= 0.0) & (e_dn > 0))[0]
@@ -455,7 +447,27 @@ class SunPatchRenderer:
             lum = _direct_sun(self.room, self._hits, s_room[sel], e_dn[active[sel]])
             lum = lum.reshape(-1, h, w, kk)
             out[active[sel]] = np.einsum("nhwk,hk->nhw", lum, self._weights).astype(np.float32)
-        self._splat_disc(out, active, s_world, s_room, e_dn[active])
+        if disc:
+            self._splat_disc(out, active, s_world, s_room, e_dn[active])
+        return out
+
+    def sun_disc_many(
+        self, sun_altitude_deg: ArrayLike, sun_azimuth_deg: ArrayLike, e_dn_lux: ArrayLike
+    ) -> NDArray[np.float32]:
+        """The sun disc as the camera sees it through the windows: (N, H, W) [cd/m²].
+
+        Each of ``disc_samples`` directions across the disc that leaves the room
+        through glazing unobstructed carries ``τ · E_dn / disc_samples`` into
+        the pixel it falls in (divided by that pixel's solid angle), so the
+        layer holds the transmitted direct-normal illuminance of the visible
+        part of the disc; zero where the sun is hidden or below the horizon.
+        """
+        alt, az, e_dn = _sun_arrays(sun_altitude_deg, sun_azimuth_deg, e_dn_lux)
+        out = np.zeros((len(alt), self.height, self.width), dtype=np.float32)
+        active = np.nonzero((alt >= 0.0) & (e_dn > 0))[0]
+        if len(active):
+            s_world = sun_direction(alt[active], az[active])
+            self._splat_disc(out, active, s_world, self.room.to_room(s_world), e_dn[active])
         return out
 
     def _splat_disc(
@@ -478,6 +490,26 @@ class SunPatchRenderer:
         value = e_dn[seen_idx // m] * hits.tau_view[seen_idx] / m / self._pix_sr[pix // self.width]
         flat = out.reshape(len(out), -1)
         np.add.at(flat, (hour, pix), value.astype(np.float32))
+
+
+def _sun_arrays(
+    sun_altitude_deg: ArrayLike, sun_azimuth_deg: ArrayLike, e_dn_lux: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Validated (N,) altitude [deg], azimuth [deg] and direct-normal illuminance [lux]."""
+    alt = np.atleast_1d(np.asarray(sun_altitude_deg, dtype=np.float64))
+    az = np.atleast_1d(np.asarray(sun_azimuth_deg, dtype=np.float64))
+    e_dn = np.atleast_1d(np.asarray(e_dn_lux, dtype=np.float64))
+    if not (alt.shape == az.shape == e_dn.shape) or alt.ndim != 1:
+        raise ValueError(
+            f"altitude, azimuth and e_dn_lux need one shape (N,), got "
+            f"{alt.shape}, {az.shape}, {e_dn.shape}"
+        )
+    for name, values in (("sun_altitude_deg", alt), ("sun_azimuth_deg", az)):
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"{name} must be finite")
+    if not np.all(np.isfinite(e_dn)) or np.any(e_dn < 0):
+        raise ValueError("e_dn_lux must be finite and >= 0 [lux]")
+    return alt, az, e_dn
 
 
 def sun_patch(

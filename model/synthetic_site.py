@@ -7,8 +7,9 @@ with windows is rendered from
 * **the sky and the ground** seen through the windows, from the Perez
   all-weather model (:mod:`ndfield.model.sky_perez1993`) evaluated in each
   ray's direction, times the glazing transmittance;
-* **the sun disc** seen through a window, its direct-normal illuminance put into
-  the pixel that contains it (flux conserving);
+* **the sun disc** seen through a window, its transmitted direct-normal
+  illuminance shared by area among the pixels the disc covers (flux conserving,
+  splatted as :meth:`ndfield.model.sunpatch.SunPatchRenderer.sun_disc_many` does);
 * **diffuse interreflection** by a radiosity solve on a patch grid of the six
   room surfaces: exitance ``M = (I − ρF)⁻¹ ρ E`` with ``E`` the direct sun and
   sky irradiance of each patch and ``F`` the patch-to-patch form factors
@@ -41,6 +42,7 @@ from ndfield.model.sky_perez1993 import (
     sky_luminance_perez1993,
     sun_disc_perez1993,
 )
+from ndfield.model.sunpatch import SunPatchRenderer
 from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 
 __all__ = ["RoomRenderer", "RenderedHours", "SURFACES"]
@@ -128,6 +130,7 @@ class RoomRenderer:
         self.camera = camera
         self.width, self.height = width, width // 2
         self.size = room.size_m
+        self._disc_renderer: SunPatchRenderer | None = None
         self.windows = [(w, room.window_rectangle(w)) for w in room.windows]
         self.patches = self._make_patches(patch_m)
         self._solve_matrix = self._radiosity_operator()
@@ -454,20 +457,23 @@ class RoomRenderer:
         return out / np.float32(rays_per_pixel)
 
     def _add_sun_discs(self, lum: NDArray, sunpatch: NDArray, sun, sun_room: NDArray) -> None:
-        """Put each visible sun's direct-normal illuminance into the pixel it lies in."""
-        for k in np.flatnonzero(sun.direct_normal_lux > 0):
-            face, point = self._exit(self.camera[None], sun_room[k][None])
-            window = self._window_at(face, point)
-            if window[0] < 0:
-                continue
-            tau = self._transmittance(window)[0]
-            row = int(
-                np.clip((90.0 - sun.altitude_deg[k]) / 180.0 * self.height, 0, self.height - 1)
+        """Add each visible sun disc, splatted as the crude model's sun patches splat it.
+
+        The disc's directions that leave through glazing unobstructed carry its
+        transmitted direct-normal illuminance into the pixels they fall in
+        (:meth:`SunPatchRenderer.sun_disc_many`), so a disc straddling a pixel or
+        a window edge is shared by area, as a camera's pixels would share it.
+        """
+        del sun_room  # the disc renderer derives the room directions itself
+        if self._disc_renderer is None:
+            self._disc_renderer = SunPatchRenderer(
+                self.room, self.camera, self.width, self.height, supersample=1
             )
-            col = int(np.clip((sun.azimuth_deg[k] % 360.0) / 360.0 * self.width, 0, self.width - 1))
-            add = tau * sun.direct_normal_lux[k] / self._pixel_omega[row]
-            lum[k, row, col] += add
-            sunpatch[k, row, col] += add
+        disc = self._disc_renderer.sun_disc_many(
+            sun.altitude_deg, sun.azimuth_deg, sun.direct_normal_lux
+        )
+        lum += disc
+        sunpatch += disc
 
 
 def _equirect_directions(width: int, height: int) -> NDArray[np.float64]:

@@ -10,6 +10,7 @@ deterministic for a seed on one device, and resumes from its checkpoint.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -24,7 +25,15 @@ from ndfield.model.dataset import FeatureTable
 from ndfield.model.losses import mse_plus_rer
 from ndfield.model.network import NetworkShape, TwoBranchDense
 
-__all__ = ["Preset", "PRESETS", "TrainingLog", "train_network", "choose_device", "predict_table"]
+__all__ = [
+    "Preset",
+    "PRESETS",
+    "PRECISIONS",
+    "TrainingLog",
+    "train_network",
+    "choose_device",
+    "predict_table",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,6 +105,8 @@ def _to_tensors(table: FeatureTable, device: torch.device) -> dict[str, torch.Te
     }
     if table.target is not None:
         tensors["target"] = table.target
+    if table.learn is not None:
+        tensors["learn"] = table.learn
     return {key: torch.from_numpy(np.ascontiguousarray(v)).to(device) for key, v in tensors.items()}
 
 
@@ -113,7 +124,31 @@ def _batch(t: dict[str, torch.Tensor], hours: torch.Tensor, pixels: torch.Tensor
     return room, t["sunpatch"][hours, pixels].unsqueeze(1)
 
 
-def _evaluate(net: TwoBranchDense, t: dict[str, torch.Tensor], chunk: int = 65536) -> float:
+#: Arithmetic of prediction: ``float32`` (the default) or ``bfloat16`` matrix
+#: products (weights and activations rounded to 8 significant bits, sums kept in
+#: float32), 2-3x faster on CPUs with AMX or AVX-512 BF16 and on recent GPUs, slower
+#: elsewhere; benchmarks/model.py measures what it costs in accuracy.
+PRECISIONS: tuple[str, ...] = ("float32", "bfloat16")
+
+#: Rows per forward pass when predicting.  Activations of ~8k rows stay in the
+#: CPU caches; passes of 128k rows ran 2-3x slower on a 2-core machine
+#: (benchmarks/model.py, "predict year").
+ROWS_PER_PASS = 8192
+
+
+def _forward_in_passes(net: TwoBranchDense, room: torch.Tensor, sun: torch.Tensor) -> torch.Tensor:
+    """``net(room, sun)`` evaluated :data:`ROWS_PER_PASS` rows at a time."""
+    if room.shape[0] <= ROWS_PER_PASS:
+        return net(room, sun)
+    return torch.cat(
+        [
+            net(room[start : start + ROWS_PER_PASS], sun[start : start + ROWS_PER_PASS])
+            for start in range(0, room.shape[0], ROWS_PER_PASS)
+        ]
+    )
+
+
+def _evaluate(net: TwoBranchDense, t: dict[str, torch.Tensor], chunk: int = ROWS_PER_PASS) -> float:
     """Validation loss over every (hour, pixel) of a table."""
     n_hours, n_pixels = t["skymap"].shape
     hours = torch.arange(n_hours, device=t["px"].device).repeat_interleave(n_pixels)
@@ -128,7 +163,10 @@ def _evaluate(net: TwoBranchDense, t: dict[str, torch.Tensor], chunk: int = 6553
     net.train()
     pred = torch.cat(preds)
     target = t["target"][hours, pixels]
-    return float(mse_plus_rer(pred, target, t["weight"][pixels]).item())
+    weight = t["weight"][pixels]
+    if "learn" in t:
+        weight = weight * t["learn"][hours, pixels]
+    return float(mse_plus_rer(pred, target, weight).item())
 
 
 def train_network(
@@ -196,6 +234,9 @@ def train_network(
         batch = max(preset.batch_min, preset.batch_start >> (epoch // preset.halve_every))
         hours = rng.integers(0, n_hours, size=preset.pixels_per_epoch)
         pixels = rng.integers(0, n_pixels, size=preset.pixels_per_epoch)
+        if train_table.learn is not None:  # samples physics gives are never drawn
+            keep = train_table.learn[hours, pixels]
+            hours, pixels = hours[keep], pixels[keep]
         hours_t = torch.from_numpy(hours).to(device)
         pixels_t = torch.from_numpy(pixels).to(device)
         total, count = 0.0, 0
@@ -265,14 +306,19 @@ def predict_table(
     net: TwoBranchDense,
     table: FeatureTable,
     device: torch.device | None = None,
-    chunk: int = 1 << 17,
+    chunk: int = 1 << 16,
+    precision: str = "float32",
 ) -> np.ndarray:
     """Predicted network units (N, P) for every (hour, pixel) of a table.
+
+    ``precision`` is one of :data:`PRECISIONS`.
 
     Whole hours are predicted together: the per-pixel columns are shared by every
     hour and the per-hour columns by every pixel, so a chunk's input matrix is
     assembled with one concatenation of broadcast views.
     """
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, not {precision!r}")
     device = device or next(net.parameters()).device
     t = _to_tensors(table, device)
     n_hours, n_pixels = table.skymap.shape
@@ -280,7 +326,12 @@ def predict_table(
     hours_per_chunk = max(1, chunk // max(n_pixels, 1))
     pixel_cols = torch.stack([t["px"], t["py"]], dim=1)  # (P, 2)
     net.eval()
-    with torch.inference_mode():
+    arithmetic = (
+        torch.autocast(device.type, dtype=torch.bfloat16)
+        if precision == "bfloat16"
+        else contextlib.nullcontext()
+    )
+    with torch.inference_mode(), arithmetic:
         for start in range(0, n_hours, hours_per_chunk):
             stop = min(start + hours_per_chunk, n_hours)
             n = stop - start
@@ -294,5 +345,6 @@ def predict_table(
                 dim=2,
             ).reshape(n * n_pixels, -1)
             sun = t["sunpatch"][start:stop].reshape(-1, 1)
-            out[start:stop] = net(room, sun).float().cpu().numpy().reshape(n, n_pixels)
+            pred = _forward_in_passes(net, room, sun)
+            out[start:stop] = pred.float().cpu().numpy().reshape(n, n_pixels)
     return out

@@ -21,7 +21,9 @@ from collections.abc import Callable
 from datetime import date
 from pathlib import Path
 
+import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from ndfield.model.coverage import TrainingCoverage
 from ndfield.model.dataset import (
@@ -42,7 +44,7 @@ from ndfield.model.train import PRESETS, TrainingLog, choose_device, train_netwo
 from ndfield.model.training_set import build_training_set, hour_irradiance
 from ndfield.model.weather import WeatherData
 
-__all__ = ["TrainOptions", "train_from_folder", "train_model", "predict_site"]
+__all__ = ["TrainOptions", "train_from_folder", "train_model", "predict_site", "sun_disc_pixels"]
 
 
 @dataclasses.dataclass
@@ -63,6 +65,28 @@ class TrainOptions:
     validation_fraction: float = 0.2
     device: str | None = None
     checkpoint: Path | None = None
+
+
+def sun_disc_pixels(sun_disc_cdm2: NDArray[np.float32], margin_px: int = 1) -> NDArray[np.bool_]:
+    """(N, H, W) samples near a visible sun disc: the disc's pixels grown by ``margin_px``.
+
+    The network is not trained on them: the disc comes from physics
+    (:meth:`ModelInputs.sun_disc`), and a capture's sun may sit a pixel off the
+    crude model's (lens, stitching, the flux spread by the overflow fix).
+    """
+    near = np.asarray(sun_disc_cdm2) > 0
+    if margin_px <= 0 or not near.any():
+        return near
+    size = 2 * margin_px + 1
+    kernel = np.ones((size, size), dtype=np.uint8)
+    grown = np.empty_like(near)
+    for i, layer in enumerate(near):
+        if layer.any():  # columns wrap round the panorama's azimuth
+            padded = np.pad(layer.astype(np.uint8), ((0, 0), (margin_px, margin_px)), mode="wrap")
+            grown[i] = cv2.dilate(padded, kernel)[:, margin_px:-margin_px] > 0
+        else:
+            grown[i] = False
+    return grown
 
 
 def train_from_folder(
@@ -123,6 +147,8 @@ def train_model(
     began = time.perf_counter()
     if options.window_features and not data.conditions.has_window_features:
         data = dataclasses.replace(data, conditions=inputs.annotate(data.conditions))
+    if data.learn is None:
+        data = dataclasses.replace(data, learn=~sun_disc_pixels(inputs.sun_disc(data.conditions)))
     sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
     net_pixels = data.valid & ~sky_pixels
     n = len(data.conditions)
@@ -183,6 +209,7 @@ def train_model(
             "sun_branch": use_sun,
             "window_features": options.window_features,
             "sky_pixels": int(sky_pixels.sum()),
+            "sun_disc": "physics",
             "best_validation_loss": min(log.val_loss) if log.val_loss else None,
             "epochs": len(log.val_loss),
             "stopped_because": log.stopped_because,
@@ -203,8 +230,12 @@ def predict_site(
     chunk_hours: int = 256,
     device: str | None = None,
     on_chunk: Callable[[int, int], None] | None = None,
+    precision: str = "float32",
 ) -> PredictionStore:
-    """Predict every daylight hour of the site's weather file (or a date range)."""
+    """Predict every daylight hour of the site's weather file (or a date range).
+
+    ``precision`` is the network arithmetic (:data:`ndfield.model.train.PRECISIONS`).
+    """
     hours = site_daylight_hours(site, weather, start=start, end=end)
     width, _ = model.resolution
     inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
@@ -219,4 +250,6 @@ def predict_site(
         chunk_hours=chunk_hours,
         device=choose_device(device),
         on_chunk=on_chunk,
+        precision=precision,
+        sun_disc=inputs.sun_disc,
     )

@@ -31,6 +31,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", help="prediction folder (default PROJECT/predictions)")
     parser.add_argument("--chunk", type=int, default=256, help="hours per chunk file")
     parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
+    parser.add_argument(
+        "--precision",
+        choices=("float32", "bfloat16"),
+        default="float32",
+        help="network arithmetic: bfloat16 is 2-3x faster on CPUs with AMX/AVX-512 BF16 "
+        "and on recent GPUs, at the accuracy cost given in docs/benchmarks.md "
+        "(default float32)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
@@ -76,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
             chunk_hours=args.chunk,
             device=args.device,
             on_chunk=on_chunk,
+            precision=args.precision,
         )
     except (
         ModelFileError,

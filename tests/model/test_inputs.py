@@ -66,3 +66,20 @@ def test_inputs_shapes():
     sky, sun = inputs(_hours([20.0, 40.0], [150.0, 200.0], [500.0, 0.0], [100.0, 200.0]))
     assert sky.shape == sun.shape == (2, 16, 32)
     assert sun[1].max() == 0.0 and sun[0].max() > 0
+
+
+def test_sun_disc_is_apart_from_the_sky_map_and_sun_patch():
+    from ndfield.model.hours import conditions_sky
+    from ndfield.model.metrics import equirect_solid_angle_sr
+
+    inputs = ModelInputs(ROOM, CAMERA, 64)
+    hours = _hours([12.0, 12.0], [180.0, 0.0], [700.0, 700.0], [100.0, 100.0])
+    sky, sun = inputs(hours)
+    disc = inputs.sun_disc(hours)
+    edn = conditions_sky(hours, 0.2).direct_normal_lux[0]
+    omega = equirect_solid_angle_sr(64, 32)
+    # a south sun 12 deg up is seen through the south window: tau E_dn in the disc pixels
+    assert (disc[0] * omega).sum() == pytest.approx(0.6 * edn, rel=1e-4)
+    assert np.count_nonzero(disc[0]) <= 4 and np.all(disc[1] == 0)  # north sun: hidden
+    # neither input holds the disc (sky and sunlit surfaces stay far below it)
+    assert sky.max() < 1e5 and sun.max() < 1e5 and disc.max() > 1e6

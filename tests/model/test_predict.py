@@ -122,3 +122,59 @@ def test_hour_outside_training_is_flagged(tmp_path, trained):
 
     store = predict_hours(model, odd, inputs, tmp_path / "odd")
     assert store.extrapolated.tolist() == [True]
+
+
+def _toy_table(data, model):
+    return build_feature_table(
+        data.valid,
+        data.conditions,
+        data.skymap_cdm2,
+        data.sunpatch_cdm2,
+        model.avg_cdm2,
+        data.solid_angle_sr,
+        model.transform,
+        model.ranges,
+    )
+
+
+def test_prediction_in_passes_equals_one_pass(trained, monkeypatch):
+    import ndfield.model.train as train_module
+
+    data, model = trained
+    table = _toy_table(data, model)
+    whole = predict_table(model.net, table)
+    monkeypatch.setattr(train_module, "ROWS_PER_PASS", 7)  # passes that cut hours apart
+    np.testing.assert_allclose(predict_table(model.net, table, chunk=50), whole, atol=1e-6)
+
+
+def test_bfloat16_prediction_is_close_to_float32(trained):
+    data, model = trained
+    table = _toy_table(data, model)
+    exact = predict_table(model.net, table)
+    rounded = predict_table(model.net, table, precision="bfloat16")
+    assert rounded.dtype == np.float32 and np.all(np.isfinite(rounded))
+    # 8 significant bits per product: a few 1e-3 of the network's [0, 1] output range
+    assert np.abs(rounded - exact).max() < 2e-2
+    assert not np.array_equal(rounded, exact)
+
+
+def test_unknown_precision_is_refused(trained):
+    data, model = trained
+    with pytest.raises(ValueError, match="precision"):
+        predict_table(model.net, _toy_table(data, model), precision="float8")
+
+
+def test_sun_disc_is_added_to_the_prediction(trained):
+    from ndfield.model.predict import predict_arrays
+
+    data, model = trained
+    hours = data.conditions.subset(np.arange(3))
+    sky, sun = data.skymap_cdm2[:3], data.sunpatch_cdm2[:3]
+    plain = predict_arrays(model, hours, sky, sun)
+    disc = np.zeros_like(plain)
+    disc[1, 2, 3] = 4.0e7  # a disc seen through the window in hour 1
+    with_disc = predict_arrays(model, hours, sky, sun, sun_disc_cdm2=disc)
+    expected = plain + np.where(model.valid[None], disc, 0.0)
+    np.testing.assert_allclose(with_disc, expected, rtol=1e-6)
+    with pytest.raises(ValueError, match="sun disc"):
+        predict_arrays(model, hours, sky, sun, sun_disc_cdm2=disc[:2])

@@ -464,3 +464,19 @@ def test_command_errors_are_named(tmp_path, capsys):
     assert code == 1
     assert "--dhi" in capsys.readouterr().err
     assert not (tmp_path / "x.hdr").exists()
+
+
+def test_sun_disc_layer_is_the_disc_part_of_the_patch():
+    room = _room(tau=0.6)
+    renderer = SunPatchRenderer(room, CAM, supersample=2)
+    alt = np.array([3.0, 45.0, 20.0, -5.0])  # disc in the window; floor patch only; night
+    az = np.array([180.0, 180.0, 0.0, 180.0])
+    e_dn = np.full(4, E_DN)
+    whole = renderer.render_many(alt, az, e_dn)
+    surfaces = renderer.render_many(alt, az, e_dn, disc=False)
+    disc = renderer.sun_disc_many(alt, az, e_dn)
+    np.testing.assert_allclose(surfaces + disc, whole, rtol=1e-6, atol=1e-3)
+    # the low sun is seen through the glazing with its transmitted flux, nothing else
+    assert (disc[0] * _solid_angle()).sum() == pytest.approx(E_DN * 0.6, rel=1e-4)
+    assert np.all(disc[1:] == 0)
+    assert surfaces[0].max() < 1e5 and surfaces[1].max() > 0

@@ -60,7 +60,9 @@ def test_sun_disc_carries_the_direct_normal_illuminance(renderer):
     out = renderer.render(params)
     edges = np.radians(90.0 - np.arange(renderer.height + 1) * 180.0 / renderer.height)
     omega = (np.sin(edges[:-1]) - np.sin(edges[1:])) * 2 * np.pi / renderer.width
-    flux = (out.sunpatch_cdm2[0] * omega[:, None]).max()
+    disc = out.sunpatch_cdm2[0] > 1e5  # the disc's pixels; sunlit surfaces are < 1e4 cd/m²
+    assert 1 <= disc.sum() <= 4  # azimuth 180 deg is a pixel edge: the disc is shared by area
+    flux = (out.sunpatch_cdm2[0] * omega[:, None])[disc].sum()
     assert flux == pytest.approx(0.7 * float(params.direct_normal_lux[0]), rel=1e-3)
 
 

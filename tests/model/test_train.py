@@ -92,3 +92,34 @@ def test_training_set_rejects_nan_targets():
             data.valid,
             data.solid_angle_sr,
         )
+
+
+def test_samples_outside_learn_are_never_trained_on():
+    """A sun-disc-like spike in samples marked not to learn changes nothing."""
+    import dataclasses
+
+    data = _toy_room(n_hours=12)
+    transform = LuminanceTransform(gamma=1.5)
+    learn = np.ones(data.lum_cdm2.shape, dtype=bool)
+    learn[::2, 2, 3] = False  # the disc crosses this pixel in every other capture
+    spiked = dataclasses.replace(data, lum_cdm2=data.lum_cdm2.copy(), learn=learn)
+    spiked.lum_cdm2[::2, 2, 3] = 1.6e9
+    clean = dataclasses.replace(data, learn=learn)
+    shape = Preset(NetworkShape(16, 1, 8, 16), 2, 4096, 1024, 512, 10, 5)
+    nets, logs = [], []
+    for case in (clean, spiked):
+        train_table, val_table, avg, _ = _tables(case, transform)
+        assert avg[2, 3] < 1e6  # the mean leaves the excluded samples out
+        net, log = train_network(train_table, val_table, shape, seed=0)
+        nets.append(predict_table(net, val_table))
+        logs.append(log.val_loss)
+    np.testing.assert_array_equal(nets[0], nets[1])
+    assert logs[0] == logs[1]
+
+
+def test_learn_mask_must_match_the_captures():
+    import dataclasses
+
+    data = _toy_room(n_hours=4)
+    with pytest.raises(ValueError, match="learn"):
+        dataclasses.replace(data, learn=np.ones((3, *data.valid.shape), dtype=bool))

@@ -106,3 +106,14 @@ def test_train_with_a_bad_selection_is_a_clear_error(tmp_path, capsys):
         ]
     )
     assert code == 1 and "no hours" in capsys.readouterr().err
+
+
+def test_sun_disc_pixels_grow_by_a_pixel_and_wrap_round_in_azimuth():
+    from ndfield.model.workflow import sun_disc_pixels
+
+    disc = np.zeros((2, 8, 16), dtype=np.float32)
+    disc[0, 3, 0] = 5e7  # on the panorama's seam
+    near = sun_disc_pixels(disc)
+    assert near[0, 2:5][:, [15, 0, 1]].all() and near[0].sum() == 9
+    assert not near[1].any()
+    assert sun_disc_pixels(disc, margin_px=0).sum() == 1
