@@ -15,11 +15,12 @@ views from the measured time per view.
 The annual path is what ``ndfield glare`` runs: :func:`ndfield.model.glare.dgp_panoramas`
 on luminance panoramas (here rendered hours of the embedded demo office by
 :class:`ndfield.model.synthetic_site.RoomRenderer`, spread over its weather
-year), 10 horizontal views per hour cut by the cached sparse projector
-(:mod:`ndfield.model.view_projector`), 16 hours per call as
-:func:`ndfield.model.annual_glare.glare_for_store` does.  Its time per hour
-(projection and DGP) is set beside evalglare run on the same views written as
-RGBE files, per image, at the same fisheye size.
+year), 10 horizontal views per hour, 16 hours per call as
+:func:`ndfield.model.annual_glare.glare_for_store` does.  It is timed against
+the full-projection path it replaces (every fisheye formed by the sparse
+projector of :mod:`ndfield.model.view_projector`, then the batch DGP), with the
+largest DGP difference between the two, and set beside evalglare run on the
+same views written as RGBE files, per image, at the same fisheye size.
 """
 
 from __future__ import annotations
@@ -30,11 +31,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from benchmarks.report import machine_line, markdown_table, update_section
 from ndfield.model.glare import (
     _default_projector,
+    _dgp_panoramas_projected,
     default_view_yaws_deg,
     dgp_batch_wienold2006,
     dgp_class,
@@ -170,49 +171,90 @@ def demo_office_panoramas(n_hours: int, width: int) -> tuple[np.ndarray, list[st
     return lum, labels
 
 
-def _annual_run(lum: np.ndarray, size_px: int) -> np.ndarray:
-    """DGP (T, 10) of every hour, ``ANNUAL_CHUNK_HOURS`` hours per ``dgp_panoramas`` call."""
+def _annual_run(lum: np.ndarray, size_px: int, projector, old: bool = False) -> np.ndarray:
+    """DGP (T, 10) of every hour, ``ANNUAL_CHUNK_HOURS`` hours per call.
+
+    ``old`` runs the full-projection path (every fisheye formed, then
+    :func:`dgp_batch_wienold2006`), otherwise :func:`dgp_panoramas` as a year runs it.
+    """
+    yaws = default_view_yaws_deg()
     out = []
     for start in range(0, len(lum), ANNUAL_CHUNK_HOURS):
-        batch = dgp_panoramas(lum[start : start + ANNUAL_CHUNK_HOURS], size_px=size_px)
-        out.append(batch.dgp.reshape(-1, 10))
+        block = lum[start : start + ANNUAL_CHUNK_HOURS]
+        if old:
+            names = [f"h{t} v{v}" for t in range(len(block)) for v in range(yaws.size)]
+            batch = _dgp_panoramas_projected(block, yaws, 0.0, size_px, projector, None, names, {})
+        else:
+            batch = dgp_panoramas(block, yaws, size_px=size_px, projector=projector)
+        out.append(batch.dgp.reshape(-1, yaws.size))
     return np.concatenate(out)
+
+
+def _median_seconds_per_hour(run, n_hours: int, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times)) / n_hours
+
+
+def _profile_shares(run) -> dict[str, float]:
+    """Shares of the new path's time: grouping and source terms, fisheye pixel values, ..."""
+    import cProfile
+    import pstats
+
+    profile = cProfile.Profile()
+    profile.enable()
+    run()
+    profile.disable()
+    stats = pstats.Stats(profile).stats
+    total = sum(tt for (_, _, _), (_, _, tt, _, _) in stats.items())
+    cumulative = {name: ct for (_, _, name), (_, _, _, ct, _) in stats.items()}
+    grouping = cumulative.get("_sources_of_view", 0.0)
+    values = cumulative.get("row_values", 0.0)
+    near = cumulative.get("rows_near", 0.0)
+    return {
+        "grouping": grouping / total,
+        "values": values / total,
+        "near": near / total,
+        "rest": max(0.0, 1.0 - (grouping + values + near) / total),
+    }
 
 
 def annual_section(
     n_hours: int, n_evalglare: int, widths: tuple[int, ...], sizes: tuple[int, ...]
 ) -> tuple[str, list[dict]]:
-    """Seconds per hour of ``dgp_panoramas`` (10 views) against evalglare per image."""
+    """Seconds per hour of the annual path, old and new, against evalglare per image."""
     from ndfield.model.view_projector import FisheyeViewProjector
     from tests.model.evalglare_runner import read_luminance, run_evalglare, write_fisheye
 
     yaws = default_view_yaws_deg()
-    default_threads = torch.get_num_threads()
     rows, stats = [], []
     for width in widths:
         lum, _ = demo_office_panoramas(n_hours, width)
         dgp_by_size = {}
         for size in sizes:
-            # the projector dgp_panoramas picks by default; its operators are built
-            # on first use (once per yaw) and cached for every later call
-            probe = _default_projector(width, size)
-            if not isinstance(probe, FisheyeViewProjector):
+            if not isinstance(_default_projector(width, size), FisheyeViewProjector):
                 raise RuntimeError(f"{width} px panoramas, {size} px views: not the sparse path")
+            # a fresh projector: the one-off cost is building its operators and the
+            # per-view tables the new path uses (the first call)
+            projector = FisheyeViewProjector(width, size)
             start = time.perf_counter()
-            for yaw in yaws:
-                probe.project(lum[:1], float(yaw))
+            dgp_panoramas(lum[:1], yaws, size_px=size, projector=projector)
             build_s = time.perf_counter() - start
-            per_hour = {}
-            for threads in (default_threads, 1):
-                torch.set_num_threads(threads)
-                times = []
-                for _ in range(2):
-                    start = time.perf_counter()
-                    dgp = _annual_run(lum, size)
-                    times.append(time.perf_counter() - start)
-                per_hour[threads] = float(np.median(times)) / len(lum)
-            torch.set_num_threads(default_threads)
-            dgp_by_size[size] = dgp
+
+            def run_new(p=projector, s=size, hours=lum):
+                return _annual_run(hours, s, p)
+
+            def run_old(p=projector, s=size, hours=lum):
+                return _annual_run(hours, s, p, old=True)
+
+            new_s = _median_seconds_per_hour(run_new, len(lum), 3)
+            old_s = _median_seconds_per_hour(run_old, len(lum), 2)
+            dgp_new, dgp_old = run_new(), run_old()
+            shares = _profile_shares(run_new)
+            dgp_by_size[size] = dgp_new
             # evalglare on some of the same views, written as the pictures it reads
             rng = np.random.default_rng(size + width)
             picks = rng.choice(len(lum) * 10, size=min(n_evalglare, len(lum) * 10), replace=False)
@@ -220,32 +262,33 @@ def annual_section(
             with tempfile.TemporaryDirectory() as tmp:
                 for k in picks:
                     t, v = divmod(int(k), 10)
-                    view = probe.project(lum[t], float(yaws[v]))[0]
+                    view = projector.project(lum[t], float(yaws[v]))[0]
                     path = write_fisheye(Path(tmp) / f"v{k}.hdr", view)
                     begin = time.perf_counter()
                     ref.append(run_evalglare(path)["dgp"])
                     ev_times.append(time.perf_counter() - begin)
                     ours.append(
-                        [dgp[t, v], dgp_batch_wienold2006(read_luminance(path)[None]).dgp[0]]
+                        [dgp_new[t, v], dgp_batch_wienold2006(read_luminance(path)[None]).dgp[0]]
                     )
             ev_s = float(np.median(ev_times))
             ours_a = np.asarray(ours)
             ref_a = np.asarray(ref)
-            stat = {
-                "width": width,
-                "size": size,
-                "build_s": build_s,
-                "per_hour_s": per_hour[default_threads],
-                "per_hour1_s": per_hour[1],
-                "evalglare_s": ev_s,
-                "ratio": 10 * ev_s / per_hour[default_threads],
-                "ratio1": 10 * ev_s / per_hour[1],
-                "year_s": build_s + YEAR_HOURS * per_hour[default_threads],
-                "year1_s": build_s + YEAR_HOURS * per_hour[1],
-                "max_delta_file": float(np.abs(ours_a[:, 1] - ref_a).max()),
-                "max_delta_annual": float(np.abs(ours_a[:, 0] - ref_a).max()),
-            }
-            stats.append(stat)
+            stats.append(
+                {
+                    "width": width,
+                    "size": size,
+                    "build_s": build_s,
+                    "new_s": new_s,
+                    "old_s": old_s,
+                    "evalglare_s": ev_s,
+                    "year_new_s": build_s + YEAR_HOURS * new_s,
+                    "year_old_s": build_s + YEAR_HOURS * old_s,
+                    "max_delta_old": float(np.abs(dgp_new - dgp_old).max()),
+                    "max_delta_annual": float(np.abs(ours_a[:, 0] - ref_a).max()),
+                    "max_delta_file": float(np.abs(ours_a[:, 1] - ref_a).max()),
+                    "shares": shares,
+                }
+            )
         reference = dgp_by_size[max(sizes)]
         for stat in stats[-len(sizes) :]:
             delta = np.abs(dgp_by_size[stat["size"]] - reference)
@@ -255,44 +298,59 @@ def annual_section(
                 np.mean(dgp_class(dgp_by_size[stat["size"]]) == dgp_class(reference))
             )
     for stat in stats:
+        sh = stat["shares"]
         rows.append(
             [
                 f"{stat['width']}×{stat['width'] // 2}",
                 stat["size"],
                 f"{stat['build_s']:.1f}",
-                f"{stat['per_hour_s'] * 1e3:.0f} / {stat['per_hour1_s'] * 1e3:.0f}",
-                f"{stat['year_s'] / 60:.1f} / {stat['year1_s'] / 60:.1f} min",
+                f"{stat['old_s'] * 1e3:.0f} / {stat['new_s'] * 1e3:.1f}",
+                f"{stat['year_old_s'] / 60:.1f} / {stat['year_new_s'] / 60:.2f} min",
                 f"{stat['evalglare_s'] * 1e3:.0f}",
                 f"{YEAR_VIEWS * stat['evalglare_s'] / 3600:.1f} h",
-                f"{stat['ratio']:.0f}× / {stat['ratio1']:.0f}×",
+                f"{10 * stat['evalglare_s'] / stat['old_s']:.0f}× / "
+                f"{10 * stat['evalglare_s'] / stat['new_s']:.0f}×",
+                f"{stat['old_s'] / stat['new_s']:.1f}×",
+                f"{stat['max_delta_old']:.1e}",
                 f"{stat['max_delta_annual']:.1e} / {stat['max_delta_file']:.1e}",
                 f"{stat['median_vs_max']:.4f} / {stat['p95_vs_max']:.4f} / "
                 f"{100 * stat['same_class_vs_max']:.0f} %",
+                f"{100 * sh['grouping']:.0f} / {100 * sh['values']:.0f} / "
+                f"{100 * sh['near']:.0f} / {100 * sh['rest']:.0f} %",
             ]
         )
     header = [
         "panorama",
         "fisheye px",
-        "operators (s, once)",
-        f"ms per hour (10 views), torch {default_threads} / 1 thread",
-        "a year (4400 h)",
+        "one-off build (s)",
+        "ms per hour (10 views): old / new",
+        "a year (4400 h): old / new",
         "evalglare ms per image",
         "evalglare, a year (1 core)",
-        "speed-up (10 images / 1 hour)",
+        "speed-up over evalglare (10 images / 1 hour): old / new",
+        "new over old",
+        "max |ΔDGP| new vs old",
         "max |ΔDGP| vs evalglare: in memory / same file",
         f"|ΔDGP| vs {max(sizes)} px: median / 95th pct / same class",
+        "new path's time: sources / pixel values / pixel search / rest",
     ]
     text = (
         f"{n_hours} hours of the demo office (spread over the year, rendered by the "
-        "synthetic site) × 10 horizontal views, `dgp_panoramas` with its default cached "
-        f"sparse projector, {ANNUAL_CHUNK_HOURS} hours per call; median of 2 runs, with "
-        f"torch's default {default_threads} threads and with 1 (the sparse products are "
-        "torch's; on a busy machine its second thread can cost more than it gains).  "
+        "synthetic site) × 10 horizontal views, "
+        f"{ANNUAL_CHUNK_HOURS} hours per call as `ndfield glare` runs them.  *Old*: every "
+        "fisheye projected by the sparse operator, then `dgp_batch_wienold2006` (median of "
+        "2 runs).  *New*: `dgp_panoramas`, which never forms the fisheyes - Ev and the "
+        "mean luminance are dot products with per-view panorama weights, and only the "
+        "fisheye pixels fed by panorama pixels above the threshold are evaluated and "
+        "grouped (median of 3 runs, one thread).  The one-off build is the operators of the "
+        "10 views and the new path's per-view tables (a fresh projector's first call).  "
         f"evalglare timed on {n_evalglare} of the same views per row, written as RGBE "
-        "pictures.  A year = the one-off operator build + 4400 × the time per hour; the "
+        "pictures.  A year = the one-off build + 4400 × the time per hour; the "
         "speed-up is evalglare's time for 10 images over ndfield's time per hour.  "
         "ΔDGP against evalglare is given for ndfield on the unquantised panoramas (the "
-        "annual path) and on the pixels read back from the same file evalglare read.\n\n"
+        "annual path) and on the pixels read back from the same file evalglare read.  "
+        "The time shares come from one profiled run of the new path (cumulative times "
+        "of `_sources_of_view`, `ViewOperator.row_values`, `ViewOperator.rows_near`).\n\n"
         + markdown_table(header, rows)
     )
     return text, stats
@@ -322,9 +380,11 @@ def main(argv: list[str] | None = None) -> int:
             trade,
             "### A year of panoramas (`dgp_panoramas`, the annual path)",
             annual,
-            "ndfield runs in one process (numpy, OpenCV); the per-pixel work is batched, only "
-            "the grouping of glare-source pixels runs per view, so views with many sources "
-            "(speckled surfaces) cost most.",
+            "ndfield runs in one process (numpy, OpenCV, torch for the full projection).  "
+            "The new path's cost follows the area of the glare sources (the grouping and "
+            "source terms run per view with sources), so sunny hours with a bright window "
+            "in most views cost most and dark or overcast hours cost only the dot products.  "
+            "The machine is shared: compare ratios within one run rather than absolute times.",
         ]
     )
     update_section("glare", markdown)

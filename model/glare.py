@@ -4,7 +4,12 @@ The Daylight Glare Probability (Wienold & Christoffersen 2006) is evaluated on
 stacks of fisheye luminance images, batched over views and hours: the
 per-pixel work (vertical illuminance, average luminance, glare-source
 thresholding) is one matrix product and one comparison over the whole stack;
-only the grouping of the (few) glare-source pixels runs per image.
+only the grouping of the (few) glare-source pixels runs per image.  For
+views cut from panoramas (:func:`dgp_panoramas`, a year of predicted hours)
+the fisheyes are not even formed: each view is a fixed convex linear map of
+the panorama, so Ev and the mean luminance are dot products with per-view
+panorama weights, and only the fisheye pixels fed by panorama pixels above the
+threshold are evaluated and grouped.
 
 Image convention
 ----------------
@@ -56,7 +61,7 @@ Contents
 --------
 * :func:`dgp_batch_wienold2006` (stack ``(N, S, S)`` -> :class:`DgpBatch`),
   :func:`dgp_wienold2006` (one view -> :class:`GlareResult`),
-  :func:`dgp_panoramas` (equirectangular panoramas -> views -> DGP).
+  :func:`dgp_panoramas` (equirectangular panoramas -> views -> DGP, the annual path).
 * Geometry: :func:`fisheye_geometry_vta`, :func:`fisheye_geometry_radiance`
   (``-vta``/``-vth`` exactly as evalglare builds them), :func:`geometry_from_arrays`.
 * Pieces: :func:`position_index_guth_iwata`, :func:`dgp_formula_wienold2006`,
@@ -549,6 +554,52 @@ def task_luminance(
 # --------------------------------------------------------------------------- grouping
 
 
+#: Pairs of boundary pixels below which two components are compared by one product.
+_DIRECT_PAIRS = 250_000
+
+
+def _any_pair_within(a: NDArray[np.float64], b: NDArray[np.float64], cos_limit: float) -> bool:
+    """Whether some row of ``a`` and some row of ``b`` (unit vectors) have ``a·b ≥ cos_limit``.
+
+    The same answer as ``(a @ b.T).max() >= cos_limit`` without forming all
+    products: the directions are binned in cubes whose side is the chord of the
+    angle, so two directions within the angle lie in the same or neighbouring
+    cubes, and only those pairs are compared.
+    """
+    if a.shape[0] * b.shape[0] <= _DIRECT_PAIRS or cos_limit <= 0.0:
+        return bool((a @ b.T).max() >= cos_limit)
+    side = math.sqrt(2.0 - 2.0 * cos_limit) * (1.0 + 1e-9) + 1e-12
+    cell_a = np.floor(a / side).astype(np.int64)
+    cell_b = np.floor(b / side).astype(np.int64)
+    low = np.minimum(cell_a.min(axis=0), cell_b.min(axis=0)) - 1
+    span = np.maximum(cell_a.max(axis=0), cell_b.max(axis=0)) - low + 2
+
+    def key(cell: NDArray[np.int64]) -> NDArray[np.int64]:
+        c = cell - low
+        return (c[:, 0] * span[1] + c[:, 1]) * span[2] + c[:, 2]
+
+    key_b = key(cell_b)
+    order = np.argsort(key_b, kind="stable")
+    sorted_b = key_b[order]
+    key_a = key(cell_a)
+    for d0 in (-1, 0, 1):
+        for d1 in (-1, 0, 1):
+            for d2 in (-1, 0, 1):
+                q = key_a + (d0 * span[1] + d1) * span[2] + d2
+                left = np.searchsorted(sorted_b, q, "left")
+                right = np.searchsorted(sorted_b, q, "right")
+                has = np.flatnonzero(right > left)
+                if has.size == 0:
+                    continue
+                counts = right[has] - left[has]
+                ia = np.repeat(has, counts)
+                offsets = np.cumsum(counts) - counts
+                ib = order[np.arange(int(counts.sum())) + np.repeat(left[has] - offsets, counts)]
+                if (np.einsum("ij,ij->i", a[ia], b[ib]) >= cos_limit).any():
+                    return True
+    return False
+
+
 def _find(parent: list[int], i: int) -> int:
     while parent[i] != i:
         parent[i] = parent[parent[i]]
@@ -563,6 +614,7 @@ def _link_groups(
     flat_dirs: NDArray[np.float64],
     cos_limit: float,
     safe_radius_px: int = 0,
+    cell_pairs: bool = False,
 ) -> NDArray[np.intp]:
     """Single-linkage groups of pixels whose centres lie within an angle.
 
@@ -570,6 +622,8 @@ def _link_groups(
     known to be within the angle) are joined by a dilation and connected
     components; the remaining components whose closest boundary pixels are
     within the angle (``dot ≥ cos_limit``) are then joined pair by pair.
+    With ``cell_pairs`` large pairs of components are compared through
+    :func:`_any_pair_within` (the same test, without forming every product).
     Returns a group label 0..G-1 per pixel.
     """
     n = rows.size
@@ -616,7 +670,8 @@ def _link_groups(
             continue
         a = b_dir[starts[i] : starts[i + 1]]
         b = b_dir[starts[j] : starts[j + 1]]
-        if (a @ b.T).max() >= cos_limit:
+        near = _any_pair_within(a, b, cos_limit) if cell_pairs else (a @ b.T).max() >= cos_limit
+        if near:
             parent[rj] = ri
     roots = np.array([_find(parent, i) for i in range(k)])
     _, compact = np.unique(roots, return_inverse=True)
@@ -956,12 +1011,16 @@ def _sources_of_view(
     cos_link: float,
     do_peaks: bool,
     peak_limit: float,
+    cell_pairs: bool = False,
 ) -> tuple[NDArray, ...]:
-    """Group one view's source pixels and return the per-source values."""
+    """Group one view's source pixels and return the per-source values.
+
+    ``cell_pairs`` is passed to :func:`_link_groups`.
+    """
     s = geo.size_px
     rows, cols = np.divmod(pix, s)
     safe = geo.safe_radius_px(math.acos(cos_link))
-    labels = _link_groups(rows, cols, pix, geo.flat_dirs, cos_link, safe)
+    labels = _link_groups(rows, cols, pix, geo.flat_dirs, cos_link, safe, cell_pairs)
     n_groups = int(labels.max()) + 1
     is_peak = np.zeros(pix.size, dtype=bool)
     if do_peaks and vals.max() > peak_limit:
@@ -969,7 +1028,7 @@ def _sources_of_view(
         if is_peak.any():
             sel = np.nonzero(is_peak)[0]
             peak_labels = _link_groups(
-                rows[sel], cols[sel], pix[sel], geo.flat_dirs, cos_link, safe
+                rows[sel], cols[sel], pix[sel], geo.flat_dirs, cos_link, safe, cell_pairs
             )
             labels = labels.copy()
             labels[sel] = n_groups + peak_labels
@@ -1072,8 +1131,23 @@ def dgp_panoramas(
 
     Each panorama is projected to ``size_px`` angular (``-vta``, 180°) fisheyes
     looking at each yaw (with :func:`ndfield.projections.panorama_to_fisheye`,
-    flux-conserving), and all views of all panoramas go through
-    :func:`dgp_batch_wienold2006` in one call.
+    flux-conserving), and all views of all panoramas are evaluated as
+    :func:`dgp_batch_wienold2006` evaluates them.
+
+    With the sparse projector of :mod:`ndfield.model.view_projector` (the
+    default whenever the fisheye is at least as fine as the panorama) the
+    fisheyes are never formed: every view is a fixed convex linear map of the
+    panorama, so Ev, the mean luminance and the solid angle of the valid pixels
+    are dot products of the panorama with weights precomputed per view, and a
+    fisheye pixel can only exceed the glare-source threshold where a panorama
+    pixel feeding it does.  Only those fisheye pixels are evaluated and handed
+    to the same source grouping, peak extraction and source terms, so the cost
+    follows the glare sources' area, not the image size.  The results equal
+    those of the projected fisheyes to float rounding (the fisheye pixels here
+    are summed in float64, the projected fisheyes hold float32; a pixel within
+    about 10⁻⁶ of the threshold may fall on the other side).  Panoramas with
+    negative or non-finite values, and other projectors, take the projection
+    path.
 
     Parameters
     ----------
@@ -1095,13 +1169,17 @@ def dgp_panoramas(
         ``projector(pano, yaw_deg, pitch_deg, size_px, valid=...) -> (img, valid)``
         producing 180° angular fisheyes (e.g. one that caches its sampling maps).
     **options
-        Passed to :func:`dgp_batch_wienold2006`.
+        The options of :func:`dgp_batch_wienold2006` (threshold, search radius,
+        peak extraction, low-light correction; ``workers`` threads share the
+        hours, ``chunk`` only matters for the projection path).
 
     Returns
     -------
     DgpBatch
         N = T·V views, hour-major: view ``v`` of hour ``t`` is entry ``t·V + v``.
     """
+    from ndfield.model.view_projector import FisheyeViewProjector
+
     pano = np.asarray(lum_cdm2, dtype=np.float32)
     if pano.ndim == 2:
         pano = pano[None]
@@ -1120,6 +1198,35 @@ def dgp_panoramas(
         for t in range(n_hours)
         for v, yaw in enumerate(yaws)
     ]
+    linear = (
+        isinstance(projector, FisheyeViewProjector)
+        and projector.size_px == size_px
+        and projector.width == pano.shape[2]
+        and n_views > 0
+        and bool(np.isfinite(pano).all())
+        and not bool((pano < 0).any())
+    )
+    if linear:
+        return _dgp_panoramas_linear(
+            pano, yaws, float(pitch_deg), projector, pvalid, names, **options
+        )
+    return _dgp_panoramas_projected(
+        pano, yaws, pitch_deg, size_px, projector, pvalid, names, options
+    )
+
+
+def _dgp_panoramas_projected(
+    pano: NDArray[np.float32],
+    yaws: NDArray[np.float64],
+    pitch_deg: float,
+    size_px: int,
+    projector: Callable[..., tuple[NDArray, NDArray]],
+    pvalid: NDArray[np.bool_] | None,
+    names: list[str],
+    options: dict,
+) -> DgpBatch:
+    """:func:`dgp_panoramas` by projecting every fisheye and running the batch DGP on them."""
+    n_hours, n_views = pano.shape[0], yaws.size
     views = np.empty((n_hours * n_views, size_px, size_px), dtype=np.float32)
     masks = np.empty((n_hours * n_views, size_px, size_px), dtype=bool)
     batched = getattr(projector, "project", None)
@@ -1151,4 +1258,194 @@ def dgp_panoramas(
             masks[t * n_views + v] = ok
     return dgp_batch_wienold2006(
         views, fisheye_geometry_vta(size_px), valid=masks, labels=names, **options
+    )
+
+
+#: Relative margin below the threshold for the panorama pixels that may feed a source
+#: pixel (a fisheye pixel is a convex combination; the margin covers its rounding).
+_CANDIDATE_MARGIN = 1e-5
+
+_VIEW_WEIGHTS: dict[tuple, tuple[NDArray[np.float64], NDArray[np.bool_], float]] = {}
+
+
+def _view_weights(projector, yaw_deg: float, pitch_deg: float, pano_valid, geo: FisheyeGeometry):
+    """Per-panorama-pixel weights of Ev and of Σ L ω for one view and panorama mask.
+
+    Returns ``(weights (H·W, 2) float64 [sr], fisheye mask (S²,) bool, Σ ω of the
+    mask [sr])``; cached by the operator's parameters and the mask's digest.
+    """
+    import hashlib
+
+    digest = None
+    if pano_valid is not None:
+        digest = hashlib.blake2b(np.packbits(pano_valid).tobytes(), digest_size=16).digest()
+    key = (
+        projector.width,
+        projector.size_px,
+        projector.supersample,
+        round(yaw_deg, 9),
+        round(pitch_deg, 9),
+        digest,
+        geo.projection,
+    )
+    if key not in _VIEW_WEIGHTS:
+        op = projector.operator(yaw_deg, pitch_deg)
+        mask = projector.view_mask(yaw_deg, pitch_deg, pano_valid).reshape(-1) & geo.flat_valid
+        ev_w = np.where(mask, geo.dirs[..., 2].reshape(-1) * geo.omega_sr.reshape(-1), 0.0)
+        om_w = np.where(mask, geo.flat_omega, 0.0)
+        weights = np.stack([op.transpose_apply(ev_w), op.transpose_apply(om_w)], axis=1)
+        if len(_VIEW_WEIGHTS) >= 64:
+            _VIEW_WEIGHTS.clear()
+        _VIEW_WEIGHTS[key] = (weights, mask, float(om_w.sum()))
+    return _VIEW_WEIGHTS[key]
+
+
+def _dgp_panoramas_linear(
+    pano: NDArray[np.float32],
+    yaws: NDArray[np.float64],
+    pitch_deg: float,
+    projector,
+    pvalid: NDArray[np.bool_] | None,
+    names: list[str],
+    *,
+    threshold_cdm2: float = 2000.0,
+    threshold_factor: float | None = None,
+    task_lum_cdm2: ArrayLike | None = None,
+    search_radius_rad: float = 0.2,
+    peak_extraction: bool = True,
+    peak_limit_cdm2: float = 50000.0,
+    low_light: bool = False,
+    chunk: int = 32,
+    workers: int = 1,
+) -> DgpBatch:
+    """:func:`dgp_panoramas` without forming the fisheyes (see there); same options.
+
+    ``chunk`` is accepted for the interface of :func:`dgp_batch_wienold2006` and
+    has no effect here; ``workers`` threads share the hours.
+    """
+    del chunk
+    n_hours, n_views = pano.shape[0], yaws.size
+    n = n_hours * n_views
+    s = projector.size_px
+    geo = fisheye_geometry_vta(s)
+    flat = pano.reshape(n_hours, -1)
+    # hours grouped by their panorama mask (usually one mask for all)
+    if pvalid is None:
+        group_of_hour = np.zeros(n_hours, dtype=np.intp)
+        group_masks: list[NDArray[np.bool_] | None] = [None]
+    else:
+        packed = np.packbits(pvalid.reshape(n_hours, -1), axis=1)
+        _, first, group_of_hour = np.unique(packed, axis=0, return_index=True, return_inverse=True)
+        group_of_hour = group_of_hour.reshape(-1)
+        group_masks = [np.ascontiguousarray(pvalid[t]) for t in first]
+    ev = np.empty((n_hours, n_views))
+    lum_sum = np.empty((n_hours, n_views))
+    omega_tot = np.empty((n_hours, n_views))
+    masks = []
+    for g, gmask in enumerate(group_masks):
+        hours = np.flatnonzero(group_of_hour == g)
+        block = flat[hours].astype(np.float64)
+        view_masks = []
+        for v, yaw in enumerate(yaws):
+            weights, fmask, omega = _view_weights(projector, float(yaw), pitch_deg, gmask, geo)
+            ev[hours, v], lum_sum[hours, v] = (block @ weights).T
+            omega_tot[hours, v] = omega
+            view_masks.append(fmask)
+        masks.append(view_masks)
+    empty = np.flatnonzero((omega_tot <= 0).reshape(-1))
+    if empty.size:
+        raise GlareViewError(f"{names[int(empty[0])]}: no valid pixels in the view")
+    ev = ev.reshape(-1)
+    av = (lum_sum / omega_tot).reshape(-1)
+    if threshold_factor is None:
+        thr = np.full(n, float(threshold_cdm2))
+    else:
+        base = (
+            av
+            if task_lum_cdm2 is None
+            else np.broadcast_to(np.asarray(task_lum_cdm2, dtype=np.float64), (n,))
+        )
+        thr = float(threshold_factor) * base
+    candidate_thr = (thr - _CANDIDATE_MARGIN * np.abs(thr)).reshape(n_hours, n_views)
+    do_peaks = peak_extraction and geo.search_pixels * search_radius_rad >= 1.0
+    cos_link = math.cos(search_radius_rad / 2.0)
+    ops = [projector.operator(float(yaw), pitch_deg) for yaw in yaws]
+
+    def hour_parts(t: int) -> list[tuple]:
+        parts: list[tuple] = []
+        p = flat[t]
+        hot = np.flatnonzero(p > candidate_thr[t].min())
+        if hot.size == 0:
+            return parts
+        hot_lum = p[hot]
+        view_masks = masks[group_of_hour[t]]
+        for v in range(n_views):
+            feeding = hot[hot_lum > candidate_thr[t, v]]
+            if feeding.size == 0:
+                continue
+            rows = ops[v].rows_near(feeding)
+            rows = rows[view_masks[v][rows]]
+            vals = ops[v].row_values(rows, p)
+            i = t * n_views + v
+            above = vals > thr[i]
+            if not above.any():
+                continue
+            part = _sources_of_view(
+                rows[above], vals[above], geo, cos_link, do_peaks, peak_limit_cdm2, True
+            )
+            parts.append((i,) + part)
+        return parts
+
+    for op in ops:  # fill the lazy tables before threads share them
+        op.prepare()
+    for cached in ("flat_dirs", "flat_omega", "position_index", "max_pitch_rad"):
+        getattr(geo, cached)
+    src_parts: list[tuple] = []
+    if workers > 1 and n_hours > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(workers) as pool:
+            for parts in pool.map(hour_parts, range(n_hours)):
+                src_parts.extend(parts)
+    else:
+        for t in range(n_hours):
+            src_parts.extend(hour_parts(t))
+    return _batch_from_sources(n, ev, av, thr, src_parts, low_light)
+
+
+def _batch_from_sources(
+    n: int,
+    ev: NDArray[np.float64],
+    av: NDArray[np.float64],
+    thr: NDArray[np.float64],
+    src_parts: list[tuple],
+    low_light: bool,
+) -> DgpBatch:
+    """Assemble a :class:`DgpBatch` from per-view values and ``_sources_of_view`` parts."""
+    if src_parts:
+        view_ix = np.concatenate([np.full(p[1].size, p[0]) for p in src_parts])
+        cols = [np.concatenate([p[j] for p in src_parts]) for j in range(1, 9)]
+    else:
+        view_ix = np.zeros(0, dtype=np.int64)
+        cols = [np.zeros(0) for _ in range(8)]
+    s_lum, s_om, s_p, s_row, s_col, s_sig, s_npx, s_peak = cols
+    glare_sum = np.bincount(view_ix, weights=s_lum**2 * s_om / s_p**2, minlength=n)
+    dgp = dgp_formula_wienold2006(ev, glare_sum)
+    if low_light:
+        dgp = dgp * low_light_factor_wienold2006(ev)
+    return DgpBatch(
+        dgp=dgp,
+        ev_lux=ev,
+        av_lum_cdm2=av,
+        threshold_cdm2=thr,
+        n_sources=np.bincount(view_ix, minlength=n).astype(np.int64),
+        source_view=view_ix.astype(np.int64),
+        source_lum_cdm2=s_lum,
+        source_omega_sr=s_om,
+        source_position_index=s_p,
+        source_row=s_row,
+        source_col=s_col,
+        source_sigma_deg=s_sig,
+        source_n_pixels=s_npx.astype(np.int64),
+        source_peak=s_peak.astype(bool),
     )

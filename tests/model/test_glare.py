@@ -368,3 +368,173 @@ def test_panorama_custom_projector():
     batch = dgp_panoramas(np.zeros((8, 16)), [0.0, 90.0], 5.0, 64, projector=projector)
     assert calls == [(0.0, 5.0, 64), (90.0, 5.0, 64)]
     np.testing.assert_allclose(batch.ev_lux, 100 * math.pi, rtol=5e-3)
+
+
+# --------------------------------------------------------------------------- annual path
+# dgp_panoramas evaluates the views without forming the fisheyes; it must give
+# what projecting the full fisheyes and running dgp_batch_wienold2006 gives.
+
+ANNUAL_YAWS = default_view_yaws_deg()
+
+
+def panorama_grid(width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuth [deg east of north] and elevation [deg] of the panorama pixel centres."""
+    height = width // 2
+    az = (np.arange(width) + 0.5) / width * 360.0
+    el = 90.0 - (np.arange(height) + 0.5) / height * 180.0
+    return np.meshgrid(az, el)
+
+
+def scene_panoramas(width: int = 128) -> tuple[np.ndarray, list[str]]:
+    """Hours with a sun, a bright window, speckles, a dark room, and a sun at a view's edge."""
+    az, el = panorama_grid(width)
+    rng = np.random.default_rng(6)
+    room = (120.0 + 60.0 * np.cos(np.radians(el)) + 20.0 * np.cos(np.radians(az))).astype(
+        np.float32
+    )
+
+    def near(az0, el0, half_deg):
+        d_az = (az - az0 + 180.0) % 360.0 - 180.0
+        return (np.abs(d_az) <= half_deg) & (np.abs(el - el0) <= half_deg)
+
+    # a clear sky (graded through the threshold) over a bright ground, and the sun
+    sun = np.where(el > 0, 1500.0 + 3500.0 * np.sin(np.radians(el)), 400.0).astype(np.float32)
+    sun[near(150.0, 35.0, 1.5)] = 8e7  # 2 x 2 panorama pixels
+    # a sunlit window (with a brighter pane) and a lamp in a room
+    window = room.copy()
+    window[near(180.0, 12.0, 18.0)] = 4500.0
+    window[near(168.0, 20.0, 5.0)] = 60000.0
+    window[near(300.0, 40.0, 2.0)] = 9000.0
+    # many small bright patches on the walls (peaks among them)
+    speckle = room.copy()
+    flat = speckle.reshape(-1)
+    spots = rng.choice(flat.size, size=80, replace=False)
+    flat[spots] = rng.uniform(2500.0, 2e5, size=spots.size).astype(np.float32)
+    # a dark hour: Ev far below 1000 lux, one dim lamp
+    dark = (0.05 * room).astype(np.float32)
+    dark[near(90.0, 30.0, 3.0)] = 2600.0
+    # the sun on the edge of the yaw-0 and yaw-180 views, behind others
+    edge = room.copy()
+    edge[near(90.0, 0.0, 1.5)] = 5e7
+    names = ["sun", "window", "speckle", "dark", "sun at the edge"]
+    return np.stack([sun, window, speckle, dark, edge]).astype(np.float32), names
+
+
+def projected_reference(pano, size_px, valid=None, yaws=ANNUAL_YAWS, **options):
+    """The views projected in full, then the batch DGP: what the annual path must equal."""
+    from ndfield.model.glare import _default_projector
+
+    projector = _default_projector(pano.shape[-1], size_px)
+    n_hours, n_views = pano.shape[0], len(yaws)
+    views = np.empty((n_hours * n_views, size_px, size_px), np.float32)
+    masks = np.empty(views.shape, bool)
+    for v, yaw in enumerate(yaws):
+        views[v::n_views], masks[v::n_views] = projector.project(pano, float(yaw), valid=valid)
+    return dgp_batch_wienold2006(views, fisheye_geometry_vta(size_px), valid=masks, **options)
+
+
+def annual_without_projection(monkeypatch, pano, size_px, yaws=ANNUAL_YAWS, **kwargs):
+    """``dgp_panoramas``, failing if it fell back to projecting the fisheyes."""
+    import ndfield.model.glare as glare
+
+    def refuse(*args, **kw):
+        raise AssertionError("the annual path projected the full fisheyes")
+
+    monkeypatch.setattr(glare, "_dgp_panoramas_projected", refuse)
+    return dgp_panoramas(pano, yaws, size_px=size_px, **kwargs)
+
+
+def assert_same_batch(ours, ref):
+    np.testing.assert_allclose(ours.dgp, ref.dgp, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(ours.ev_lux, ref.ev_lux, rtol=2e-6, atol=1e-9)
+    np.testing.assert_allclose(ours.av_lum_cdm2, ref.av_lum_cdm2, rtol=2e-6, atol=1e-9)
+    np.testing.assert_allclose(ours.threshold_cdm2, ref.threshold_cdm2, rtol=2e-6)
+    np.testing.assert_array_equal(ours.n_sources, ref.n_sources)
+    np.testing.assert_array_equal(ours.source_n_pixels, ref.source_n_pixels)
+    np.testing.assert_array_equal(ours.source_peak, ref.source_peak)
+    np.testing.assert_allclose(ours.source_lum_cdm2, ref.source_lum_cdm2, rtol=2e-6)
+    np.testing.assert_allclose(ours.source_omega_sr, ref.source_omega_sr, rtol=1e-9)
+    np.testing.assert_allclose(ours.source_position_index, ref.source_position_index, rtol=1e-9)
+    np.testing.assert_allclose(ours.source_row, ref.source_row, atol=1e-4)
+    np.testing.assert_allclose(ours.source_col, ref.source_col, atol=1e-4)
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return scene_panoramas()
+
+
+def test_annual_scenes_cover_the_cases(scenes):
+    pano, _ = scenes
+    ref = projected_reference(pano, 128).dgp.reshape(5, 10)
+    batch = projected_reference(pano, 128, low_light=True)
+    n_src = batch.n_sources.reshape(5, 10)
+    peak_views = np.unique(batch.source_view[batch.source_peak]) // 10
+    assert (n_src[0] > 0).any() and 0 in peak_views  # the sun as a peak
+    assert n_src[2].max() >= 3  # many small sources
+    assert batch.ev_lux.reshape(5, 10)[3].max() < 300  # the dark hour
+    assert (n_src[3] > 0).any() and (ref[3] > batch.dgp.reshape(5, 10)[3]).all()
+    # the sun is seen in the eastern views, cut at the edge of the northern and
+    # southern ones, and is behind the western ones
+    assert n_src[4, 1:5].min() > 0 and n_src[4, 6:].max() == 0
+    npx = np.bincount(batch.source_view, weights=batch.source_n_pixels, minlength=50)
+    assert 0 < npx[40] < 0.8 * npx[42] and 0 < npx[45] < 0.8 * npx[42]
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"threshold_cdm2": 3000.0},
+        {"threshold_factor": 4.0},
+        {"threshold_factor": 3.0, "task_lum_cdm2": "per view"},
+        {"low_light": True},
+        {"peak_extraction": False},
+        {"search_radius_rad": 0.35, "peak_limit_cdm2": 20000.0},
+    ],
+)
+def test_annual_path_equals_projected_fisheyes(scenes, monkeypatch, options):
+    pano, _ = scenes
+    if options.get("task_lum_cdm2") == "per view":
+        options = dict(options, task_lum_cdm2=np.linspace(150.0, 900.0, pano.shape[0] * 10))
+    ours = annual_without_projection(monkeypatch, pano, 128, **options)
+    assert_same_batch(ours, projected_reference(pano, 128, **options))
+
+
+def test_annual_path_equals_projected_fisheyes_at_512_px(scenes, monkeypatch):
+    pano, _ = scenes
+    yaws = [144.0, 180.0, 216.0]  # facing the sun and the window
+    ours = annual_without_projection(monkeypatch, pano[:3], 512, yaws)
+    ref = projected_reference(pano[:3], 512, yaws=yaws)
+    assert ref.n_sources.sum() > 10 and ref.source_n_pixels.max() > 5000
+    assert_same_batch(ours, ref)
+
+
+def test_annual_path_with_masks(scenes, monkeypatch):
+    pano, _ = scenes
+    valid = np.ones(pano.shape[1:], bool)
+    valid[40:, 20:50] = False  # a hole in the panorama (the tripod, a missing capture)
+    ours = annual_without_projection(monkeypatch, pano, 96, valid=valid)
+    assert_same_batch(ours, projected_reference(pano, 96, valid=valid))
+    per_hour = np.broadcast_to(valid, pano.shape).copy()
+    per_hour[2, :, 60:90] = False  # one hour lacks the western sky as well
+    ours = annual_without_projection(monkeypatch, pano, 96, valid=per_hour)
+    assert_same_batch(ours, projected_reference(pano, 96, valid=per_hour))
+
+
+def test_annual_path_black_panorama(monkeypatch):
+    pano = np.zeros((2, 32, 64), np.float32)
+    for options in ({}, {"threshold_factor": 5.0}, {"low_light": True}):
+        ours = annual_without_projection(monkeypatch, pano, 48, **options)
+        assert_same_batch(ours, projected_reference(pano, 48, **options))
+        assert (ours.n_sources == 0).all()
+
+
+def test_annual_path_negative_values_take_the_projection():
+    pano = np.full((1, 32, 64), 300.0, np.float32)
+    pano[0, 5, 5] = -50.0  # clipped per fisheye pixel by the projection, as before
+    ours = dgp_panoramas(pano, ANNUAL_YAWS, size_px=48)
+    assert_same_batch(ours, projected_reference(pano, 48))
+    pano[0, 5, 5] = np.nan
+    with pytest.raises(GlareViewError, match="NaN"):
+        dgp_panoramas(pano, ANNUAL_YAWS, size_px=48)
