@@ -3,24 +3,46 @@
 A whole ingest (read + hash + EXIF + decode + merge + write .hdr/.exr/.png +
 catalog) is timed on synthetic DNG and JPEG cards, side by side with decoding
 the same files alone: rawpy/LibRaw ``postprocess`` with the same linear
-parameters for DNG, Pillow for JPEG.  The target is a RAW ingest within 1.5x
-of LibRaw's decode time.
+parameters for DNG, serially and one frame per core, and Pillow for JPEG.
+The target is a RAW ingest within 1.5x of LibRaw's serial decode time.  A card
+of several brackets shows the pipelining (bracket k+1 decodes while bracket k
+merges and writes); a one-bracket card is the worst case (nothing to overlap).
+
+Also measured: the share of each stage (run one after another on one bracket,
+wall clock and CPU time), and the size and write time of the lossless OpenEXR
+compressions on a merged capture.
 
 Run from the repository root::
 
-    python -m benchmarks.ingest            # 2048 px fisheye, 2 brackets of 7
-    python -m benchmarks.ingest --quick    # 1024 px, 1 bracket
+    python -m benchmarks.ingest            # 2048 px fisheye: 1 and 6 brackets of 7
+    python -m benchmarks.ingest --quick    # 1024 px: 1 and 4 brackets of 7
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import os
 import shutil
+import statistics
 import tempfile
+import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from benchmarks.report import machine_line, markdown_table, update_section
+
+_LINEAR = {
+    "gamma": (1, 1),
+    "no_auto_bright": True,
+    "output_bps": 16,
+    "use_camera_wb": False,
+    "use_auto_wb": False,
+    "user_wb": [1.0, 1.0, 1.0, 1.0],
+    "user_flip": 0,
+    "adjust_maximum_thr": 0.0,
+}
 
 
 def _decode_dng(paths: list[Path]) -> None:
@@ -29,16 +51,13 @@ def _decode_dng(paths: list[Path]) -> None:
     for path in paths:
         with rawpy.imread(io.BytesIO(path.read_bytes())) as raw:
             raw.postprocess(
-                gamma=(1, 1), no_auto_bright=True, output_bps=16, use_camera_wb=False,
-                use_auto_wb=False, user_wb=[1.0, 1.0, 1.0, 1.0],
-                output_color=rawpy.ColorSpace.sRGB, user_flip=0,
-                highlight_mode=rawpy.HighlightMode.Clip, adjust_maximum_thr=0.0,
+                output_color=rawpy.ColorSpace.sRGB, highlight_mode=rawpy.HighlightMode.Clip,
+                **_LINEAR,
             )  # fmt: skip
 
 
 def _decode_dng_threads(paths: list[Path]) -> None:
-    """The same decode, with the thread pool ``ingest`` decodes a bracket with."""
-    import os
+    """The same decode, one frame per core (up to 4) at a time."""
     from concurrent.futures import ThreadPoolExecutor
 
     workers = max(1, min(len(paths), os.cpu_count() or 1, 4))
@@ -53,20 +72,6 @@ def _decode_ndfield(paths: list[Path]) -> None:
         load_frame(path, raw_dtype="uint16")
 
 
-def _interleaved_medians(actions: dict[str, object], repeats: int) -> dict[str, float]:
-    """Median time of each action [s], the repeats interleaved (A, B, C, A, B, C, ...)."""
-    import statistics
-    import time
-
-    times: dict[str, list[float]] = {name: [] for name in actions}
-    for _ in range(max(1, repeats)):
-        for name, action in actions.items():
-            start = time.perf_counter()
-            action()
-            times[name].append(time.perf_counter() - start)
-    return {name: statistics.median(values) for name, values in times.items()}
-
-
 def _decode_jpeg(paths: list[Path]) -> None:
     import numpy as np
     from PIL import Image
@@ -76,84 +81,308 @@ def _decode_jpeg(paths: list[Path]) -> None:
             np.asarray(image.convert("RGB"))
 
 
+def _openmp() -> str:
+    import rawpy
+
+    return "yes" if rawpy.flags and rawpy.flags.get("OPENMP") else "no"
+
+
+def _timed(action: Callable[[], Any]) -> tuple[float, float, Any]:
+    """(wall [s], CPU time of the whole process, all threads [s], result)."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = action()
+    return time.perf_counter() - wall, time.process_time() - cpu, result
+
+
+def _interleaved(actions: dict[str, Callable[[], Any]], repeats: int) -> dict[str, tuple]:
+    """Median (wall, CPU) of each action [s], repeats interleaved (A, B, C, A, B, C, ...)."""
+    walls: dict[str, list[float]] = {name: [] for name in actions}
+    cpus: dict[str, list[float]] = {name: [] for name in actions}
+    for _ in range(max(1, repeats)):
+        for name, action in actions.items():
+            wall, cpu, _ = _timed(action)
+            walls[name].append(wall)
+            cpus[name].append(cpu)
+    return {n: (statistics.median(walls[n]), statistics.median(cpus[n])) for n in actions}
+
+
+def _speed_rows(work: Path, size_px: int, n_brackets: int, repeats: int) -> list[list[str]]:
+    from ndfield.capture.debevec1997 import CameraResponse
+    from ndfield.capture.ingest import ingest
+    from ndfield.capture.synthetic_card import write_card
+
+    rows = []
+    for raw, brackets in ((True, 1), (True, n_brackets), (False, 1)):
+        card = work / f"{'dng' if raw else 'jpeg'}{brackets}"
+        manifest = write_card(card, brackets=brackets, size_px=size_px, raw=raw, seed=1)
+        files = [f for b in manifest.brackets for f in b.files]
+        response = None
+        if not raw:  # recover once, so the timing is the per-card steady state
+            ingest(card, work / "warm", quiet=True)
+            response = next((work / "warm" / "responses").glob("*.rsp"))
+            CameraResponse.load(response)
+        counter = iter(range(10**6))
+
+        def run_ingest(c=card, r=response, counter=counter):
+            project = work / f"p{next(counter)}"
+            summary = ingest(c, project, response_path=r, quiet=True)
+            if not summary.ok:
+                raise RuntimeError(summary.report())
+            shutil.rmtree(project)
+
+        actions: dict[str, Callable[[], Any]] = {
+            "decode": lambda f=files, d=(_decode_dng if raw else _decode_jpeg): d(f),
+            "ingest": run_ingest,
+        }
+        if raw:
+            actions["threads"] = lambda f=files: _decode_dng_threads(f)
+            actions["ndfield"] = lambda f=files: _decode_ndfield(f)
+        t = _interleaved(actions, repeats)
+        mpix = len(files) * size_px * size_px / 1e6
+        (dec, dec_cpu), (ing, ing_cpu) = t["decode"], t["ingest"]
+        rows.append(
+            [
+                "DNG (LibRaw linear)" if raw else "JPEG (Pillow)",
+                f"{brackets} x {len(files) // brackets} x {size_px}x{size_px}",
+                f"{dec:.3f}",
+                f"{t['threads'][0]:.3f}" if raw else "",
+                f"{t['ndfield'][0]:.3f}" if raw else "",
+                f"{ing:.3f}",
+                f"**{ing / dec:.2f}**" if raw else f"{ing / dec:.2f}",
+                f"{ing / t['threads'][0]:.2f}" if raw else "",
+                f"{ing_cpu / dec_cpu:.2f}",
+                f"{mpix / ing:.1f}",
+            ]
+        )
+    return rows
+
+
+def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
+    """Each stage of one DNG bracket run one after another: wall and CPU time and shares."""
+    import cv2
+    import numpy as np
+
+    import ndfield.capture.ingest as ingest_mod
+    from ndfield.capture.decode import load_frame
+    from ndfield.capture.exif import read_shot
+    from ndfield.capture.exposure_ratio import measure_exposures
+    from ndfield.capture.merge import merge_bracket
+    from ndfield.capture.synthetic_card import write_card
+    from ndfield.io import ImageMeta, write_bytes_atomic, write_exr, write_hdr
+
+    card = work / "stages"
+    manifest = write_card(card, brackets=1, size_px=size_px, raw=True, seed=2)
+    files = list(manifest.brackets[0].files)
+    out = work / "stage-out"
+    out.mkdir()
+    state: dict[str, Any] = {}
+
+    def read() -> None:
+        state["shots"] = [read_shot(p) for p in files]
+
+    def decode_ndfield() -> None:
+        state["frames"] = [load_frame(p, s, raw_dtype="uint16") for p, s in
+                           zip(files, state["shots"], strict=True)]  # fmt: skip
+
+    def measure() -> None:
+        shots = state["shots"]
+        exposures = np.asarray([s.relative_exposure for s in shots])
+        order = np.argsort(exposures)
+        frames = [state["frames"][i].pixels for i in order]
+        measure_exposures(frames, exposures[order], low=8 * 0.002, high=0.9 * 0.98)
+
+    def merge() -> None:
+        exposures = [s.relative_exposure for s in state["shots"]]
+        state["result"] = merge_bracket([f.pixels for f in state["frames"]], exposures)
+
+    def radiance() -> np.ndarray:
+        rad = state["result"].radiance * np.float32(ingest_mod.nominal_scale(None, True))
+        return np.ascontiguousarray(rad, dtype=np.float32)
+
+    def hdr() -> None:
+        write_hdr(out / "c.hdr", state["rad"], ImageMeta())
+
+    def exr() -> None:
+        planes = {"overflow": state["result"].overflow_mask.astype(np.float32)}
+        write_exr(out / "c.exr", state["rad"], ImageMeta(), planes=planes,
+                  compression=ingest_mod.EXR_COMPRESSION)  # fmt: skip
+
+    def png() -> None:
+        _, data = cv2.imencode(".png", state["result"].overflow_mask.astype(np.uint8) * 255)
+        write_bytes_atomic(out / "c.overflow.png", data.tobytes())
+
+    def hash_outputs() -> None:
+        for name in ("c.hdr", "c.exr", "c.overflow.png"):
+            ingest_mod._sha256_file(out / name)
+
+    counter = iter(range(10**6))
+
+    def whole_serial() -> None:
+        ahead = ingest_mod._DECODE_AHEAD
+        ingest_mod._DECODE_AHEAD = 0
+        try:
+            project = work / f"s{next(counter)}"
+            summary = ingest_mod.ingest(card, project, quiet=True)
+            if not summary.ok:
+                raise RuntimeError(summary.report())
+            shutil.rmtree(project)
+        finally:
+            ingest_mod._DECODE_AHEAD = ahead
+
+    done = work / "stages-done"
+    ingest_mod.ingest(card, done, quiet=True)
+
+    def rerun() -> None:  # nothing to redo: walk, read, catalog, output check
+        summary = ingest_mod.ingest(card, done, quiet=True)
+        if summary.brackets_skipped != 1:
+            raise RuntimeError(summary.report())
+
+    stages: list[tuple[str, Callable[[], Any]]] = [
+        ("file reading, hashing, EXIF (exifread + LibRaw metadata)", read),
+        ("re-run of the done card", rerun),
+        ("LibRaw decode (postprocess)", lambda: _decode_dng(files)),
+        ("ndfield decode (LibRaw + levels + saturation mask)", decode_ndfield),
+        ("exposure measurement (in the merge)", measure),
+        ("merge (with the exposure measurement)", merge),
+        (".hdr write (RGBE RLE, fsync)", hdr),
+        (f".exr write ({ingest_mod.EXR_COMPRESSION.upper()}, fsync)", exr),
+        ("overflow PNG", png),
+        ("SHA-256 of the outputs", hash_outputs),
+        ("whole ingest, serial (no overlap)", whole_serial),
+    ]
+    walls: dict[str, list[float]] = {name: [] for name, _ in stages}
+    cpus: dict[str, list[float]] = {name: [] for name, _ in stages}
+    for _ in range(max(1, repeats)):
+        for name, action in stages:
+            if name.startswith(".hdr"):
+                state["rad"] = radiance()
+            wall, cpu, _ = _timed(action)
+            walls[name].append(wall)
+            cpus[name].append(cpu)
+    wall = {n: statistics.median(v) for n, v in walls.items()}
+    cpu = {n: statistics.median(v) for n, v in cpus.items()}
+    names = [name for name, _ in stages]
+    rd, again, lib, nd, meas, mrg = names[:6]
+    sha, whole = names[-2], names[-1]
+    parts = [
+        (rd, wall[rd], cpu[rd]),
+        (lib, wall[lib], cpu[lib]),
+        ("levels + saturation mask (ndfield decode - LibRaw)", wall[nd] - wall[lib],
+         cpu[nd] - cpu[lib]),
+        (meas, wall[meas], cpu[meas]),
+        ("merge (weighted mean, overflow)", wall[mrg] - wall[meas], cpu[mrg] - cpu[meas]),
+    ] + [(n, wall[n], cpu[n]) for n in names[6:-1]]  # fmt: skip
+    parts.append(
+        ("catalog (SQLite), walk, run set-up (re-run - reading - output hashing)",
+         wall[again] - wall[rd] - wall[sha], cpu[again] - cpu[rd] - cpu[sha])
+    )  # fmt: skip
+    total = sum(c for _, _, c in parts)
+    rows = [[name, f"{w:.3f}", f"{c:.3f}", f"{100 * c / total:.0f} %"] for name, w, c in parts]
+    rows.append(["sum of the stages", f"{sum(w for _, w, _ in parts):.3f}", f"{total:.3f}",
+                 "100 %"])  # fmt: skip
+    rows.append([whole, f"{wall[whole]:.3f}", f"{cpu[whole]:.3f}", ""])
+    table = markdown_table(["stage (7 frames)", "wall [s]", "CPU [s]", "share of CPU"], rows)
+    return table, out
+
+
+def _exr_table(rad_path: Path, repeats: int) -> str:
+    """Size and write time of each lossless OpenEXR compression on one merged capture."""
+    import numpy as np
+
+    from ndfield.io import ImageMeta, read_exr, write_exr
+
+    rgb, _, planes = read_exr(rad_path)
+    overflow = planes.get("overflow", np.zeros(rgb.shape[:2], np.float32))
+    rows = []
+    raw_mb = (rgb.nbytes + overflow.nbytes) / 1e6
+    for name in ("zip", "zips", "piz", "rle", "none"):
+        target = rad_path.with_name(f"cmp-{name}.exr")
+        times = [
+            _timed(lambda n=name, t=target: write_exr(
+                t, rgb, ImageMeta(), planes={"overflow": overflow}, compression=n))
+            for _ in range(max(1, repeats))
+        ]  # fmt: skip
+        size_mb = target.stat().st_size / 1e6
+        rows.append(
+            [
+                name.upper(),
+                f"{size_mb:.2f}",
+                f"{100 * size_mb / raw_mb:.0f} %",
+                f"{statistics.median(t[0] for t in times):.3f}",
+                f"{statistics.median(t[1] for t in times):.3f}",
+            ]
+        )
+    return markdown_table(
+        ["compression", "size [MB]", "of float32 data", "write wall [s]", "write CPU [s]"], rows
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
 
-    from ndfield.capture.debevec1997 import CameraResponse
-    from ndfield.capture.ingest import ingest
-    from ndfield.capture.synthetic_card import write_card
+    import ndfield.capture.ingest as ingest_mod
 
-    size_px, brackets = (1024, 1) if args.quick else (2048, 2)
-    rows = []
+    size_px, n_brackets = (1024, 4) if args.quick else (2048, 6)
+    load_before = os.getloadavg()[0]
     work = Path(tempfile.mkdtemp(prefix="ndfield-bench-ingest-"))
     try:
-        for raw in (True, False):
-            card = work / ("dng" if raw else "jpeg")
-            manifest = write_card(card, brackets=brackets, size_px=size_px, raw=raw, seed=1)
-            files = [f for b in manifest.brackets for f in b.files]
-            response = None
-            if not raw:  # recover once, so the timing is the per-card steady state
-                ingest(card, work / "warm", quiet=True)
-                response = next((work / "warm" / "responses").glob("*.rsp"))
-                CameraResponse.load(response)
-            counter = iter(range(10**6))
-
-            def run_ingest(c=card, r=response, counter=counter):
-                project = work / f"p{next(counter)}"
-                summary = ingest(c, project, response_path=r, quiet=True)
-                if not summary.ok:
-                    raise RuntimeError(summary.report())
-
-            actions = {
-                "decode": lambda f=files, d=(_decode_dng if raw else _decode_jpeg): d(f),
-                "ingest": run_ingest,
-            }
-            if raw:
-                actions["threads"] = lambda f=files: _decode_dng_threads(f)
-                actions["ndfield"] = lambda f=files: _decode_ndfield(f)
-            t = _interleaved_medians(actions, args.repeats)
-            mpix = len(files) * size_px * size_px / 1e6
-            rows.append(
-                [
-                    "DNG (LibRaw linear)" if raw else "JPEG (Pillow)",
-                    f"{len(files)} x {size_px}x{size_px}",
-                    f"{t['decode']:.3f}",
-                    f"{t['threads']:.3f}" if raw else "",
-                    f"{t['ndfield']:.3f}" if raw else "",
-                    f"{t['ingest']:.3f}",
-                    f"{t['ingest'] / t['decode']:.2f}",
-                    f"{t['ingest'] / t['threads']:.2f}" if raw else "",
-                    f"{mpix / t['ingest']:.1f}",
-                ]
-            )
+        speed = _speed_rows(work, size_px, n_brackets, args.repeats)
+        shares, out = _stage_shares(work, size_px, args.repeats)
+        exr = _exr_table(out / "c.exr", args.repeats)
     finally:
         shutil.rmtree(work, ignore_errors=True)
+    load_after = os.getloadavg()[0]
     table = markdown_table(
-        ["input", "frames", "decode only [s]", "decode, ingest's threads [s]",
+        ["input", "brackets x frames", "decode only [s]", "decode, one frame per core [s]",
          "ndfield decode [s]", "whole ingest [s]", "ingest / decode",
-         "ingest / threaded decode", "ingest [MP/s]"],
-        rows,
+         "ingest / threaded decode", "CPU: ingest / decode", "ingest [MP/s]"],
+        speed,
     )  # fmt: skip
     command = "python -m benchmarks.ingest" + (" --quick" if args.quick else "")
+    if args.repeats != 3:
+        command += f" --repeats {args.repeats}"
     markdown = "\n\n".join(
         [
             "## Ingest: whole card vs decoding alone",
-            machine_line(),
+            machine_line()
+            + f"  Load average (1 min): {load_before:.1f} before the run (other work on the "
+            f"machine), {load_after:.1f} at its end, on {os.cpu_count()} cores.",
             f"Reproduce: `{command}`.  Median of {args.repeats} runs, interleaved "
             "(decode, ingest, ... in turn, so a change in machine load hits all alike), "
             "on the same files.  'decode only': LibRaw (rawpy) or Pillow decoding every "
-            "file one after another; 'decode, ingest's threads': the same LibRaw decode "
-            "in the thread pool ingest decodes a bracket with (up to 4 threads), the "
-            "fair floor for 'ingest / threaded decode'; 'ndfield decode': "
-            "`load_frame` as ingest calls it (16-bit, saturation mask), serially.  The "
-            "whole ingest reads, hashes, parses EXIF, decodes, merges and writes .hdr, "
-            ".exr, the overflow PNG and the catalog.  JPEG ingests use a stored camera "
-            "response (recovery runs once per camera body).  Target: RAW ingest within "
-            "1.5x of LibRaw's decode.",
+            "file one after another (LibRaw itself spreads parts of each frame over the cores "
+            f"where it is built with OpenMP: here {_openmp()}); 'decode, one frame per core': "
+            "the same LibRaw decode in a thread pool, one frame per core (up to 4); "
+            "'ndfield decode': `load_frame` as ingest calls it (16-bit, saturation mask), "
+            "serially.  The whole ingest reads, hashes, parses EXIF, decodes, merges and "
+            "writes .hdr, .exr, the overflow PNG and the catalog; on a card of several "
+            "brackets, bracket k+1 decodes while bracket k merges and writes (ingest decodes "
+            f"{ingest_mod.decode_workers(True)} raw frame(s) at a time here: LibRaw's OpenMP "
+            "already spreads a frame over the cores).  'CPU: "
+            "ingest / decode' is the ratio of the process CPU times (all threads): on a "
+            "machine shared with other work it is what the wall-clock ratio tends to.  "
+            "JPEG ingests use a stored camera response (recovery runs once per camera "
+            "body).  Target: RAW ingest within 1.5x of LibRaw's serial decode.",
             table,
+            "### Where the time goes",
+            "One DNG bracket, each stage run alone one after another (medians of "
+            f"{args.repeats}); shares are of the sum of the stages' CPU times (the catalog "
+            "row is a re-run of the finished card, which walks, reads, checks the outputs "
+            "and updates the catalog, less its reading and output hashing).  Differences "
+            "of two timings (mask, merge, catalog) carry the noise of a shared machine.",
+            shares,
+            "### OpenEXR compression of a capture",
+            "The merged capture above (float32 R, G, B and the overflow plane), written "
+            "with each lossless compression OpenEXR offers for float32 (PXR24, B44 and "
+            "DWA are lossy or half-float only).  Captures are written with "
+            f"{ingest_mod.EXR_COMPRESSION.upper()} (`ndfield.capture.ingest."
+            "EXR_COMPRESSION`): ZIP's files are smaller, but its compression costs "
+            "about four times as much CPU, a large part of what the ingest adds to "
+            "decoding; PIZ is slower still at ZIP's size.",
+            exr,
         ]
     )
     update_section("ingest", markdown)

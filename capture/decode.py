@@ -234,15 +234,16 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
     mask = _quad_any(sat_sites)
     if mask.shape != (height, width):
         mask = cv2.resize(mask.view(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST) > 0
-    channel_max = cv2.max(cv2.max(rgb16[..., 0], rgb16[..., 1]), rgb16[..., 2])
-    mask |= channel_max >= 65535
+    unclipped = cv2.inRange(rgb16, (0, 0, 0), (65534, 65534, 65534))  # 255: no channel at 65535
+    mask |= unclipped == 0
     # LibRaw normalises the multipliers to their smallest, so green (multiplier 1)
     # came out scaled by 1/min(wb): min(wb) brings 1.0 back to the green white level.
     value_scale = float(min(wb))
     if raw_dtype == "uint16":
-        pixels = rgb16
         # saturated pixels to 65535 in every channel (OR with all ones), in place
-        np.bitwise_or(pixels, (mask.view(np.uint8) * np.uint16(65535))[..., None], out=pixels)
+        pixels = cv2.bitwise_or(
+            rgb16, (65535, 65535, 65535, 0), dst=rgb16, mask=mask.view(np.uint8)
+        )
     else:
         pixels = rgb16.astype(np.float32)
         pixels *= np.float32(value_scale / 65535.0)
@@ -261,6 +262,8 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
 
 def _quad_any(sites: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """True for every pixel of a 2x2 cell (at even row/column) with any True site."""
+    import cv2
+
     h, w = sites.shape
     if h % 2 or w % 2:
         padded = np.zeros((h + h % 2, w + w % 2), dtype=bool)
@@ -268,6 +271,8 @@ def _quad_any(sites: NDArray[np.bool_]) -> NDArray[np.bool_]:
         sites = padded
     # OR of the four CFA sites of each cell, from strided views (no copies)
     cells = (sites[0::2, 0::2] | sites[0::2, 1::2]) | (sites[1::2, 0::2] | sites[1::2, 1::2])
-    full = np.empty((cells.shape[0], 2, cells.shape[1], 2), dtype=bool)
-    full[...] = cells[:, None, :, None]
-    return full.reshape(sites.shape)[:h, :w]
+    # each cell to its 2x2 pixels: nearest-neighbour at exactly twice the size
+    full = cv2.resize(
+        cells.view(np.uint8), (sites.shape[1], sites.shape[0]), interpolation=cv2.INTER_NEAREST
+    )
+    return np.ascontiguousarray(full.view(bool)[:h, :w])

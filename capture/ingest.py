@@ -29,6 +29,16 @@ Robustness
   shot, duplicate exposure time, failed merge) are named with the file and
   reason in :attr:`IngestSummary.problems`; everything valid is still ingested.
 
+Speed
+-----
+A card holds many brackets, and decoding raw frames is the floor of the work
+(LibRaw).  The brackets are pipelined: while bracket k is merged and written in
+the calling thread, the frames of bracket k+1 are decoded in a thread pool
+(LibRaw, libjpeg and hashlib release the GIL; see :func:`decode_workers`), so
+at most two brackets are in memory.  All catalog work stays in the calling
+thread, in bracket order.  The captures' EXR files use lossless RLE compression
+(:data:`EXR_COMPRESSION`).
+
 Absolute scale
 --------------
 Merged radiance is relative (``g(128) = 0`` at relative exposure
@@ -44,7 +54,8 @@ stage fixes the absolute scale.
 
 Public objects
 --------------
-ingest, IngestSummary, IngestError, nominal_scale, DEFAULT_VIEW
+ingest, IngestSummary, IngestError, nominal_scale, decode_workers, DEFAULT_VIEW,
+EXR_COMPRESSION
 """
 
 from __future__ import annotations
@@ -54,8 +65,9 @@ import hashlib
 import math
 import os
 import time
-from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections import deque
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -74,6 +86,8 @@ __all__ = [
     "nominal_scale",
     "DEFAULT_VIEW",
     "METER_K_CDM2",
+    "EXR_COMPRESSION",
+    "decode_workers",
 ]
 
 #: Radiance view of an equidistant 180° fisheye capture.
@@ -85,6 +99,11 @@ MID_GREY_CODE = 118
 #: Raw value (fraction of saturation) of a surface metered as mid-grey:
 #: 0.65·K/78 (ISO 12232 saturation-based speed, q = 0.65).
 RAW_MID_GREY = 0.65 * METER_K_CDM2 / 78.0
+#: OpenEXR compression of the captures: lossless RLE.  On a merged capture ZIP is
+#: 14 % smaller but costs about 4x the CPU time (0.19 s against 0.05 s per
+#: megapixel, a quarter of LibRaw's decode of a 7-frame bracket); PIZ is slower
+#: still at ZIP's size (see ``ndfield.io.exr``).  Set "zip" for smaller archives.
+EXR_COMPRESSION = "rle"
 #: Luminous efficacy used by Radiance for its RGB radiance [lm/W].
 _WHITE_EFFICACY = 179.0
 
@@ -323,22 +342,15 @@ def ingest(
 
         from ndfield.progress import progress as bar
 
-        used_stems: set[str] = set()
-        for bracket in bar(brackets, total=len(brackets), desc="merging", unit="bracket",
-                           quiet=not show):  # fmt: skip
-            try:
-                _ingest_bracket(
-                    cat, bracket, card, project, zone, clock_offset_s, view, align, color,
-                    explicit_response, response_path, run_id, used_stems, summary,
-                )  # fmt: skip
-            except _library_errors() as error:
-                # disk full, out of memory, a library error: name it, go on with the card
-                reason = f"not ingested: {type(error).__name__}: {error}"
-                summary.problems.append(
-                    Problem(str(bracket.shots[0].path), reason, bracket_id=bracket.bracket_id)
-                )
-                summary.brackets_failed += 1
-                cat.fail_bracket(bracket.bracket_id, reason, run_id)
+        raw = any(s.kind == "raw" for b in brackets for s in b.shots)
+        run = _BracketRun(
+            cat, card, project, zone, clock_offset_s, view, align, color,
+            explicit_response, response_path, run_id, summary, workers=decode_workers(raw),
+        )  # fmt: skip
+        with run:
+            for _ in bar(run.ingest_all(brackets), total=len(brackets), desc="merging",
+                         unit="bracket", quiet=not show):  # fmt: skip
+                pass
 
         summary.seconds = time.monotonic() - started
         with cat.transaction():
@@ -411,13 +423,19 @@ def _read_card(
 
     paths, summary.files_ignored = _walk(card)
     summary.files_seen = len(paths)
-    shots: list[ShotInfo | ExifError] = []
-    for path in bar(paths, total=len(paths), desc="reading", unit="file", quiet=not show):
+
+    def read(path: Path) -> ShotInfo | ExifError:
         try:
-            shots.append(read_shot(path, exact_times=exact_times, f_number=f_number))
+            return read_shot(path, exact_times=exact_times, f_number=f_number)
         except ExifError as error:
-            shots.append(error)
-    return shots
+            return error
+
+    # reading and hashing release the GIL: a few files in flight hide the card's latency
+    with ThreadPoolExecutor(max_workers=max(1, min(os.cpu_count() or 1, 4))) as pool:
+        return list(
+            bar(pool.map(read, paths), total=len(paths), desc="reading", unit="file",
+                quiet=not show)
+        )  # fmt: skip
 
 
 def _record_sources(
@@ -498,147 +516,287 @@ def _outputs_intact(cat: Catalog, project: Path, bracket_id: str) -> bool:
     return True
 
 
-def _ingest_bracket(
-    cat: Catalog,
-    bracket: Bracket,
-    card: Path,
-    project: Path,
-    zone: Any,
-    clock_offset_s: float,
-    view: str,
-    align: bool,
-    color: str,
-    explicit_response: Any,
-    response_path: Any,
-    run_id: int,
-    used_stems: set[str],
-    summary: IngestSummary,
-) -> None:
-    bid = bracket.bracket_id
-    first = bracket.shots[0].path
-    for note in bracket.notes:
-        summary.problems.append(Problem(str(first), note, bracket_id=bid, fatal=False))
-    row = cat.bracket(bid)
-    if row is not None and row["status"] == "done" and _outputs_intact(cat, project, bid):
-        summary.brackets_skipped += 1
-        used_stems.add(row["output_stem"])
-        return
+def decode_workers(raw: bool) -> int:
+    """Frames :func:`ingest` decodes at once (threads of its decode pool).
 
-    local = _local_time(bracket.start_time, zone, clock_offset_s)
-    clock_note = _clock_ambiguity(local)
-    if clock_note:
-        summary.problems.append(Problem(str(first), clock_note, bracket_id=bid, fatal=False))
-    if row is not None and row["output_stem"]:
-        stem = row["output_stem"]
-    else:
-        stem = local.strftime("%Y-%m-%dT%H-%M-%S")
-        if stem in used_stems or cat.stem_taken(stem, bid):
-            stem = f"{stem}_{bid[:8]}"
-    used_stems.add(stem)
-    members = [(_rel(s.path, card), s.sha256) for s in bracket.shots]
-    with cat.transaction() as conn:
-        cat.record_bracket(
-            bid, camera_body=bracket.camera_body, lens_model=bracket.shots[0].lens_model,
-            f_number=bracket.f_number, iso=bracket.iso,
-            camera_time=bracket.start_time.isoformat(), capture_time=local.isoformat(),
-            exposures_s=bracket.exposures_s, output_stem=stem, members=members, run_id=run_id,
-            conn=conn,
-        )  # fmt: skip
+    Parameters
+    ----------
+    raw : bool
+        True if the card holds raw files.
 
-    def fail(reason: str, path: Any = None) -> None:
-        summary.problems.append(Problem(str(path or first), reason, bracket_id=bid))
-        summary.brackets_failed += 1
-        cat.fail_bracket(bid, reason, run_id)
+    Returns
+    -------
+    int
+        For raw files with a LibRaw built with OpenMP (which spreads parts of
+        each frame over the cores itself), one frame per two cores: on two
+        cores a frame at a time, as concurrent frames oversubscribe them.
+        Otherwise one frame per core.  At most 4.
+    """
+    cores = os.cpu_count() or 1
+    if raw:
+        import rawpy
 
+        if getattr(rawpy, "flags", None) and rawpy.flags.get("OPENMP"):
+            return max(1, min(cores // 2, 4))
+    return max(1, min(cores, 4))
+
+
+#: Brackets decoded ahead of the one being merged (each holds its frames in memory).
+_DECODE_AHEAD = 1
+#: No bracket is decoded ahead once a bracket's frames took more than this [bytes]:
+#: a 7 x 24 MP bracket (about 1 GB of 16-bit frames) then merges alone, within the
+#: merge's 2 GB budget, instead of beside the next one.
+_DECODE_AHEAD_MAX_BYTES = 512 * 2**20
+#: Decoded bytes per file byte, to judge a bracket before any is decoded
+#: (generous: 16-bit RGB from a compressed raw, 8-bit RGB from a JPEG).
+_DECODED_PER_FILE_BYTE = {"raw": 6.0, "jpeg": 30.0, "tiff": 2.0}
+
+
+def _estimated_frame_bytes(bracket: Bracket) -> float:
+    """Memory the decoded frames of a bracket will take [bytes], from the file sizes."""
+    return sum(
+        shot.size_bytes * _DECODED_PER_FILE_BYTE.get(shot.kind, 6.0) for shot in bracket.shots
+    )
+
+
+@dataclasses.dataclass
+class _Job:
+    """A bracket recorded in the catalog whose frames are being decoded."""
+
+    bracket: Bracket
+    local: datetime
+    stem: str
+    members: list[tuple[str, str]]
+    decoding: list[Future[Any]]
+
+
+class _BracketRun:
+    """Decode, merge and write the brackets of one run, overlapping the stages.
+
+    The frames of bracket k+1 are decoded in a thread pool (LibRaw, libjpeg and
+    hashlib release the GIL) while bracket k is merged and written in the calling
+    thread; at most ``1 + _DECODE_AHEAD`` brackets are in memory.  Everything that
+    touches the catalog (skip check, bracket record, completion, failure) runs in
+    the calling thread, in bracket order, and a bracket is marked done only after
+    its outputs are in place, so the guarantees of a serial run hold.
+    """
+
+    def __init__(
+        self,
+        cat: Catalog,
+        card: Path,
+        project: Path,
+        zone: Any,
+        clock_offset_s: float,
+        view: str,
+        align: bool,
+        color: str,
+        explicit_response: Any,
+        response_path: Any,
+        run_id: int,
+        summary: IngestSummary,
+        workers: int = 1,
+    ) -> None:
+        self.cat, self.card, self.project, self.zone = cat, card, project, zone
+        self.clock_offset_s, self.view, self.align, self.color = clock_offset_s, view, align, color
+        self.explicit_response, self.response_path = explicit_response, response_path
+        self.run_id, self.summary = run_id, summary
+        self.used_stems: set[str] = set()
+        self.pool = ThreadPoolExecutor(max_workers=max(1, workers))
+        self.frame_bytes = 0  # decoded size of the largest bracket so far
+
+    def __enter__(self) -> _BracketRun:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def ingest_all(self, brackets: Sequence[Bracket]) -> Iterator[Bracket]:
+        """Ingest every bracket; yields each one when it is finished (for the progress bar)."""
+        pending: deque[_Job] = deque()
+        for bracket in brackets:
+            job = self._guarded(bracket, self._prepare, bracket)
+            if job is None:
+                yield bracket
+            else:
+                pending.append(job)
+            size = self.frame_bytes or _estimated_frame_bytes(bracket)
+            ahead = _DECODE_AHEAD if size <= _DECODE_AHEAD_MAX_BYTES else 0
+            while len(pending) > ahead:
+                yield self._finish_next(pending)
+        while pending:
+            yield self._finish_next(pending)
+
+    def _finish_next(self, pending: deque[_Job]) -> Bracket:
+        job = pending.popleft()
+        self._guarded(job.bracket, self._finish, job)
+        for future in job.decoding:  # a failed bracket's frames are not needed
+            future.cancel()
+        job.decoding.clear()  # drop the frames before the next bracket is decoded
+        return job.bracket
+
+    def _guarded(self, bracket: Bracket, step: Any, arg: Any) -> Any:
+        """Run one step of a bracket; a library error fails that bracket, not the card."""
+        try:
+            return step(arg)
+        except _library_errors() as error:
+            # disk full, out of memory, a library error: name it, go on with the card
+            reason = f"not ingested: {type(error).__name__}: {error}"
+            self.summary.problems.append(
+                Problem(str(bracket.shots[0].path), reason, bracket_id=bracket.bracket_id)
+            )
+            self.summary.brackets_failed += 1
+            self.cat.fail_bracket(bracket.bracket_id, reason, self.run_id)
+            return None
+
+    def _prepare(self, bracket: Bracket) -> _Job | None:
+        """Skip a finished bracket, else record it and start decoding its frames."""
+        cat, summary = self.cat, self.summary
+        bid = bracket.bracket_id
+        first = bracket.shots[0].path
+        for note in bracket.notes:
+            summary.problems.append(Problem(str(first), note, bracket_id=bid, fatal=False))
+        row = cat.bracket(bid)
+        if row is not None and row["status"] == "done" and _outputs_intact(cat, self.project, bid):
+            summary.brackets_skipped += 1
+            self.used_stems.add(row["output_stem"])
+            return None
+
+        local = _local_time(bracket.start_time, self.zone, self.clock_offset_s)
+        clock_note = _clock_ambiguity(local)
+        if clock_note:
+            summary.problems.append(Problem(str(first), clock_note, bracket_id=bid, fatal=False))
+        if row is not None and row["output_stem"]:
+            stem = row["output_stem"]
+        else:
+            stem = local.strftime("%Y-%m-%dT%H-%M-%S")
+            if stem in self.used_stems or cat.stem_taken(stem, bid):
+                stem = f"{stem}_{bid[:8]}"
+        self.used_stems.add(stem)
+        members = [(_rel(s.path, self.card), s.sha256) for s in bracket.shots]
+        with cat.transaction() as conn:
+            cat.record_bracket(
+                bid, camera_body=bracket.camera_body, lens_model=bracket.shots[0].lens_model,
+                f_number=bracket.f_number, iso=bracket.iso,
+                camera_time=bracket.start_time.isoformat(), capture_time=local.isoformat(),
+                exposures_s=bracket.exposures_s, output_stem=stem, members=members,
+                run_id=self.run_id, conn=conn,
+            )  # fmt: skip
+        decoding = [self.pool.submit(_decode_shot, shot, self.color) for shot in bracket.shots]
+        return _Job(bracket=bracket, local=local, stem=stem, members=members, decoding=decoding)
+
+    def _finish(self, job: _Job) -> None:
+        """Merge a decoded bracket, write its outputs and mark it done."""
+        from ndfield.capture.decode import DecodeError
+
+        cat, summary, card, project = self.cat, self.summary, self.card, self.project
+        bracket, stem, local, members = job.bracket, job.stem, job.local, job.members
+        bid = bracket.bracket_id
+        first = bracket.shots[0].path
+
+        def fail(reason: str, path: Any = None) -> None:
+            summary.problems.append(Problem(str(path or first), reason, bracket_id=bid))
+            summary.brackets_failed += 1
+            cat.fail_bracket(bid, reason, self.run_id)
+
+        decoded = [future.result() for future in job.decoding]
+        frames, shots = [], []
+        left_out: dict[str, str] = {}
+        for shot, item in zip(bracket.shots, decoded, strict=True):
+            if isinstance(item, DecodeError):
+                summary.problems.append(Problem(str(shot.path), item.reason, bracket_id=bid))
+                left_out[_rel(shot.path, card)] = item.reason
+            else:
+                frames.append(item)
+                shots.append(shot)
+        del decoded
+        self.frame_bytes = max(self.frame_bytes, sum(f.pixels.nbytes for f in frames))
+        if len(frames) < 2:
+            fail(f"bracket of {len(bracket.shots)} frames has {len(frames)} decodable; not merged")
+            return
+        shapes = {f.pixels.shape for f in frames}
+        if len(shapes) > 1:
+            fail(f"frames of different sizes {sorted(shapes)}; not merged")
+            return
+        linear = {f.linear for f in frames}
+        if len(linear) > 1:
+            fail("bracket mixes raw and 8-bit frames; not merged")
+            return
+        is_linear = linear.pop()
+        exposures = [float(s.relative_exposure or 0.0) for s in shots]
+
+        response, response_source = None, "linear raw"
+        if not is_linear:
+            try:
+                response, response_source = _response_for(
+                    cat, project, bracket, frames, exposures, self.explicit_response,
+                    self.response_path, self.run_id, summary, align=self.align,
+                )  # fmt: skip
+            except ValueError as error:
+                fail(f"camera response could not be recovered: {error}")
+                return
+
+        from ndfield.capture.merge import merge_bracket
+
+        try:
+            result = _merge(merge_bracket, frames, exposures, response, self.align)
+        except ValueError as error:
+            fail(f"merge failed: {error}")
+            return
+        del frames  # the merged result is all that is needed from here on
+        job.decoding.clear()
+        scale = nominal_scale(response, is_linear)
+        radiance = np.asarray(result.radiance, dtype=np.float32)
+        radiance *= np.float32(scale)  # in place: the result is ours
+        if not np.isfinite(radiance).all():
+            fail("merge produced NaN or infinite values; not written")
+            return
+        overflow = np.asarray(result.overflow_mask, dtype=bool)
+        for warning in getattr(result, "warnings", []) or []:
+            summary.problems.append(
+                Problem(str(first), f"bracket {stem}: {warning}", bracket_id=bid, fatal=False)
+            )
+
+        measured = getattr(result, "exposures_measured", None)
+        meta = _meta(bracket, shots, card, local, self.view, scale, response_source, is_linear,
+                     self.color)  # fmt: skip
+        written = _write_outputs(project, stem, radiance, overflow, meta)
+        used = {_rel(s.path, card) for s in shots}
+        merge_info = {
+            "frames": [m[0] for m in members if m[0] in used],
+            "exposures_rel": exposures,
+            "measured_exposures_rel": (
+                [float(v) for v in measured] if measured is not None else None
+            ),
+            "response": response_source,
+            "nominal_scale": scale,
+            "overflow_pixels": int(overflow.sum()),
+            "warnings": [str(w) for w in getattr(result, "warnings", []) or []],
+            "align": self.align,
+            "shifts": _jsonable_shifts(getattr(result, "shifts", None)),
+        }
+        outputs = [(p.relative_to(project).as_posix(), kind, sha) for p, kind, sha in written]
+        with cat.transaction() as conn:
+            cat.complete_bracket(
+                bid,
+                outputs=outputs,
+                merge_info=merge_info,
+                run_id=self.run_id,
+                conn=conn,
+                left_out=left_out,
+            )
+        summary.outputs.extend(p for p, _, _ in written)
+        summary.brackets_merged += 1
+
+
+def _decode_shot(shot: ShotInfo, color: str) -> Any:
+    """Decode one frame (in a worker thread); an expected problem is returned, not raised."""
     from ndfield.capture.decode import DecodeError, load_frame
 
-    def decode(shot: ShotInfo) -> Any:
-        try:
-            return load_frame(shot.path, shot, color=color, raw_dtype="uint16")
-        except DecodeError as error:
-            return error
-
-    # LibRaw and libjpeg release the GIL: decode the frames of a bracket in threads
-    workers = max(1, min(len(bracket.shots), os.cpu_count() or 1, 4))
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        decoded = list(pool.map(decode, bracket.shots))
-    frames, shots = [], []
-    left_out: dict[str, str] = {}
-    for shot, item in zip(bracket.shots, decoded, strict=True):
-        if isinstance(item, DecodeError):
-            summary.problems.append(Problem(str(shot.path), item.reason, bracket_id=bid))
-            left_out[_rel(shot.path, card)] = item.reason
-        else:
-            frames.append(item)
-            shots.append(shot)
-    if len(frames) < 2:
-        fail(f"bracket of {len(bracket.shots)} frames has {len(frames)} decodable; not merged")
-        return
-    shapes = {f.pixels.shape for f in frames}
-    if len(shapes) > 1:
-        fail(f"frames of different sizes {sorted(shapes)}; not merged")
-        return
-    linear = {f.linear for f in frames}
-    if len(linear) > 1:
-        fail("bracket mixes raw and 8-bit frames; not merged")
-        return
-    is_linear = linear.pop()
-    exposures = [float(s.relative_exposure or 0.0) for s in shots]
-
-    response, response_source = None, "linear raw"
-    if not is_linear:
-        try:
-            response, response_source = _response_for(
-                cat, project, bracket, frames, exposures, explicit_response, response_path,
-                run_id, summary, align=align,
-            )  # fmt: skip
-        except ValueError as error:
-            fail(f"camera response could not be recovered: {error}")
-            return
-
-    from ndfield.capture.merge import merge_bracket
-
     try:
-        result = _merge(merge_bracket, frames, exposures, response, align)
-    except ValueError as error:
-        fail(f"merge failed: {error}")
-        return
-    scale = nominal_scale(response, is_linear)
-    radiance = np.asarray(result.radiance, dtype=np.float32) * np.float32(scale)
-    if not np.all(np.isfinite(radiance)):
-        fail("merge produced NaN or infinite values; not written")
-        return
-    overflow = np.asarray(result.overflow_mask, dtype=bool)
-    for warning in getattr(result, "warnings", []) or []:
-        summary.problems.append(
-            Problem(str(first), f"bracket {stem}: {warning}", bracket_id=bid, fatal=False)
-        )
-
-    measured = getattr(result, "exposures_measured", None)
-    meta = _meta(bracket, shots, card, local, view, scale, response_source, is_linear, color)
-    written = _write_outputs(project, stem, radiance, overflow, meta)
-    merge_info = {
-        "frames": [m[0] for m in members if m[0] in {_rel(s.path, card) for s in shots}],
-        "exposures_rel": exposures,
-        "measured_exposures_rel": [float(v) for v in measured] if measured is not None else None,
-        "response": response_source,
-        "nominal_scale": scale,
-        "overflow_pixels": int(overflow.sum()),
-        "warnings": [str(w) for w in getattr(result, "warnings", []) or []],
-        "align": align,
-        "shifts": _jsonable_shifts(getattr(result, "shifts", None)),
-    }
-    with cat.transaction() as conn:
-        cat.complete_bracket(
-            bid,
-            outputs=[(p.relative_to(project).as_posix(), kind, sha) for p, kind, sha in written],
-            merge_info=merge_info,
-            run_id=run_id,
-            conn=conn,
-            left_out=left_out,
-        )
-    summary.outputs.extend(p for p, _, _ in written)
-    summary.brackets_merged += 1
+        return load_frame(shot.path, shot, color=color, raw_dtype="uint16")
+    except DecodeError as error:
+        return error
 
 
 def _jsonable_shifts(shifts: Any) -> Any:
@@ -801,6 +959,7 @@ def _write_outputs(
             radiance,
             meta,
             planes={"overflow": overflow.astype(np.float32)},
+            compression=EXR_COMPRESSION,
         )
         hdr = write_hdr(captures / f"{stem}.hdr", radiance, meta)
         exr = exr_job.result()

@@ -347,6 +347,7 @@ class _Merger:
         self.est_lut: list[NDArray[np.float32]] = []
         self.wx_lut: list[NDArray[np.float32]] = []
         self.w_lut: NDArray[np.float32] | None = None
+        self.pair_lut: list[NDArray[np.complex64]] = []
         if kind == "uint8":
             w = hat_weights(black, saturation)
             self.w_lut = w.astype(np.float32)
@@ -360,6 +361,14 @@ class _Merger:
             self.w_lut = w16
             self.wv_lut = (w16 * v).astype(np.float32)
             self.v_lut = v
+            if valid is None:
+                # numerator and denominator of a frame in one gather: w·v + i·(w·H), the
+                # same float32 products and sums as two gathers and a multiply
+                for h in self.exposures:
+                    pair = np.empty(65536, dtype=np.complex64)
+                    pair.real = self.wv_lut
+                    pair.imag = w16 * np.float32(h)
+                    self.pair_lut.append(pair)
 
     def _values(
         self, i: int, rows: slice, bufs: tuple[NDArray, NDArray] | None = None
@@ -413,14 +422,20 @@ class _Merger:
         overflow: NDArray[np.bool_],
         underflow: NDArray[np.bool_],
     ) -> None:
-        acc, wsum = self._values(0, rows)
-        if self.kind == "uint8":  # later frames go through reused buffers, summed by OpenCV
+        if self.pair_lut:  # uint16 frames, no alignment mask: one gather per frame
+            total = np.take(self.pair_lut[0], self.frames[0][rows])
+            for i in range(1, len(self.frames)):
+                total += np.take(self.pair_lut[i], self.frames[i][rows])
+            acc, wsum = total.real, total.imag
+        elif self.kind == "uint8":  # later frames go through reused buffers, summed by OpenCV
+            acc, wsum = self._values(0, rows)
             bufs = (np.empty_like(acc), np.empty_like(wsum))
             for i in range(1, len(self.frames)):
                 num, den = self._values(i, rows, bufs)
                 cv2.add(acc, num, dst=acc)
                 cv2.add(wsum, den, dst=wsum)
         else:
+            acc, wsum = self._values(0, rows)
             for i in range(1, len(self.frames)):
                 num, den = self._values(i, rows)
                 acc += num

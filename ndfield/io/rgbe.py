@@ -46,6 +46,8 @@ _MINRUN = 4  # shortest run a decoder must accept as a run code (Radiance's colo
 _RUN_WORTH_CODING = 8
 _CAPDATE_FORMAT = "%Y:%m:%d %H:%M:%S"
 _KEY_PATTERN = re.compile(r"^[A-Z][A-Z0-9_]*$")
+#: Bytes of RGBE pixels run-length encoded at a time.
+_BLOCK_BYTES = 1 << 20
 
 
 class HdrFormatError(ValueError):
@@ -277,57 +279,92 @@ def _to_standard_orientation(
 def _encode_scanlines(rgbe: NDArray[np.uint8]) -> bytes:
     height, width = rgbe.shape[:2]
     if width < 8 or width > 0x7FFF:
-        return rgbe.tobytes()  # flat pixels, as Radiance writes such widths
-    marker = bytes((2, 2, width >> 8, width & 0xFF))
-    chunks: list[bytes] = []
-    for row in rgbe:
-        chunks.append(marker)
-        for channel in range(4):
-            chunks.append(_encode_plane(row[:, channel]))
-    return b"".join(chunks)
+        return rgbe.tobytes()
+    # rows are independent: encode blocks of about 1 MB so the index arrays stay small
+    step = max(1, _BLOCK_BYTES // (4 * width))
+    return b"".join(_encode_rows(rgbe[r0 : r0 + step]) for r0 in range(0, height, step))
 
 
-def _encode_plane(plane: NDArray[np.uint8]) -> bytes:
-    """Run-length encode one byte plane of a scanline (Radiance's ``fwritecolrs``)."""
-    size = plane.size
+def _encode_rows(rgbe: NDArray[np.uint8]) -> bytes:
+    """New-style RLE scanlines of a block of rows, vectorised over all its byte planes.
+
+    The bytes are those of coding each plane on its own (Radiance's ``fwritecolrs``
+    with runs of ``_RUN_WORTH_CODING`` or more coded): a run is written in pieces of
+    at most 127 (a 1-3 byte remainder joins the following literals), literals in
+    pieces of at most 128 with a count byte before each.
+    """
+    rows, width = rgbe.shape[:2]
+    planes = np.ascontiguousarray(rgbe.transpose(0, 2, 1)).reshape(-1)  # row, channel, x
+    size = planes.size
+    n_planes = rows * 4
+    # maximal runs of equal bytes, never crossing a plane boundary
     change = np.empty(size, dtype=bool)
     change[0] = True
-    np.not_equal(plane[1:], plane[:-1], out=change[1:])
+    np.not_equal(planes[1:], planes[:-1], out=change[1:])
+    change[::width] = True
     starts = np.flatnonzero(change)
     lengths = np.diff(starts, append=size)
-    out = bytearray()
-    literal_from = 0
-    is_run = lengths >= _RUN_WORTH_CODING
-    for start, length in zip(starts[is_run].tolist(), lengths[is_run].tolist(), strict=True):
-        _append_literals(out, plane[literal_from:start])
-        value = int(plane[start])
-        remaining = length
-        while remaining >= _MINRUN:
-            count = min(remaining, 127)
-            out += bytes((128 + count, value))
-            remaining -= count
-        literal_from = start + length - remaining  # 1-3 leftover bytes join the literals
-    _append_literals(out, plane[literal_from:])
-    return bytes(out)
-
-
-def _append_literals(out: bytearray, values: NDArray[np.uint8]) -> None:
-    """Literal codes: a count byte (1-128) before each piece of up to 128 bytes."""
-    size = values.size
-    if size == 0:
-        return
-    if size <= 128:
-        out.append(size)
-        out += values.tobytes()
-        return
-    pieces = -(-size // 128)
-    block = np.empty(size + pieces, dtype=np.uint8)
-    heads = np.arange(pieces) * 129
-    block[heads] = np.minimum(128, size - np.arange(pieces) * 128)
-    body = np.ones(size + pieces, dtype=bool)
-    body[heads] = False
-    block[body] = values
-    out += block.tobytes()
+    coded = lengths >= _RUN_WORTH_CODING
+    run_start = starts[coded]
+    run_len = lengths[coded]
+    # a run is coded in pieces of 127; a 1-3 byte remainder joins the next literal span
+    full, rest = np.divmod(run_len, 127)
+    last_coded = rest >= _MINRUN
+    n_pieces = full + last_coded
+    run_stop = run_start + run_len - np.where(last_coded, 0, rest)
+    # literal spans: from each plane start or coded-run end to the next run or plane end
+    plane_edges = np.arange(n_planes, dtype=np.int64) * width
+    lit_start = np.sort(np.concatenate([plane_edges, run_stop]))
+    lit_stop = np.sort(np.concatenate([run_start, plane_edges + width]))
+    lit_len = lit_stop - lit_start
+    lit_pieces = -(-lit_len // 128)
+    # tokens in file order: row marker (kind 0), literal span (1), coded run (2)
+    row_edges = plane_edges[::4]
+    position = np.concatenate([row_edges, lit_start, run_start])
+    kind = np.concatenate(
+        [
+            np.zeros(row_edges.size, np.int8),
+            np.ones(lit_start.size, np.int8),
+            np.full(run_start.size, 2, np.int8),
+        ]
+    )
+    out_size = np.concatenate([np.full(row_edges.size, 4), lit_len + lit_pieces, 2 * n_pieces])
+    order = np.lexsort((kind, position))
+    offset = np.empty(order.size, dtype=np.int64)
+    offset[order] = np.cumsum(out_size[order]) - out_size[order]
+    total = int(out_size.sum())
+    out = np.empty(total, dtype=np.uint8)
+    literal = np.ones(total, dtype=bool)  # output bytes that are literal data
+    # row markers 2 2 W_hi W_lo
+    marker_at = offset[: row_edges.size]
+    for k, value in enumerate((2, 2, width >> 8, width & 0xFF)):
+        out[marker_at + k] = value
+        literal[marker_at + k] = False
+    # literal spans: a count byte (1-128) before each piece of up to 128 bytes
+    lit_off = offset[row_edges.size : row_edges.size + lit_start.size]
+    span = np.repeat(np.arange(lit_start.size), lit_pieces)
+    piece = np.arange(span.size) - np.repeat(np.cumsum(lit_pieces) - lit_pieces, lit_pieces)
+    head = lit_off[span] + 129 * piece
+    out[head] = np.minimum(128, lit_len[span] - 128 * piece)
+    literal[head] = False
+    # coded runs: (128 + count, value) pairs, count 127 but for a last piece of 4-126
+    run_off = offset[row_edges.size + lit_start.size :]
+    run = np.repeat(np.arange(run_start.size), n_pieces)
+    piece = np.arange(run.size) - np.repeat(np.cumsum(n_pieces) - n_pieces, n_pieces)
+    pair = run_off[run] + 2 * piece
+    count = np.where((piece == full[run]) & last_coded[run], rest[run], 127)
+    out[pair] = 128 + count
+    out[pair + 1] = planes[run_start[run]]
+    literal[pair] = False
+    literal[pair + 1] = False
+    # the literal bytes keep their order: every byte outside the coded part of a run
+    edges = np.empty(2 * run_start.size + 2, dtype=np.int64)
+    edges[0], edges[-1] = 0, size
+    edges[1:-1:2], edges[2:-1:2] = run_start, run_stop
+    is_literal = np.zeros(edges.size - 1, dtype=bool)
+    is_literal[0::2] = True
+    out[literal] = planes[np.repeat(is_literal, np.diff(edges))]
+    return out.tobytes()
 
 
 def _decode_scanlines(data: bytes, offset: int, height: int, width: int) -> NDArray[np.uint8]:

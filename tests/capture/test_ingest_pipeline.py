@@ -1,0 +1,132 @@
+"""The pipelined ingest: bracket k+1 decodes while bracket k merges, with the serial guarantees."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import pytest
+
+import ndfield.capture.decode as decode_mod
+import ndfield.capture.ingest as ingest_mod
+from ndfield.capture.catalog import Catalog
+from ndfield.capture.decode import DecodeError
+from ndfield.capture.ingest import ingest
+from tests.capture.exif_fixtures import write_dng_card
+
+
+def _captures(project: Path) -> dict[str, str]:
+    root = project / "captures"
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(root.iterdir())}
+
+
+@pytest.fixture(scope="module")
+def card(tmp_path_factory) -> tuple[Path, list[list[Path]]]:
+    """Three 7-frame DNG brackets, one hour apart."""
+    root = tmp_path_factory.mktemp("pipeline") / "card"
+    files = write_dng_card(root, brackets=3)
+    return root, files
+
+
+def test_pipelined_outputs_identical_to_serial(card, tmp_path, monkeypatch):
+    root, _ = card
+    piped = ingest(root, tmp_path / "piped", quiet=True)
+    monkeypatch.setattr(ingest_mod, "_DECODE_AHEAD", 0)  # decode, merge, write in turn
+    serial = ingest(root, tmp_path / "serial", quiet=True)
+    assert piped.ok and serial.ok, piped.report() + serial.report()
+    assert piped.brackets_merged == serial.brackets_merged == 3
+    assert _captures(tmp_path / "piped") == _captures(tmp_path / "serial")
+    assert len(_captures(tmp_path / "piped")) == 9  # .hdr, .exr, .overflow.png each
+
+
+def test_pipeline_holds_at_most_two_brackets(card, tmp_path, monkeypatch):
+    root, _ = card
+    in_memory, peak = [0], [0]
+    prepare, finish = ingest_mod._BracketRun._prepare, ingest_mod._BracketRun._finish
+
+    def counted_prepare(self, bracket):
+        job = prepare(self, bracket)
+        if job is not None:
+            in_memory[0] += 1
+            peak[0] = max(peak[0], in_memory[0])
+        return job
+
+    def counted_finish(self, job):
+        try:
+            return finish(self, job)
+        finally:
+            in_memory[0] -= 1
+
+    monkeypatch.setattr(ingest_mod._BracketRun, "_prepare", counted_prepare)
+    monkeypatch.setattr(ingest_mod._BracketRun, "_finish", counted_finish)
+    summary = ingest(root, tmp_path / "p", quiet=True)
+    assert summary.ok and summary.brackets_merged == 3
+    assert peak[0] == 2 and in_memory[0] == 0  # one bracket decoding ahead, never more
+
+    # brackets too big to hold two of in memory are decoded and merged one at a time
+    monkeypatch.setattr(ingest_mod, "_DECODE_AHEAD_MAX_BYTES", 1)
+    peak[0] = 0
+    summary = ingest(root, tmp_path / "big", quiet=True)
+    assert summary.ok and summary.brackets_merged == 3
+    assert peak[0] == 1 and in_memory[0] == 0
+
+
+def test_pipeline_undecodable_frame_named_and_left_out(card, tmp_path, monkeypatch):
+    root, files = card
+    bad = files[1][3]  # a middle frame of the middle bracket
+    load = decode_mod.load_frame
+
+    def failing(path, *args, **kwargs):
+        if Path(path).name == bad.name:
+            raise DecodeError(path, "cannot decode raw file: corrupt data (test)")
+        return load(path, *args, **kwargs)
+
+    monkeypatch.setattr(decode_mod, "load_frame", failing)
+    summary = ingest(root, tmp_path / "p", quiet=True)
+    assert summary.exit_code == 1  # a frame was lost: the run says so
+    fatal = [p for p in summary.problems if p.fatal]
+    assert len(fatal) == 1 and fatal[0].path.endswith(bad.name)
+    assert "corrupt data" in fatal[0].reason
+    assert summary.brackets_merged == 3  # the other six frames still make the bracket
+    with Catalog(tmp_path / "p") as cat:
+        assert {r["status"] for r in cat.brackets()} == {"done"}
+
+
+def test_pipeline_library_error_fails_one_bracket_and_resumes(card, tmp_path, monkeypatch):
+    root, files = card
+    first_bracket = {p.name for p in files[0]}
+    load = decode_mod.load_frame
+
+    def out_of_memory(path, *args, **kwargs):
+        if Path(path).name in first_bracket:
+            raise MemoryError("cannot allocate frame (test)")
+        return load(path, *args, **kwargs)
+
+    monkeypatch.setattr(decode_mod, "load_frame", out_of_memory)
+    project = tmp_path / "p"
+    summary = ingest(root, project, quiet=True)
+    assert summary.exit_code == 1
+    assert (summary.brackets_merged, summary.brackets_failed) == (2, 1)
+    fatal = [p for p in summary.problems if p.fatal]
+    assert len(fatal) == 1 and fatal[0].path.endswith(files[0][0].name)
+    assert "not ingested: MemoryError" in fatal[0].reason
+    with Catalog(project) as cat:
+        assert sorted(r["status"] for r in cat.brackets()) == ["done", "done", "failed"]
+    monkeypatch.setattr(decode_mod, "load_frame", load)
+    again = ingest(root, project, quiet=True)
+    assert again.ok and (again.brackets_merged, again.brackets_skipped) == (1, 2)
+    clean = ingest(root, tmp_path / "clean", quiet=True)
+    assert clean.ok and _captures(project) == _captures(tmp_path / "clean")
+
+
+@pytest.mark.parametrize(
+    ("cores", "openmp", "raw_workers", "jpeg_workers"),
+    [(1, True, 1, 1), (2, True, 1, 2), (8, True, 4, 4), (2, False, 2, 2), (16, False, 4, 4)],
+)
+def test_decode_workers_per_core(monkeypatch, cores, openmp, raw_workers, jpeg_workers):
+    import rawpy
+
+    monkeypatch.setattr(ingest_mod.os, "cpu_count", lambda: cores)
+    monkeypatch.setattr(rawpy, "flags", {**(rawpy.flags or {}), "OPENMP": openmp})
+    assert ingest_mod.decode_workers(True) == raw_workers
+    assert ingest_mod.decode_workers(False) == jpeg_workers
