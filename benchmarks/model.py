@@ -199,9 +199,7 @@ def _run(config: Config) -> list[dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="one small configuration")
-    parser.add_argument(
-        "--budget", type=float, default=900.0, help="training budget [s] (paper: 3x)"
-    )
+    parser.add_argument("--budget", type=float, default=900.0, help="training budget [s]")
     parser.add_argument(
         "--only",
         nargs="*",
@@ -217,23 +215,23 @@ def main() -> None:
         budget = args.budget
         configs = [
             Config("fast 128x64 March", budget_s=budget, also_precisions=("bfloat16",)),
-            Config("fast 64x32 March", width=64, budget_s=budget),
-            Config("fast 256x128 March", width=256, budget_s=budget),
-            Config("balanced 128x64 March", preset="balanced", budget_s=2 * budget),
-            Config("fast 128x64 March, no window features", window_features=False, budget_s=budget),
             Config(
                 "fast 128x64 March, sun disc learned by the network",
                 sun_disc_physics=False,
                 budget_s=budget,
             ),
-            Config("paper 128x64 March", preset="paper", budget_s=3 * budget),
+            Config("fast 128x64 March, no window features", window_features=False, budget_s=budget),
             Config(
                 "fast 128x64 March, sky pixels by the network", sky_from_map=False, budget_s=budget
             ),
+            Config("fast 128x64 June", selection="month:6", budget_s=budget),
             Config("fast 128x64 December", selection="month:12", budget_s=budget),
             Config("fast 128x64 9-day set", selection="9day", budget_s=budget),
             Config("fast 128x64 k-means 200", selection="kmeans:200", budget_s=budget),
-            Config("fast 128x64 June", selection="month:6", budget_s=budget),
+            Config("fast 64x32 March", width=64, budget_s=budget),
+            Config("fast 256x128 March", width=256, budget_s=budget),
+            Config("balanced 128x64 March", preset="balanced", budget_s=budget),
+            Config("paper 128x64 March", preset="paper", budget_s=budget),
         ]
         if args.only:
             exact = [c for c in configs if c.name in args.only]
