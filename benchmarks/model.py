@@ -381,6 +381,13 @@ evalglare's algorithm on 10 horizontal 128 px views per hour, every 8th test hou
 "peak RSS" is the benchmark process's, which holds the true year and every prediction
 in memory at once (`ndfield predict` streams one chunk of hours at a time).
 Training stops at the preset's epochs, early stopping, or the time budget.
+What the network is not asked to learn: the pixels that see the sky straight through
+the window (the sky map times the transmittance) and the sun disc where the crude
+model sees it through the glazing (its transmitted direct-normal illuminance, added to
+the prediction; the samples within a pixel of it are not trained on).  The ablation
+rows put one of them back on the network.  The crude model is the true geometry here,
+so the disc is exact by construction; with a real room its accuracy is the crude
+model's (window edges, obstructions).
 
 {table}
 

@@ -12,8 +12,8 @@ Prediction store layout (a folder)::
                                 the others (no data in the captures) are 0 in the chunks
 
 Chunks are plain ``.npy`` files (``numpy.load(..., mmap_mode="r")`` reads
-them lazily); ``ndfield export`` writes any hour as a Radiance ``.hdr`` for
-Radiance tools.  Each chunk is written atomically and the index last, so an
+them lazily); ``ndfield export`` (:mod:`ndfield.model.export`) writes any hour
+as a Radiance ``.hdr`` panorama or fisheye view for Radiance tools.  Each chunk is written atomically and the index last, so an
 interrupted run resumes at the first missing chunk; memory stays bounded by
 one chunk whatever the period.
 """

@@ -33,6 +33,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "ndfield.commands.sunpatch",
     "ndfield.commands.train",
     "ndfield.commands.predict",
+    "ndfield.commands.export",
     "ndfield.commands.dgp",
     "ndfield.commands.glare",
     "ndfield.commands.report",
