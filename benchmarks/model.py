@@ -146,13 +146,12 @@ def run_config(config: Config, queue: mp.Queue) -> None:
             part = np.arange(first, min(first + 256, len(hours)))
             sub = conditions.subset(part)
             skymap, sunpatch = inputs(sub)
+            disc = inputs.sun_disc(sub)
+            if not config.sun_disc_physics:  # only the pixels copied from the sky map get it
+                sunpatch = sunpatch + disc
+                disc = disc * model.sky_pixels[None]
             pred[part] = predict_arrays(
-                model,
-                sub,
-                skymap,
-                sunpatch,
-                precision=precision,
-                sun_disc_cdm2=inputs.sun_disc(sub),
+                model, sub, skymap, sunpatch, precision=precision, sun_disc_cdm2=disc
             )
         predict_s = time.perf_counter() - start
         errors = log10_errors(pred[test_idx], truth[test_idx], omega)
