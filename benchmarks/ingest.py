@@ -21,6 +21,7 @@ Run from the repository root::
 from __future__ import annotations
 
 import argparse
+import hashlib
 import io
 import os
 import shutil
@@ -199,8 +200,8 @@ def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
         rad = state["result"].radiance * np.float32(ingest_mod.nominal_scale(None, True))
         return np.ascontiguousarray(rad, dtype=np.float32)
 
-    def hdr() -> None:
-        write_hdr(out / "c.hdr", state["rad"], ImageMeta())
+    def hdr() -> None:  # as the ingest: the file's hash from the bytes written
+        write_hdr(out / "c.hdr", state["rad"], ImageMeta(), digest=hashlib.sha256())
 
     def exr() -> None:
         planes = {"overflow": state["result"].overflow_mask.astype(np.float32)}
@@ -210,8 +211,12 @@ def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
     def png() -> None:
         _, data = cv2.imencode(".png", state["result"].overflow_mask.astype(np.uint8) * 255)
         write_bytes_atomic(out / "c.overflow.png", data.tobytes())
+        hashlib.sha256(data.tobytes()).hexdigest()
 
-    def hash_outputs() -> None:
+    def hash_exr() -> None:  # OpenEXR writes to a path: its hash is read back
+        ingest_mod._sha256_file(out / "c.exr")
+
+    def hash_outputs() -> None:  # what a re-run checks
         for name in ("c.hdr", "c.exr", "c.overflow.png"):
             ingest_mod._sha256_file(out / name)
 
@@ -238,16 +243,17 @@ def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
             raise RuntimeError(summary.report())
 
     stages: list[tuple[str, Callable[[], Any]]] = [
-        ("file reading, hashing, EXIF (exifread + LibRaw metadata)", read),
+        ("file reading, hashing, EXIF (exifread; LibRaw only for tags it lacks)", read),
         ("re-run of the done card", rerun),
         ("LibRaw decode (postprocess)", lambda: _decode_dng(files)),
         ("ndfield decode (LibRaw + levels + saturation mask)", decode_ndfield),
         ("exposure measurement (in the merge)", measure),
         ("merge (with the exposure measurement)", merge),
-        (".hdr write (RGBE RLE, fsync)", hdr),
+        (".hdr write (RGBE RLE, SHA-256 of the bytes, fsync)", hdr),
         (f".exr write ({ingest_mod.EXR_COMPRESSION.upper()}, fsync)", exr),
-        ("overflow PNG", png),
-        ("SHA-256 of the outputs", hash_outputs),
+        ("overflow PNG (with its SHA-256)", png),
+        ("SHA-256 of the .exr (read back)", hash_exr),
+        ("re-run check: SHA-256 of the 3 outputs", hash_outputs),
         ("whole ingest, serial (no overlap)", whole_serial),
     ]
     walls: dict[str, list[float]] = {name: [] for name, _ in stages}
@@ -263,7 +269,7 @@ def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
     cpu = {n: statistics.median(v) for n, v in cpus.items()}
     names = [name for name, _ in stages]
     rd, again, lib, nd, meas, mrg = names[:6]
-    sha, whole = names[-2], names[-1]
+    sha, whole = names[-2], names[-1]  # the re-run's output hashing, the whole ingest
     parts = [
         (rd, wall[rd], cpu[rd]),
         (lib, wall[lib], cpu[lib]),
@@ -271,7 +277,7 @@ def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
          cpu[nd] - cpu[lib]),
         (meas, wall[meas], cpu[meas]),
         ("merge (weighted mean, overflow)", wall[mrg] - wall[meas], cpu[mrg] - cpu[meas]),
-    ] + [(n, wall[n], cpu[n]) for n in names[6:-1]]  # fmt: skip
+    ] + [(n, wall[n], cpu[n]) for n in names[6:-2]]  # fmt: skip
     parts.append(
         ("catalog (SQLite), walk, run set-up (re-run - reading - output hashing)",
          wall[again] - wall[rd] - wall[sha], cpu[again] - cpu[rd] - cpu[sha])

@@ -203,9 +203,9 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
                 if min(wb) <= 0:
                     wb = [1.0, 1.0, 1.0, 1.0]
             visible = np.asarray(raw.raw_image_visible)
-            colors = np.asarray(raw.raw_colors_visible)
             thresholds = np.asarray(raw.camera_white_level_per_channel or [], dtype=np.float64)
             if thresholds.size >= 4 and np.all(thresholds > 0):
+                colors = np.asarray(raw.raw_colors_visible)  # only needed here
                 sat_sites = visible >= thresholds[np.clip(colors, 0, thresholds.size - 1)]
             else:
                 sat_sites = visible >= white
@@ -231,7 +231,10 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
     # level, or if LibRaw clipped any of its channels at 65535 (a white-balanced
     # channel clips below the sensor white level).
     height, width = rgb16.shape[:2]
-    mask = _quad_any(sat_sites)
+    if sat_sites.any():
+        mask = _quad_any(sat_sites)
+    else:  # short exposures: no site at the white level
+        mask = np.zeros(sat_sites.shape, dtype=bool)
     if mask.shape != (height, width):
         mask = cv2.resize(mask.view(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST) > 0
     unclipped = cv2.inRange(rgb16, (0, 0, 0), (65534, 65534, 65534))  # 255: no channel at 65535
@@ -241,9 +244,9 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
     value_scale = float(min(wb))
     if raw_dtype == "uint16":
         # saturated pixels to 65535 in every channel (OR with all ones), in place
-        pixels = cv2.bitwise_or(
-            rgb16, (65535, 65535, 65535, 0), dst=rgb16, mask=mask.view(np.uint8)
-        )
+        pixels = rgb16
+        if mask.any():
+            cv2.bitwise_or(rgb16, (65535, 65535, 65535, 0), dst=rgb16, mask=mask.view(np.uint8))
     else:
         pixels = rgb16.astype(np.float32)
         pixels *= np.float32(value_scale / 65535.0)

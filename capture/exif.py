@@ -6,7 +6,9 @@ speed, capture time, camera body and lens.  EXIF is parsed with *exifread*
 (JPEG, TIFF and the TIFF-based raw formats: DNG, NEF, CR2, ARW, ORF, RW2,
 PEF ...), with Pillow as a fallback for JPEG/TIFF; for raw files LibRaw's
 metadata (``rawpy``'s ``raw.other``) is the second source, where 0 means
-"missing".
+"missing".  LibRaw is consulted only for a value the EXIF lacks (rawpy unpacks the
+raw data to give its metadata, which the decode does again); the LibRaw values
+are then stored with the tags under ``"libraw"``.
 
 Pitfalls handled (all recorded in :attr:`ShotInfo.problems` or
 :attr:`ShotInfo.notes`, never silently):
@@ -318,24 +320,53 @@ def read_shot(
     tags = _tags_exifread(data)
     if not tags and kind in ("jpeg", "tiff"):
         tags = _tags_pillow(data)
-    libraw = _tags_rawpy(data) if kind == "raw" else {}
-    if not tags and not libraw:
+    # LibRaw's metadata is read only when a value the merge needs is missing from the
+    # EXIF: rawpy unpacks (decodes) the raw data to give it, which the decode repeats
+    libraw = _LazyLibRaw(data if kind == "raw" else None)
+    if not tags and not libraw.load():
         raise ExifError(path, "no EXIF metadata found (file truncated or not an image?)")
     shot.tags = {k: v for k, v in tags.items() if _jsonable(v)}
-    if libraw:
+    _fill(shot, tags, libraw, exact_times=exact_times, setup_f_number=f_number)
+    if libraw.loaded and libraw.load():
         shot.tags["libraw"] = {
             k: (v.isoformat() if isinstance(v, datetime) else v)
-            for k, v in libraw.items()
+            for k, v in libraw.load().items()
             if _jsonable(v)
         }
-    _fill(shot, tags, libraw, exact_times=exact_times, setup_f_number=f_number)
     return shot
+
+
+class _LazyLibRaw:
+    """LibRaw's metadata of a raw file (:func:`_tags_rawpy`), read on first use.
+
+    ``data`` is the file content, or None for files that are not raw (no values).
+    """
+
+    def __init__(self, data: bytes | None):
+        self._data = data
+        self._tags: dict[str, Any] | None = None
+
+    @property
+    def loaded(self) -> bool:
+        return self._tags is not None
+
+    def load(self) -> dict[str, Any]:
+        if self._tags is None:
+            self._tags = _tags_rawpy(self._data) if self._data is not None else {}
+            self._data = None
+        return self._tags
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.load().get(key, default)
+
+    def __getitem__(self, key: str) -> Any:
+        return self.load()[key]
 
 
 def _fill(
     shot: ShotInfo,
     tags: dict[str, Any],
-    libraw: dict[str, Any],
+    libraw: _LazyLibRaw,
     *,
     exact_times: bool,
     setup_f_number: float | None,

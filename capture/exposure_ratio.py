@@ -72,6 +72,26 @@ def linearise(
     return part.astype(np.float32, copy=False)
 
 
+def _well_exposed(flat: NDArray, low: float, high: float) -> NDArray[np.bool_]:
+    """``low < value < high`` of raw frame values (uint16 read as value / 65535).
+
+    For uint16 the test is made on the integers: the codes whose float32 value
+    ``code / 65535`` passes form one interval (the conversion is monotonic), found by
+    testing all 65536 codes with the same expression, so the result is identical to
+    testing the converted values and costs two integer comparisons per value.
+    """
+    if flat.dtype != np.uint16:
+        return (flat > low) & (flat < high)
+    codes = np.arange(65536, dtype=np.uint16).astype(np.float32) / 65535.0
+    passing = np.flatnonzero((codes > low) & (codes < high))
+    if passing.size == 0:
+        return np.zeros(flat.shape, dtype=bool)
+    first, last = int(passing[0]), int(passing[-1])
+    if last - first + 1 != passing.size:  # not an interval (cannot happen): look up each
+        return ((codes > low) & (codes < high))[flat]
+    return (flat >= np.uint16(first)) & (flat <= np.uint16(last))
+
+
 def measure_exposures(
     frames: Sequence[NDArray],
     exposures: Sequence[float],
@@ -119,25 +139,28 @@ def measure_exposures(
     n_pix = h * w
     # an evenly strided pixel subset is enough for a median (and cheaper than random picks)
     pick = slice(None, None, max(1, -(-n_pix // max_pixels)))
-    raw = []
-    lin = []
-    for f in frames:
-        flat = np.ascontiguousarray(np.asarray(f).reshape(-1, 3)[pick])
-        raw.append(flat.astype(np.float32) / 65535.0 if flat.dtype == np.uint16 else flat)
-        lin.append(linearise(flat[None], lut)[0])
+    flats = [np.ascontiguousarray(np.asarray(f).reshape(-1, 3)[pick]) for f in frames]
+    # well exposed in each frame (a pair needs both), tested once per frame
+    good_in = [_well_exposed(flat, low, high) for flat in flats]
+    # 8-bit codes go through the response table once; linear values are converted only
+    # where a pair needs them (the same float32 values as converting the whole subset)
+    lin = [linearise(flat[None], lut)[0] if lut is not None else None for flat in flats]
     log_ratio = np.log(nominal[1:] / nominal[:-1])
     pixels = np.zeros(max(n - 1, 0), dtype=np.int64)
     warnings: list[str] = []
     for i in range(n - 1):
-        good = (raw[i] > low) & (raw[i] < high) & (raw[i + 1] > low) & (raw[i + 1] < high)
-        count = int(good.sum())
+        good = good_in[i] & good_in[i + 1]
+        count = int(np.count_nonzero(good))
         if count < min_pixels:
             warnings.append(
                 f"{names[i]} -> {names[i + 1]}: only {count} pixels well exposed in both; "
                 "nominal exposure ratio kept"
             )
             continue
-        a, b = lin[i][good], lin[i + 1][good]
+        if lut is not None:
+            a, b = lin[i][good], lin[i + 1][good]
+        else:
+            a, b = linearise(flats[i][good], None), linearise(flats[i + 1][good], None)
         ok = (a > 0) & (b > 0)
         # the median commutes with the (monotonic) log: median of b / a, then one log
         log_ratio[i] = float(np.log(np.median(b[ok] / a[ok])))

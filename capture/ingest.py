@@ -37,7 +37,10 @@ the calling thread, the frames of bracket k+1 are decoded in a thread pool
 (LibRaw, libjpeg and hashlib release the GIL; see :func:`decode_workers`), so
 at most two brackets are in memory.  All catalog work stays in the calling
 thread, in bracket order.  The captures' EXR files use lossless RLE compression
-(:data:`EXR_COMPRESSION`).
+(:data:`EXR_COMPRESSION`).  The SHA-256 of the .hdr and the overflow PNG is taken
+from the bytes as they are written (the .exr, written by OpenEXR to a path, is
+read back in the thread that wrote it), and LibRaw's metadata is read only for
+raw files whose EXIF lacks a value (rawpy unpacks the raw data to give it).
 
 Absolute scale
 --------------
@@ -951,25 +954,32 @@ def _write_outputs(
 
     captures = project / "captures"
     captures.mkdir(parents=True, exist_ok=True)
-    # OpenEXR compresses in C++ without the GIL: write it while the RGBE encoder runs
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        exr_job = pool.submit(
-            write_exr,
+
+    def exr_hashed() -> tuple[Path, str]:
+        path = write_exr(
             captures / f"{stem}.exr",
             radiance,
             meta,
             planes={"overflow": overflow.astype(np.float32)},
             compression=EXR_COMPRESSION,
         )
-        hdr = write_hdr(captures / f"{stem}.hdr", radiance, meta)
-        exr = exr_job.result()
-    ok, png = cv2.imencode(".png", overflow.astype(np.uint8) * 255)
+        return path, _sha256_file(path)  # OpenEXR writes to a path: hashed from the file
+
+    # OpenEXR compresses in C++ without the GIL: write it while the RGBE encoder runs
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        exr_job = pool.submit(exr_hashed)
+        hdr_digest = hashlib.sha256()
+        hdr = write_hdr(captures / f"{stem}.hdr", radiance, meta, digest=hdr_digest)
+        exr, exr_sha = exr_job.result()
+    ok, png = cv2.imencode(".png", overflow.view(np.uint8) * np.uint8(255))
     if not ok:
         raise RuntimeError("cannot encode the overflow mask as PNG")
     mask_path = captures / f"{stem}.overflow.png"
-    write_bytes_atomic(mask_path, png.tobytes())
+    png_bytes = png.tobytes()
+    write_bytes_atomic(mask_path, png_bytes)
+    # the .hdr and .png are hashed from the bytes written, not read back
     return [
-        (hdr, "hdr", _sha256_file(hdr)),
-        (exr, "exr", _sha256_file(exr)),
-        (mask_path, "overflow_png", _sha256_file(mask_path)),
+        (hdr, "hdr", hdr_digest.hexdigest()),
+        (exr, "exr", exr_sha),
+        (mask_path, "overflow_png", hashlib.sha256(png_bytes).hexdigest()),
     ]

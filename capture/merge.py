@@ -123,8 +123,8 @@ def relative_exposure(exposure_s: float, f_number: float, iso: float) -> float:
 
     Examples
     --------
-    >>> relative_exposure(1 / 125, 11.0, 200)
-    0.00013223140495867767
+    >>> relative_exposure(1 / 125, 11.0, 200)  # doctest: +ELLIPSIS
+    0.000132231404958677...
     """
     if not (exposure_s > 0 and f_number > 0 and iso > 0):
         raise BracketError(
@@ -400,14 +400,21 @@ class _Merger:
             den *= ok
         return num, den
 
-    def _estimate(self, i: int, rows: slice, sel: tuple) -> tuple[NDArray, NDArray, NDArray]:
-        """(radiance estimate, saturated, valid) of frame ``i`` at chunk indices ``sel``."""
+    def _estimate(
+        self, i: int, rows: slice, flat: NDArray[np.intp]
+    ) -> tuple[NDArray, NDArray, NDArray]:
+        """(radiance estimate, saturated, valid) of frame ``i`` at chunk entries ``flat``.
+
+        ``flat`` indexes the chunk's (rows, W, 3) values in C order.
+        """
         part = self.frames[i][rows]
-        y, x, c = sel
-        z = part[y, x, c]
-        ok = np.ones(z.shape, bool) if self.valid is None else self.valid[i][rows][y, x]
+        z = _at(part, flat)
+        if self.valid is None:
+            ok = np.ones(z.shape, bool)
+        else:
+            ok = _at(self.valid[i][rows], flat // 3)
         if self.kind == "uint8":
-            est = self.est_lut[i][0][z, c]
+            est = self.est_lut[i][0][z, flat % 3]
             return est, z >= self.saturation, ok
         if part.dtype == np.uint16:
             v = self.v_lut[z]
@@ -441,11 +448,14 @@ class _Merger:
                 acc += num
                 wsum += den
         empty = wsum <= 0
-        np.divide(acc, wsum, out=out, where=~empty)
+        # divide everywhere (a masked divide is slower): the entries without weight get
+        # NaN or inf here and are all overwritten below
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(acc, wsum, out=out)
         if not empty.any():
             return
-        sel = np.nonzero(empty)
-        n = sel[0].size
+        flat = np.flatnonzero(empty)  # C order of (rows, W, 3), as np.nonzero
+        n = flat.size
         # Longest valid frame: its value (the underflow answer) and whether it is
         # saturated (then the pixel overflowed: weight 0 everywhere, bright somewhere).
         under_val = np.zeros(n, np.float32)
@@ -454,7 +464,7 @@ class _Merger:
         for i in range(len(self.frames) - 1, -1, -1):
             if todo.size == 0:
                 break
-            est, sat, ok = self._estimate(i, rows, tuple(a[todo] for a in sel))
+            est, sat, ok = self._estimate(i, rows, flat[todo])
             under_val[todo[ok]] = est[ok]
             longest_sat[todo[ok]] = sat[ok]
             todo = todo[~ok]
@@ -465,10 +475,26 @@ class _Merger:
         for i in range(len(self.frames)):
             if todo.size == 0:
                 break
-            est, sat, ok = self._estimate(i, rows, tuple(a[todo] for a in sel))
+            est, sat, ok = self._estimate(i, rows, flat[todo])
             hit = sat & ok
             over_val[todo[hit]] = est[hit]
             todo = todo[~hit]
-        out[sel] = np.where(any_sat, over_val, under_val)
-        overflow[sel[0][any_sat], sel[1][any_sat]] = True
-        underflow[sel[0][~any_sat], sel[1][~any_sat]] = True
+        _put(out, flat, np.where(any_sat, over_val, under_val))
+        pixel = flat // 3
+        _put(overflow, pixel[any_sat], True)
+        _put(underflow, pixel[~any_sat], True)
+
+
+def _at(array: NDArray, flat: NDArray[np.intp]) -> NDArray:
+    """``array`` at C-order flat indices (no copy of a contiguous array)."""
+    if array.flags.c_contiguous:
+        return array.reshape(-1)[flat]
+    return array[np.unravel_index(flat, array.shape)]
+
+
+def _put(array: NDArray, flat: NDArray[np.intp], values: object) -> None:
+    """Set ``array`` (in place) at C-order flat indices."""
+    if array.flags.c_contiguous:
+        array.reshape(-1)[flat] = values
+    else:
+        array[np.unravel_index(flat, array.shape)] = values

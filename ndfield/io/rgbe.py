@@ -27,6 +27,7 @@ import os
 import re
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,31 +75,44 @@ def float_to_rgbe(rgb: NDArray[np.floating]) -> NDArray[np.uint8]:
     red, green, blue = pixels[..., 0], pixels[..., 1], pixels[..., 2]
     # per-channel maxima: a reduction over a length-3 last axis is slow in numpy
     peak = np.maximum(np.maximum(red, green), blue)
-    low = np.minimum(np.minimum(red, green), blue)
-    if not np.isfinite(peak).all() or np.isnan(low).any():
+    # np.maximum and a max reduction propagate NaN, so one maximum finds NaN and infinities
+    if peak.size and not np.isfinite(peak.max()):
         raise ValueError("RGBE cannot store NaN or infinite values")
-    if (low < 0).any():
+    if pixels.size and pixels.min() < 0:
         raise ValueError("RGBE cannot store negative values")
     if pixels.dtype == np.float64 and peak.size and peak.max() > np.finfo(np.float32).max:
         raise ValueError("value too large for RGBE")
     peak = peak.astype(np.float32, copy=False)
-    mantissa, exponent = np.frexp(peak)
+    # frexp from the float32 bits: a normal peak = 1.f * 2^(b - 127) = m * 2^e with m in
+    # [0.5, 1) and e = b - 126 (b the biased exponent field).  The mantissa scale
+    # m * 256 / peak is then exactly 2^(8 - e), a float32 with exponent field 261 - b.
+    # Peaks at or below 1e-32 (zero, denormals) are stored as 0 (Radiance's setcolr).
     visible = peak > 1e-32
-    scale = np.zeros_like(peak)
-    np.divide(mantissa * np.float32(256.0), peak, out=scale, where=visible)
+    biased = peak.view(np.uint32) >> np.uint32(23)  # sign bit is 0: peak >= 0 (or -0.0)
+    scale_bits = np.uint32(261) - biased
+    scale_bits <<= np.uint32(23)
+    scale_bits *= visible  # scale 0 for invisible pixels
+    scale = scale_bits.view(np.float32)
     out = np.empty(pixels.shape[:-1] + (4,), dtype=np.uint8)
     for channel in range(3):
+        # channel <= peak, so value <= m * 256 < 256: the power-of-two product is exact
+        # (or below 1 where it is denormal) and truncates as Radiance's setcolr does
         value = pixels[..., channel] * scale
-        np.minimum(value, 255.0, out=value)
-        out[..., channel] = value.astype(np.uint8)  # truncation, as Radiance's setcolr
-    out[..., 3] = np.where(visible, np.clip(exponent + 128, 0, 255), 0).astype(np.uint8)
+        if pixels.dtype != np.float32:
+            np.minimum(value, 255.0, out=value)
+        out[..., channel] = value
+    # exponent byte e + 128 = b + 2, clipped to 255 as before (peaks >= 2^127)
+    exponent = np.minimum(biased + np.uint32(2), np.uint32(255))
+    exponent *= visible
+    out[..., 3] = exponent
     return out
 
 
 def rgbe_to_float(rgbe: NDArray[np.uint8]) -> NDArray[np.float32]:
     """Decode RGBE bytes (..., 4) into linear RGB float32 (..., 3), as ``colr_color``.
 
-    >>> rgbe_to_float(np.array([[128, 64, 32, 129]], dtype=np.uint8)).round(4).tolist()
+    >>> rgbe = np.array([[128, 64, 32, 129]], dtype=np.uint8)
+    >>> rgbe_to_float(rgbe).astype(float).round(4).tolist()
     [[1.0039, 0.5039, 0.2539]]
     """
     rgbe = np.asarray(rgbe, dtype=np.uint8)
@@ -108,7 +122,11 @@ def rgbe_to_float(rgbe: NDArray[np.uint8]) -> NDArray[np.float32]:
 
 
 def write_hdr(
-    path: str | os.PathLike[str], rgb: NDArray[np.floating], meta: ImageMeta | None = None
+    path: str | os.PathLike[str],
+    rgb: NDArray[np.floating],
+    meta: ImageMeta | None = None,
+    *,
+    digest: Any | None = None,
 ) -> Path:
     """Write linear RGB radiance as a run-length encoded Radiance picture, atomically.
 
@@ -120,6 +138,9 @@ def write_hdr(
         Linear radiance [W sr⁻¹ m⁻²]; a 2-D array is written as grey.
     meta : ImageMeta, optional
         Header content (primaries, view, capture date, ``NDFIELD_*`` lines).
+    digest : hashlib hash object, optional
+        Updated with every byte of the file as written (for example
+        ``hashlib.sha256()``), so its content hash needs no second read.
 
     Returns
     -------
@@ -142,6 +163,9 @@ def write_hdr(
         with open(tmp, "wb") as handle:
             handle.write(header)
             handle.write(body)
+    if digest is not None:
+        digest.update(header)
+        digest.update(body)
     return final
 
 
@@ -297,16 +321,7 @@ def _encode_rows(rgbe: NDArray[np.uint8]) -> bytes:
     planes = np.ascontiguousarray(rgbe.transpose(0, 2, 1)).reshape(-1)  # row, channel, x
     size = planes.size
     n_planes = rows * 4
-    # maximal runs of equal bytes, never crossing a plane boundary
-    change = np.empty(size, dtype=bool)
-    change[0] = True
-    np.not_equal(planes[1:], planes[:-1], out=change[1:])
-    change[::width] = True
-    starts = np.flatnonzero(change)
-    lengths = np.diff(starts, append=size)
-    coded = lengths >= _RUN_WORTH_CODING
-    run_start = starts[coded]
-    run_len = lengths[coded]
+    run_start, run_len = _long_runs(planes, width)
     # a run is coded in pieces of 127; a 1-3 byte remainder joins the next literal span
     full, rest = np.divmod(run_len, 127)
     last_coded = rest >= _MINRUN
@@ -365,6 +380,41 @@ def _encode_rows(rgbe: NDArray[np.uint8]) -> bytes:
     is_literal[0::2] = True
     out[literal] = planes[np.repeat(is_literal, np.diff(edges))]
     return out.tobytes()
+
+
+def _long_runs(
+    planes: NDArray[np.uint8], width: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Start and length of every maximal run of ``_RUN_WORTH_CODING`` or more equal bytes.
+
+    ``planes`` is a sequence of planes of ``width`` bytes; runs never cross a plane
+    boundary.  Byte ``p`` starts a window of ``k`` equal bytes when ``k - 1``
+    consecutive neighbour pairs from ``p`` are equal; windows are found by AND-ing
+    shifted copies (doubling the window), so only the few long runs are listed, not
+    every run of a noisy plane.  A maximal run ``[s, e)`` is the block of window
+    starts ``s .. e - k`` (blocks of two runs never touch).
+    """
+    size = planes.size
+    k = _RUN_WORTH_CODING
+    if size < k:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty
+    same = planes[1:] == planes[:-1]  # same[p]: bytes p and p + 1 are equal
+    same[width - 1 :: width] = False  # ... and in one plane
+    window = same  # window[p]: bytes p .. p + span - 1 are equal
+    span = 2
+    while span < k:
+        step = min(span - 1, k - span)  # combine windows overlapping in all but `step`
+        window = window[:-step] & window[step:]
+        span += step
+    # window has size - k + 1 entries; blocks of True are the long runs
+    edges = np.flatnonzero(window[1:] != window[:-1]) + 1  # where a block starts or ends
+    if window[0]:
+        edges = np.concatenate(([0], edges))
+    if window[-1]:
+        edges = np.concatenate((edges, [window.size]))
+    first, after = edges[0::2], edges[1::2]
+    return first.astype(np.int64), (after - first + (k - 1)).astype(np.int64)
 
 
 def _decode_scanlines(data: bytes, offset: int, height: int, width: int) -> NDArray[np.uint8]:

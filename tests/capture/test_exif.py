@@ -6,10 +6,11 @@ import hashlib
 import math
 from datetime import datetime
 
+import numpy as np
 import pytest
 
 from ndfield.capture.exif import ExifError, exact_exposure_s, file_kind, read_shot
-from tests.capture.exif_fixtures import write_tagged_image
+from tests.capture.exif_fixtures import write_tagged_dng, write_tagged_image
 
 
 def test_read_shot_jpeg_all_tags(tmp_path):
@@ -137,3 +138,55 @@ def test_file_kind():
     for ext in ("CR2", "CR3", "NEF", "ARW", "RAF", "ORF", "RW2", "DNG"):
         assert file_kind(f"IMG.{ext}") == "raw"
     assert file_kind("MISC/info.xml") is None
+
+
+def _count_libraw(monkeypatch):
+    import ndfield.capture.exif as exif_mod
+
+    calls = []
+    real = exif_mod._tags_rawpy
+
+    def counting(data):
+        calls.append(len(data))
+        return real(data)
+
+    monkeypatch.setattr(exif_mod, "_tags_rawpy", counting)
+    return calls
+
+
+def test_raw_with_complete_exif_is_not_opened_by_libraw(tmp_path, monkeypatch):
+    from ndfield.capture.synthetic_card import write_card
+
+    manifest = write_card(tmp_path / "card", brackets=1, size_px=48, raw=True, seed=3)
+    path = manifest.brackets[0].files[0]
+    calls = _count_libraw(monkeypatch)
+    shot = read_shot(path)
+    assert calls == []  # LibRaw unpacks the raw data for its metadata: left to the decode
+    assert shot.exposure_s and shot.f_number == 11.0 and shot.iso == 100.0
+    assert shot.lens_model and shot.capture_time is not None and not shot.problems
+    assert "libraw" not in shot.tags
+
+
+def test_raw_missing_exif_values_fall_back_to_libraw(tmp_path, monkeypatch):
+    import ndfield.capture.exif as exif_mod
+    from ndfield.capture.synthetic_card import write_card
+
+    manifest = write_card(tmp_path / "card", brackets=1, size_px=48, raw=True, seed=3)
+    path = manifest.brackets[0].files[0]
+    full = read_shot(path)
+    real = exif_mod._tags_exifread
+    monkeypatch.setattr(
+        exif_mod, "_tags_exifread",
+        lambda data: {k: v for k, v in real(data).items() if k != "ExposureTime"},
+    )  # fmt: skip
+    calls = _count_libraw(monkeypatch)
+    shot = read_shot(path)
+    assert len(calls) == 1
+    assert "exposure time from LibRaw metadata" in shot.notes
+    assert shot.exposure_s == full.exposure_s  # 1/8000 s: the same third-stop time
+    assert shot.tags["libraw"]["shutter_speed"] > 0
+    # a lens-less DNG (no LensModel tag) asks LibRaw too
+    calls.clear()
+    monkeypatch.setattr(exif_mod, "_tags_exifread", real)
+    bare = write_tagged_dng(tmp_path / "bare.dng", np.full((32, 64), 0.2))
+    assert read_shot(bare).exposure_s == 2.0**-7 and len(calls) == 1

@@ -96,3 +96,31 @@ def test_even_and_odd_frames_agree_with_measured_exposures(lut):
     nominal_only = _even_odd_spread(frames, nominal, response, False)
     assert measured < 0.04, measured
     assert nominal_only > 2 * measured, (measured, nominal_only)
+
+
+def test_uint16_well_exposed_integer_test_equals_float_test():
+    from ndfield.capture.exposure_ratio import _well_exposed
+
+    codes = np.arange(65536, dtype=np.uint16).reshape(-1, 1).repeat(3, axis=1)
+    as_float = codes.astype(np.float32) / 65535.0
+    limits = [
+        (8 * 0.002, 0.9 * 0.98),
+        (np.float64(0.016), np.float32(0.882)),  # numpy scalars promote differently
+        (0.5, 0.5 + 1e-6),  # a single code or none
+        (0.9, 0.1),  # empty
+        (-1.0, 2.0),  # every code
+        (0.0, 1.0),
+    ]
+    for low, high in limits:
+        expected = (as_float > low) & (as_float < high)
+        np.testing.assert_array_equal(_well_exposed(codes, low, high), expected)
+
+
+def test_measured_exposures_uint16_equal_float_frames():
+    _, frames, nominal, _ = _bracket(ERRORS, kind="linear")
+    frames16 = [np.round(np.clip(f, 0, 1) * 65535).astype(np.uint16) for f in frames]
+    as_float = [f.astype(np.float32) / np.float32(65535.0) for f in frames16]
+    a = measure_exposures(frames16, nominal, low=0.016, high=0.882)
+    b = measure_exposures(as_float, nominal, low=0.016, high=0.882)
+    np.testing.assert_array_equal(a.pixels, b.pixels)
+    np.testing.assert_allclose(a.measured, b.measured, rtol=1e-6)

@@ -130,3 +130,20 @@ def test_decode_workers_per_core(monkeypatch, cores, openmp, raw_workers, jpeg_w
     monkeypatch.setattr(rawpy, "flags", {**(rawpy.flags or {}), "OPENMP": openmp})
     assert ingest_mod.decode_workers(True) == raw_workers
     assert ingest_mod.decode_workers(False) == jpeg_workers
+
+
+def test_catalog_hashes_are_the_files_hashes(card, tmp_path):
+    """The .hdr and .png are hashed from the bytes written, the .exr from its file."""
+    root, _ = card
+    project = tmp_path / "project"
+    summary = ingest(root, project, quiet=True)
+    assert summary.ok and summary.brackets_merged == 3
+    with Catalog(project) as cat:
+        rows = cat.connect().execute("SELECT path, kind, sha256 FROM outputs").fetchall()
+    kinds = {row["kind"] for row in rows}
+    assert {"hdr", "exr", "overflow_png"} <= kinds
+    for row in rows:
+        data = (project / row["path"]).read_bytes()
+        assert row["sha256"] == hashlib.sha256(data).hexdigest(), row["path"]
+    again = ingest(root, project, quiet=True)  # the recorded hashes make a re-run a no-op
+    assert again.brackets_skipped == 3 and again.brackets_merged == 0
