@@ -200,7 +200,7 @@ def _median_seconds_per_hour(run, n_hours: int, repeats: int) -> float:
 
 
 def _profile_shares(run) -> dict[str, float]:
-    """Shares of the new path's time: grouping and source terms, fisheye pixel values, ..."""
+    """Shares of the new path's time: grouping and source terms, fisheye pixel values, rest."""
     import cProfile
     import pstats
 
@@ -212,12 +212,11 @@ def _profile_shares(run) -> dict[str, float]:
     total = sum(tt for (_, _, _), (_, _, tt, _, _) in stats.items())
     cumulative = {name: ct for (_, _, name), (_, _, _, ct, _) in stats.items()}
     grouping = cumulative.get("_sources_of_view", 0.0)
-    values = cumulative.get("row_values", 0.0)
+    values = cumulative.get("values_near", 0.0) + cumulative.get("row_values", 0.0)
     near = cumulative.get("rows_near", 0.0)
     return {
         "grouping": grouping / total,
-        "values": values / total,
-        "near": near / total,
+        "values": (values + near) / total,
         "rest": max(0.0, 1.0 - (grouping + values + near) / total),
     }
 
@@ -315,8 +314,7 @@ def annual_section(
                 f"{stat['max_delta_annual']:.1e} / {stat['max_delta_file']:.1e}",
                 f"{stat['median_vs_max']:.4f} / {stat['p95_vs_max']:.4f} / "
                 f"{100 * stat['same_class_vs_max']:.0f} %",
-                f"{100 * sh['grouping']:.0f} / {100 * sh['values']:.0f} / "
-                f"{100 * sh['near']:.0f} / {100 * sh['rest']:.0f} %",
+                f"{100 * sh['grouping']:.0f} / {100 * sh['values']:.0f} / {100 * sh['rest']:.0f} %",
             ]
         )
     header = [
@@ -332,7 +330,7 @@ def annual_section(
         "max |ΔDGP| new vs old",
         "max |ΔDGP| vs evalglare: in memory / same file",
         f"|ΔDGP| vs {max(sizes)} px: median / 95th pct / same class",
-        "new path's time: sources / pixel values / pixel search / rest",
+        "new path's time: sources / pixel search and values / rest",
     ]
     text = (
         f"{n_hours} hours of the demo office (spread over the year, rendered by the "
@@ -350,8 +348,7 @@ def annual_section(
         "ΔDGP against evalglare is given for ndfield on the unquantised panoramas (the "
         "annual path) and on the pixels read back from the same file evalglare read.  "
         "The time shares come from one profiled run of the new path (cumulative times "
-        "of `_sources_of_view`, `ViewOperator.row_values`, `ViewOperator.rows_near`).\n\n"
-        + markdown_table(header, rows)
+        "of `_sources_of_view` and `ViewOperator.values_near`).\n\n" + markdown_table(header, rows)
     )
     return text, stats
 

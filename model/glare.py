@@ -111,6 +111,7 @@ References
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
@@ -218,6 +219,12 @@ class FisheyeGeometry:
     @functools.cached_property
     def flat_omega(self) -> NDArray[np.float64]:
         return np.where(self.valid, self.omega_sr, 0.0).reshape(-1)
+
+    @functools.cached_property
+    def flat_row_col(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Row and column [px] of every pixel, flattened (row-major)."""
+        rows, cols = np.divmod(np.arange(self.size_px * self.size_px), self.size_px)
+        return rows, cols
 
     @functools.cached_property
     def position_index(self) -> NDArray[np.float64]:
@@ -600,6 +607,16 @@ def _any_pair_within(a: NDArray[np.float64], b: NDArray[np.float64], cos_limit: 
     return False
 
 
+def _within_cap(
+    dirs: NDArray[np.float64], centre: NDArray[np.float64], angle_rad: float
+) -> NDArray[np.float64]:
+    """The unit vectors ``dirs`` at most ``angle_rad`` from ``centre``."""
+    if angle_rad >= math.pi:
+        return dirs
+    cos_d = dirs[:, 0] * centre[0] + dirs[:, 1] * centre[1] + dirs[:, 2] * centre[2]
+    return dirs[cos_d >= math.cos(angle_rad)]
+
+
 def _find(parent: list[int], i: int) -> int:
     while parent[i] != i:
         parent[i] = parent[parent[i]]
@@ -618,12 +635,16 @@ def _link_groups(
 ) -> NDArray[np.intp]:
     """Single-linkage groups of pixels whose centres lie within an angle.
 
-    Pixels closer than ``2 * safe_radius_px + 1`` px in the image (a distance
-    known to be within the angle) are joined by a dilation and connected
-    components; the remaining components whose closest boundary pixels are
-    within the angle (``dot ≥ cos_limit``) are then joined pair by pair.
-    With ``cell_pairs`` large pairs of components are compared through
-    :func:`_any_pair_within` (the same test, without forming every product).
+    Pixels that form one 8-connected component are one group at once.
+    Otherwise pixels closer than ``2 * safe_radius_px + 1`` px in the image (a
+    distance known to be within the angle) are joined by a dilation and
+    connected components; the remaining components whose closest boundary
+    pixels are within the angle (``dot ≥ cos_limit``) are then joined pair by
+    pair.  With ``cell_pairs`` each pair of components is compared on the
+    boundary pixels that lie within the angle of the other's bounding cap only,
+    through :func:`_any_pair_within` (the same test, without forming every
+    product).  Every shortcut joins only pixels that the test would join and
+    keeps every pair it could join, so the groups are the single-linkage groups.
     Returns a group label 0..G-1 per pixel.
     """
     n = rows.size
@@ -633,22 +654,25 @@ def _link_groups(
     r0, c0 = rows.min(), cols.min()
     h, w = int(rows.max() - r0) + 1 + 2 * pad, int(cols.max() - c0) + 1 + 2 * pad
     mask = np.zeros((h, w), dtype=np.uint8)
-    rr, cc = rows - r0 + pad, cols - c0 + pad
-    mask[rr, cc] = 1
-    grown = mask
+    at = rows * w + cols  # flat index in the padded box
+    at += (pad - r0) * w + (pad - c0)
+    mask.reshape(-1)[at] = 1
+    count, label_img = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    if count == 2:  # one 8-connected component: one group, whatever the dilation
+        return np.zeros(n, dtype=np.intp)
     if safe_radius_px > 0:
         size = 2 * safe_radius_px + 1
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
         grown = cv2.dilate(mask, kernel)
-    count, label_img = cv2.connectedComponents(grown, connectivity=8, ltype=cv2.CV_32S)
-    labels = label_img[rr, cc].astype(np.intp) - 1
+        count, label_img = cv2.connectedComponents(grown, connectivity=8, ltype=cv2.CV_32S)
+        if count == 2:
+            return np.zeros(n, dtype=np.intp)
+    labels = label_img.reshape(-1).take(at).astype(np.intp) - 1
     k = count - 1
-    if k == 1:
-        return labels
     eroded = cv2.erode(
         mask, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0
     )
-    boundary = eroded[rr, cc] == 0
+    boundary = eroded.reshape(-1).take(at) == 0
     b_lab = labels[boundary]
     b_dir = flat_dirs[pix[boundary]]
     order = np.argsort(b_lab, kind="stable")
@@ -670,7 +694,14 @@ def _link_groups(
             continue
         a = b_dir[starts[i] : starts[i + 1]]
         b = b_dir[starts[j] : starts[j + 1]]
-        near = _any_pair_within(a, b, cos_limit) if cell_pairs else (a @ b.T).max() >= cos_limit
+        if cell_pairs:
+            # only pixels within the angle of the other component's cap can pair
+            # (triangle inequality; the margin is far above rounding)
+            a = _within_cap(a, centre[j], radius[j] + limit + 1e-9)
+            b = _within_cap(b, centre[i], radius[i] + limit + 1e-9)
+            near = a.size > 0 and b.size > 0 and _any_pair_within(a, b, cos_limit)
+        else:
+            near = (a @ b.T).max() >= cos_limit
         if near:
             parent[rj] = ri
     roots = np.array([_find(parent, i) for i in range(k)])
@@ -961,7 +992,7 @@ def dgp_batch_wienold2006(
             parts.append((start + int(k),) + part)
         return parts
 
-    for cached in ("weights", "flat_valid", "flat_dirs", "flat_omega"):
+    for cached in ("weights", "flat_valid", "flat_dirs", "flat_omega", "flat_row_col"):
         getattr(geo, cached)  # fill the caches before threads share the geometry
     _ = geo.position_index
     starts = list(range(0, n, chunk))
@@ -1018,31 +1049,38 @@ def _sources_of_view(
     ``cell_pairs`` is passed to :func:`_link_groups`.
     """
     s = geo.size_px
-    rows, cols = np.divmod(pix, s)
+    flat_rows, flat_cols = geo.flat_row_col
+    rows, cols = flat_rows.take(pix), flat_cols.take(pix)
     safe = geo.safe_radius_px(math.acos(cos_link))
     labels = _link_groups(rows, cols, pix, geo.flat_dirs, cos_link, safe, cell_pairs)
     n_groups = int(labels.max()) + 1
-    is_peak = np.zeros(pix.size, dtype=bool)
+    sel = None
     if do_peaks and vals.max() > peak_limit:
-        is_peak = vals >= peak_limit
-        if is_peak.any():
-            sel = np.nonzero(is_peak)[0]
-            peak_labels = _link_groups(
-                rows[sel], cols[sel], pix[sel], geo.flat_dirs, cos_link, safe, cell_pairs
-            )
-            labels = labels.copy()
-            labels[sel] = n_groups + peak_labels
-            present = np.bincount(labels) > 0  # drop groups left without pixels
-            labels = (np.cumsum(present) - 1)[labels]
-            n_groups = int(present.sum())
-    om = geo.flat_omega[pix]
+        sel = np.flatnonzero(vals >= peak_limit)
+        peak_labels = _link_groups(
+            rows[sel], cols[sel], pix[sel], geo.flat_dirs, cos_link, safe, cell_pairs
+        )
+        labels = labels.copy()
+        labels[sel] = n_groups + peak_labels
+        present = np.bincount(labels) > 0  # drop groups left without pixels
+        labels = (np.cumsum(present) - 1)[labels]
+        n_groups = int(present.sum())
+    om = geo.flat_omega.take(pix)
     lw = vals * om
-    w_om = np.bincount(labels, weights=om, minlength=n_groups)
-    w_lw = np.bincount(labels, weights=lw, minlength=n_groups)
     x_pict = cols.astype(np.float64)
-    y_pict = (s - 1 - rows).astype(np.float64)
-    cx = np.bincount(labels, weights=x_pict * lw, minlength=n_groups) / w_lw
-    cy = np.bincount(labels, weights=y_pict * lw, minlength=n_groups) / w_lw
+    if n_groups == 1:  # plain sums
+        w_om = np.array([om.sum()])
+        w_lw = np.array([lw.sum()])
+        # (elementwise products: a BLAS dot would wake its threads for one sum)
+        cx = np.array([(x_pict * lw).sum()]) / w_lw
+        cy = (s - 1) - np.array([(rows * lw).sum()]) / w_lw
+        npx = np.array([pix.size])
+    else:
+        w_om = np.bincount(labels, weights=om, minlength=n_groups)
+        w_lw = np.bincount(labels, weights=lw, minlength=n_groups)
+        cx = np.bincount(labels, weights=x_pict * lw, minlength=n_groups) / w_lw
+        cy = (s - 1) - np.bincount(labels, weights=rows * lw, minlength=n_groups) / w_lw
+        npx = np.bincount(labels, minlength=n_groups)
     # A centroid on a pixel coordinate (a source one pixel high or wide) comes out
     # of evalglare's running mean as that integer; snap rounding noise to it
     # before truncating, or the truncation would pick the pixel below.
@@ -1053,11 +1091,12 @@ def _sources_of_view(
     centre_pix = (s - 1 - iy) * s + ix
     p = geo.position_index[centre_pix]
     sigma = np.degrees(np.arccos(np.clip(geo.flat_dirs[centre_pix, 2], -1.0, 1.0)))
-    npx = np.bincount(labels, minlength=n_groups)
-    peak = np.bincount(labels, weights=is_peak, minlength=n_groups) > 0
+    peak = np.zeros(n_groups)
+    if sel is not None and sel.size:
+        peak[labels[sel]] = 1.0
     lum_s = w_lw / w_om
     row_c = (s - 1) - cy
-    return lum_s, w_om, p, row_c, cx, sigma, npx.astype(np.float64), peak.astype(np.float64)
+    return lum_s, w_om, p, row_c, cx, sigma, npx.astype(np.float64), peak
 
 
 def dgp_wienold2006(
@@ -1373,7 +1412,7 @@ def _dgp_panoramas_linear(
 
     def hour_parts(t: int) -> list[tuple]:
         parts: list[tuple] = []
-        p = flat[t]
+        p = flat[t].astype(np.float64)  # exact; the weights are float64 anyway
         hot = np.flatnonzero(p > candidate_thr[t].min())
         if hot.size == 0:
             return parts
@@ -1383,11 +1422,9 @@ def _dgp_panoramas_linear(
             feeding = hot[hot_lum > candidate_thr[t, v]]
             if feeding.size == 0:
                 continue
-            rows = ops[v].rows_near(feeding)
-            rows = rows[view_masks[v][rows]]
-            vals = ops[v].row_values(rows, p)
+            rows, vals = ops[v].values_near(feeding, p)
             i = t * n_views + v
-            above = vals > thr[i]
+            above = (vals > thr[i]) & view_masks[v].take(rows)
             if not above.any():
                 continue
             part = _sources_of_view(
@@ -1398,19 +1435,33 @@ def _dgp_panoramas_linear(
 
     for op in ops:  # fill the lazy tables before threads share them
         op.prepare()
-    for cached in ("flat_dirs", "flat_omega", "position_index", "max_pitch_rad"):
+    for cached in ("flat_dirs", "flat_omega", "flat_row_col", "position_index", "max_pitch_rad"):
         getattr(geo, cached)
     src_parts: list[tuple] = []
-    if workers > 1 and n_hours > 1:
-        from concurrent.futures import ThreadPoolExecutor
+    with _blas_single_thread():
+        if workers > 1 and n_hours > 1:
+            from concurrent.futures import ThreadPoolExecutor
 
-        with ThreadPoolExecutor(workers) as pool:
-            for parts in pool.map(hour_parts, range(n_hours)):
-                src_parts.extend(parts)
-    else:
-        for t in range(n_hours):
-            src_parts.extend(hour_parts(t))
+            with ThreadPoolExecutor(workers) as pool:
+                for parts in pool.map(hour_parts, range(n_hours)):
+                    src_parts.extend(parts)
+        else:
+            for t in range(n_hours):
+                src_parts.extend(hour_parts(t))
     return _batch_from_sources(n, ev, av, thr, src_parts, low_light)
+
+
+def _blas_single_thread() -> contextlib.AbstractContextManager:
+    """BLAS on one thread inside the block (threadpoolctl, a scikit-learn dependency).
+
+    The grouping's small matrix products would otherwise wake BLAS threads that
+    keep spinning on the other cores between them.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _batch_from_sources(

@@ -13,9 +13,9 @@ Prediction store layout (a folder)::
 
 Chunks are plain ``.npy`` files (``numpy.load(..., mmap_mode="r")`` reads
 them lazily); ``ndfield export`` (:mod:`ndfield.model.export`) writes any hour
-as a Radiance ``.hdr`` panorama or fisheye view for Radiance tools.  Each chunk is written atomically and the index last, so an
-interrupted run resumes at the first missing chunk; memory stays bounded by
-one chunk whatever the period.
+as a Radiance ``.hdr`` panorama or fisheye view for Radiance tools.  Each chunk
+is written atomically and the index last, so an interrupted run resumes at the
+first missing chunk; memory stays bounded by one chunk whatever the period.
 """
 
 from __future__ import annotations

@@ -19,8 +19,9 @@ chosen fisheye pixels only.
 Views at one pitch share their trigonometry (turning a view about the
 vertical only adds the yaw to every sub-sample's azimuth), so the operators of
 the 10 horizontal views of a year are built in a few seconds at 512 px; each
-holds about 45 MB at 512 px (its CSR weights and a dense copy of the first six
-weights per fisheye pixel, which the pixel values read).
+holds about 52 MB at 512 px (its CSR weights, a dense copy of the first six
+weights per fisheye pixel, and the first four again grouped by 8 × 8 px tile,
+which the pixel values of :meth:`ViewOperator.values_near` read as blocks).
 
 The mapping follows :func:`ndfield.projections.panorama_to_fisheye`
 (equidistant ``-vta`` fisheye, image circle inscribed in the square, row 0 at
@@ -65,8 +66,11 @@ def _one_thread() -> Iterator[None]:
 
 #: Weights per fisheye pixel held in the dense (ELL) part of an operator; most rows have 4.
 _ELL_WIDTH = 6
-#: Side [px] of the fisheye tiles used to find the pixels a panorama pixel may feed.
-_TILE_PX = 8
+#: Weights that most rows hold (one bilinear cell); the others are gathered separately.
+_ELL_COMMON = 4
+#: Rows and columns [px] of the fisheye tiles used to find the pixels a panorama pixel
+#: may feed (tiles one row high keep the pixels of consecutive tiles in image order).
+_TILE_ROWS, _TILE_COLS = 8, 8
 
 
 def _ranges(starts: NDArray[np.int64], stops: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -129,35 +133,70 @@ class ViewOperator:
         return np.repeat(np.arange(self.n_fisheye, dtype=np.int64), np.diff(self.indptr))
 
     @functools.cached_property
-    def _ell(self) -> tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.bool_]]:
+    def _ell(
+        self,
+    ) -> tuple[NDArray[np.integer], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
         """The first ``_ELL_WIDTH`` weights of each row, padded with zero weights.
 
-        Returns (panorama pixel (K, S²), weight (K, S²), rows holding more weights),
-        slot-major so that each slot is gathered as one contiguous vector.
+        Returns (panorama pixel (K, S²), int32 where it fits; weight (K, S²); rows
+        holding more than ``_ELL_COMMON`` weights; rows holding more than K), slot-major
+        so that each slot is gathered as one contiguous vector.
         """
         counts = np.diff(self.indptr)
         k = _ELL_WIDTH
         slot = np.arange(self.indices.size) - np.repeat(self.indptr[:-1], counts)
         main = slot < k
-        cols = np.zeros((k, self.n_fisheye), dtype=np.intp)
+        index_type = np.int32 if self.n_panorama < 2**31 else np.int64
+        cols = np.zeros((k, self.n_fisheye), dtype=index_type)
         vals = np.zeros((k, self.n_fisheye))
         rows = self.entry_rows()[main]
         cols[slot[main], rows] = self.indices[main]
         vals[slot[main], rows] = self.data[main]
-        return cols, vals, counts > k
+        return cols, vals, counts > _ELL_COMMON, counts > k
 
     @functools.cached_property
     def _tiles(self) -> tuple[NDArray[np.int64], NDArray[np.int64], int]:
         """Fisheye tiles fed by each panorama pixel: (pointer (H·W + 1,), tiles, tiles per row)."""
-        n, t = self.size_px, _TILE_PX
-        per_row = -(-n // t)
+        n, th, tw = self.size_px, _TILE_ROWS, _TILE_COLS
+        per_row, n_tiles = -(-n // tw), -(-n // th) * -(-n // tw)
         fy, fx = np.divmod(self.entry_rows(), n)
-        tile = (fy // t) * per_row + fx // t
-        key = np.unique(self.indices * (per_row * per_row) + tile)
-        pixel, tiles = np.divmod(key, per_row * per_row)
+        tile = (fy // th) * per_row + fx // tw
+        key = np.unique(self.indices * n_tiles + tile)
+        pixel, tiles = np.divmod(key, n_tiles)
         pointer = np.zeros(self.n_panorama + 1, dtype=np.int64)
         np.cumsum(np.bincount(pixel, minlength=self.n_panorama), out=pointer[1:])
         return pointer, tiles, per_row
+
+    @functools.cached_property
+    def _tile_ell(
+        self,
+    ) -> tuple[NDArray[np.integer], NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
+        """The first ``_ELL_COMMON`` weights of each row, grouped by fisheye tile.
+
+        Returns (panorama pixel (T, K, A), weight (T, K, A), fisheye pixel (T, A),
+        rows holding more than K weights (T, A)) for tiles of A pixels; slots of a
+        tile that fall outside the image have zero weights and the pixel index S².
+        """
+        n, th, tw = self.size_px, _TILE_ROWS, _TILE_COLS
+        per_row, per_col = -(-n // tw), -(-n // th)
+        cols, vals, wide, _ = self._ell
+        ty, tx = np.divmod(np.arange(per_row * per_col), per_row)
+        dy, dx = np.divmod(np.arange(th * tw), tw)
+        y = ty[:, None] * th + dy[None, :]
+        x = tx[:, None] * tw + dx[None, :]
+        inside = (y < n) & (x < n)
+        pixel = np.where(inside, y * n + x, n * n)
+        safe = np.minimum(pixel, n * n - 1)
+        k = _ELL_COMMON
+        tile_cols = np.where(inside[:, None], cols[:k, safe].transpose(1, 0, 2), 0)
+        tile_vals = np.where(inside[:, None], vals[:k, safe].transpose(1, 0, 2), 0.0)
+        tile_wide = inside & wide[safe]
+        return (
+            np.ascontiguousarray(tile_cols.astype(cols.dtype)),
+            np.ascontiguousarray(tile_vals),
+            pixel,
+            tile_wide,
+        )
 
     @functools.cached_property
     def torch_csr(self) -> torch.Tensor:
@@ -180,7 +219,7 @@ class ViewOperator:
 
     def prepare(self) -> None:
         """Build the lazy lookup tables now (before threads share the operator)."""
-        _ = self._ell, self._tiles
+        _ = self._ell, self._tiles, self._tile_ell
 
     def transpose_apply(self, fisheye_weights: ArrayLike) -> NDArray[np.float64]:
         """Per-panorama-pixel weights ``w_pano = Aᵀ w`` of per-fisheye-pixel weights ``w``.
@@ -209,18 +248,92 @@ class ViewOperator:
         """Fisheye pixels (sorted) of the tiles that the given panorama pixels feed.
 
         A superset of the fisheye pixels fed by ``pano_pixels``: every pixel of
-        each ``_TILE_PX``-square tile of the fisheye holding one of them.
+        each ``_TILE_ROWS × _TILE_COLS`` tile of the fisheye holding one of them.
         """
         cols = np.asarray(pano_pixels, dtype=np.int64).reshape(-1)
         if cols.size == 0:
             return np.zeros(0, dtype=np.int64)
         pointer, tiles, per_row = self._tiles
-        hit = np.zeros(per_row * per_row, dtype=bool)
+        n, th, tw = self.size_px, _TILE_ROWS, _TILE_COLS
+        hit = np.zeros(-(-n // th) * per_row, dtype=bool)
         hit[tiles[_ranges(pointer[cols], pointer[cols + 1])]] = True
-        t, n = _TILE_PX, self.size_px
-        hit = hit.reshape(per_row, per_row)
-        full = np.repeat(np.repeat(hit, t, axis=0), t, axis=1)[:n, :n]
+        hit = hit.reshape(-1, per_row)
+        full = np.repeat(np.repeat(hit, th, axis=0), tw, axis=1)[:n, :n]
         return np.flatnonzero(full)
+
+    def values_near(
+        self, pano_pixels: ArrayLike, pano_flat: NDArray
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """The pixels of :meth:`rows_near` and their values, in one pass over the tiles.
+
+        Parameters
+        ----------
+        pano_pixels : array_like of int, shape (M,)
+            Panorama pixels (row-major indices) whose fisheye pixels are wanted.
+        pano_flat : ndarray, shape (H·W,)
+            One flattened panorama.
+
+        Returns
+        -------
+        rows : ndarray of int64, shape (R,)
+            The fisheye pixels of :meth:`rows_near`, sorted the same way.
+        values : ndarray of float64, shape (R,)
+            Their values, equal to ``row_values(rows, pano_flat)`` (the same sums in
+            the same order) [same unit as the panorama].
+        """
+        cols = np.asarray(pano_pixels, dtype=np.int64).reshape(-1)
+        if cols.size == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        pointer, tiles, per_row = self._tiles
+        n, th, tw = self.size_px, _TILE_ROWS, _TILE_COLS
+        hit = np.zeros(-(-n // th) * per_row, dtype=bool)
+        hit[tiles[_ranges(pointer[cols], pointer[cols + 1])]] = True
+        t_ix = np.flatnonzero(hit)
+        tile_cols, tile_vals, tile_pixel, tile_wide = self._tile_ell
+        products = tile_vals.take(t_ix, axis=0) * pano_flat.take(tile_cols.take(t_ix, axis=0))
+        out = products[:, 0] + products[:, 1]  # slot by slot, as row_values sums
+        for k in range(2, _ELL_COMMON):
+            out += products[:, k]
+        rows = tile_pixel.take(t_ix, axis=0).reshape(-1)
+        out = out.reshape(-1)
+        wide = tile_wide.take(t_ix, axis=0).reshape(-1)
+        if th > 1:
+            # tile order (tile row, tile column, y, x) -> image order (tile row, y,
+            # column, x): tile j of a tile row holding m hit tiles from index s puts
+            # its pixel (y, x) at A s + y (tw m) + tw (j - s) + x
+            tile_row = t_ix // per_row
+            first = np.searchsorted(tile_row, tile_row, "left")
+            count = np.searchsorted(tile_row, tile_row, "right") - first
+            j = np.arange(t_ix.size)
+            y, x = np.divmod(np.arange(th * tw), tw)
+            start = first * (th * tw) + (j - first) * tw
+            pos = (start[:, None] + x[None, :] + y[None, :] * (count * tw)[:, None]).reshape(-1)
+            rows_sorted = np.empty_like(rows)
+            rows_sorted[pos] = rows
+            out_sorted = np.empty_like(out)
+            out_sorted[pos] = out
+            wide_sorted = np.empty_like(wide)
+            wide_sorted[pos] = wide
+            rows, out, wide = rows_sorted, out_sorted, wide_sorted
+        if n % th or n % tw:
+            keep = rows < self.n_fisheye
+            rows, out, wide = rows[keep], out[keep], wide[keep]
+        cols_all, vals_all, _, more = self._ell
+        sub = np.flatnonzero(wide)
+        if sub.size:
+            rw = rows.take(sub)
+            part = out.take(sub)
+            for k in range(_ELL_COMMON, _ELL_WIDTH):
+                part += vals_all[k].take(rw) * pano_flat.take(cols_all[k].take(rw))
+            out[sub] = part
+            extra = sub[more.take(rw)]
+            if extra.size:
+                starts = self.indptr[rows[extra]] + _ELL_WIDTH
+                stops = self.indptr[rows[extra] + 1]
+                k = _ranges(starts, stops)
+                rest = self.data[k] * pano_flat[self.indices[k]]
+                out[extra] += np.add.reduceat(rest, np.cumsum(stops - starts) - (stops - starts))
+        return rows, out
 
     def row_values(self, rows: ArrayLike, pano_flat: NDArray) -> NDArray[np.float64]:
         """Values [same unit as the panorama] of the fisheye pixels ``rows`` only.
@@ -238,11 +351,20 @@ class ViewOperator:
             ``Σ data · pano`` per row in float64 (0 for a row without weights).
         """
         r = np.asarray(rows, dtype=np.int64).reshape(-1)
-        cols, vals, more = self._ell
+        cols, vals, wide, more = self._ell
+        # slot by slot, in slot order; the slots past _ELL_COMMON only where a row
+        # has weights there (adding the zero weights would not change the sum)
         out = vals[0].take(r) * pano_flat.take(cols[0].take(r))
-        for k in range(1, _ELL_WIDTH):
+        for k in range(1, _ELL_COMMON):
             out += vals[k].take(r) * pano_flat.take(cols[k].take(r))
-        extra = np.flatnonzero(more[r])
+        sub = np.flatnonzero(wide.take(r))
+        if sub.size:
+            rw = r.take(sub)
+            part = out.take(sub)
+            for k in range(_ELL_COMMON, _ELL_WIDTH):
+                part += vals[k].take(rw) * pano_flat.take(cols[k].take(rw))
+            out[sub] = part
+        extra = np.flatnonzero(more.take(r))
         if extra.size:
             starts = self.indptr[r[extra]] + _ELL_WIDTH
             stops = self.indptr[r[extra] + 1]

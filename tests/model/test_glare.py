@@ -538,3 +538,101 @@ def test_annual_path_negative_values_take_the_projection():
     pano[0, 5, 5] = np.nan
     with pytest.raises(GlareViewError, match="NaN"):
         dgp_panoramas(pano, ANNUAL_YAWS, size_px=48)
+
+
+# --------------------------------------------------------------------------- grouping
+# The grouping is single linkage at the search half-angle; these compare it with the
+# brute-force definition (every pixel pair) on cases that stress its shortcuts.
+
+
+def single_linkage_reference(pix: np.ndarray, flat_dirs: np.ndarray, cos_limit: float):
+    """Groups of ``pix`` joined wherever two pixel centres have ``d·d ≥ cos_limit``."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    d = flat_dirs[pix]
+    ii, jj = np.nonzero(d @ d.T >= cos_limit)
+    graph = coo_matrix((np.ones(ii.size), (ii, jj)), shape=(pix.size, pix.size))
+    return connected_components(graph, directed=False)[1]
+
+
+def same_partition(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two labelings split the items the same way (labels may be renumbered)."""
+    pairs = np.unique(np.stack([a, b], axis=1), axis=0)
+    return len(pairs) == len(np.unique(a)) == len(np.unique(b))
+
+
+def link(pix: np.ndarray, geo, cos_limit: float, cell_pairs: bool = True) -> np.ndarray:
+    from ndfield.model.glare import _link_groups
+
+    rows, cols = np.divmod(pix, geo.size_px)
+    safe = geo.safe_radius_px(math.acos(cos_limit))
+    return _link_groups(rows, cols, pix, geo.flat_dirs, cos_limit, safe, cell_pairs)
+
+
+@pytest.mark.parametrize("size, cos_limit", [(96, math.cos(0.1)), (200, math.cos(0.05))])
+def test_grouping_many_speckled_sources(size, cos_limit):
+    geo = fisheye_geometry_vta(size)
+    rng = np.random.default_rng(size)
+    valid = np.flatnonzero(geo.flat_valid)
+    # single pixels, small clusters and a few 8-connected blobs spread over the view
+    spots = rng.choice(valid, size=250, replace=False)
+    blobs = [c + dr * size + dc for c in spots[:25] for dr in (0, 1) for dc in (0, 1, 2)]
+    pix = np.unique(np.concatenate([spots, blobs]))
+    pix = pix[geo.flat_valid[pix]]
+    ref = single_linkage_reference(pix, geo.flat_dirs, cos_limit)
+    assert len(np.unique(ref)) > 20  # many separate sources
+    for cell_pairs in (False, True):
+        assert same_partition(link(pix, geo, cos_limit, cell_pairs), ref)
+
+
+def test_grouping_sources_touching_the_search_radius():
+    size = 512
+    geo = fisheye_geometry_vta(size)
+    rows = np.arange(150, 351)
+    # two filled rectangles 20 px apart (beyond the dilation shortcut, with large
+    # boundaries so that they are compared through the cell search)
+    left = (rows[:, None] * size + np.arange(100, 201)[None, :]).reshape(-1)
+    right = (rows[:, None] * size + np.arange(221, 321)[None, :]).reshape(-1)
+    pix = np.concatenate([left, right])
+    facing_l = (rows[:, None] * size + np.arange(198, 201)[None, :]).reshape(-1)
+    facing_r = (rows[:, None] * size + np.arange(221, 224)[None, :]).reshape(-1)
+    closest = float((geo.flat_dirs[facing_l] @ geo.flat_dirs[facing_r].T).max())
+    assert geo.safe_radius_px(math.acos(closest)) * 2 + 1 < 20
+    joined = link(pix, geo, closest * (1 - 1e-13))
+    apart = link(pix, geo, closest * (1 + 1e-13))
+    assert len(np.unique(joined)) == 1
+    assert same_partition(apart, np.repeat([0, 1], [101 * 201, 100 * 201]))
+    # the same at the pixel scale: two single pixels at exactly the limit
+    a, b = 256 * size + 256, 256 * size + 262
+    dot = float(geo.flat_dirs[a] @ geo.flat_dirs[b])
+    assert len(np.unique(link(np.array([a, b]), geo, dot * (1 - 1e-13)))) == 1
+    assert len(np.unique(link(np.array([a, b]), geo, dot * (1 + 1e-13)))) == 2
+
+
+def hard_panoramas(width: int = 128) -> np.ndarray:
+    """Speckles with many peaks over a bright window, and a sun on the edge of a view."""
+    az, el = panorama_grid(width)
+    rng = np.random.default_rng(11)
+    room = (150.0 + 50.0 * np.cos(np.radians(el))).astype(np.float32)
+    speckle = room.copy()
+    facing = (np.abs((az - 180.0 + 180.0) % 360.0 - 180.0) < 80) & (np.abs(el) < 60)
+    spots = rng.choice(np.flatnonzero(facing), size=150, replace=False)
+    speckle.reshape(-1)[spots] = rng.uniform(1900.0, 4e5, size=spots.size).astype(np.float32)
+    window = (np.abs(az - 200.0) < 12) & (np.abs(el - 15.0) < 10)
+    speckle[window] = np.maximum(speckle[window], 2600.0)
+    edge = room.copy()
+    d_az = np.abs((az - 270.0 + 180.0) % 360.0 - 180.0)  # 90 deg from the 180 deg view
+    edge[(d_az <= 1.5) & (np.abs(el - 10.0) <= 1.5)] = 6e7
+    edge[(np.abs(az - 200.0) < 5) & (np.abs(el) < 8)] = 55000.0  # a pane above the peak limit
+    return np.stack([speckle, edge]).astype(np.float32)
+
+
+def test_annual_path_hard_cases_at_512_px(monkeypatch):
+    pano = hard_panoramas()
+    yaws = [180.0, 200.0]
+    ours = annual_without_projection(monkeypatch, pano, 512, yaws)
+    ref = projected_reference(pano, 512, yaws=yaws)
+    assert ref.n_sources[0] > 20 and ref.source_peak[ref.source_view == 0].sum() > 5
+    assert ref.n_sources[2:].min() > 0 and ref.source_peak[ref.source_view >= 2].any()
+    assert_same_batch(ours, ref)

@@ -145,3 +145,19 @@ def test_view_mask_is_the_projection_mask():
     _, ok = projector.project(_smooth_panorama(), 250.0, valid=valid)
     np.testing.assert_array_equal(projector.view_mask(250.0, 0.0, valid), ok)
     np.testing.assert_array_equal(projector.view_mask(250.0), projector.operator(250.0).circle)
+
+
+@pytest.mark.parametrize("width, size_px", [(64, 100), (128, 512), (64, 37)])
+def test_values_near_equal_rows_near_and_row_values(width, size_px):
+    projector = FisheyeViewProjector(width, size_px)
+    rng = np.random.default_rng(size_px)
+    pano = rng.uniform(0.0, 5000.0, width * width // 2).astype(np.float32)
+    for yaw, pitch in ((0.0, 0.0), (117.0, 20.0)):
+        op = projector.operator(yaw, pitch)
+        for hot in (np.array([3]), rng.choice(pano.size, 60), np.flatnonzero(pano > 4000)):
+            rows, values = op.values_near(hot, pano)
+            near = op.rows_near(hot)
+            np.testing.assert_array_equal(rows, near)
+            np.testing.assert_array_equal(values, op.row_values(near, pano))  # bit for bit
+    rows, values = op.values_near(np.zeros(0, int), pano)
+    assert rows.size == 0 and values.size == 0
