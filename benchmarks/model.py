@@ -55,6 +55,9 @@ class Config:
     #: False: the ablation where the network also learns the sun disc seen through
     #: the window (fed to it in the sun-patch input), as Liu's network does
     sun_disc_physics: bool = True
+    #: predict and score every k-th test hour only, the time scaled to the year
+    #: (None: 8 for the paper preset, whose year takes ~30x the fast one's, else 1)
+    score_every: int | None = None
     #: network arithmetic of the year's prediction (``ndfield predict --precision``)
     precision: str = "float32"
     #: also predict and score the year with these precisions (same trained network)
@@ -139,11 +142,14 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     train_s = time.perf_counter() - start
     # predict the whole year, inputs included, as `ndfield predict` does
     results = []
+    every = config.score_every or (8 if config.preset == "paper" else 1)
+    test_idx = test_idx[::every]
+    predicted = np.arange(len(hours)) if every == 1 else test_idx
     for precision in (config.precision, *config.also_precisions):
         start = time.perf_counter()
-        pred = np.empty_like(truth)
-        for first in range(0, len(hours), 256):
-            part = np.arange(first, min(first + 256, len(hours)))
+        pred = np.zeros_like(truth)
+        for first in range(0, len(predicted), 256):
+            part = predicted[first : first + 256]
             sub = conditions.subset(part)
             skymap, sunpatch = inputs(sub)
             disc = inputs.sun_disc(sub)
@@ -153,9 +159,9 @@ def run_config(config: Config, queue: mp.Queue) -> None:
             pred[part] = predict_arrays(
                 model, sub, skymap, sunpatch, precision=precision, sun_disc_cdm2=disc
             )
-        predict_s = time.perf_counter() - start
+        predict_s = (time.perf_counter() - start) * len(hours) / len(predicted)
         errors = log10_errors(pred[test_idx], truth[test_idx], omega)
-        dgp_idx = test_idx[::8]
+        dgp_idx = test_idx[:: max(1, 8 // every)]
         dgp_true = _dgp(truth[dgp_idx]).ravel()
         dgp_pred = _dgp(pred[dgp_idx]).ravel()
         ss_res = float(((dgp_pred - dgp_true) ** 2).sum())
@@ -173,6 +179,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
                 "truth_s": render_s,
                 "train_s": train_s,
                 "predict_year_s": predict_s,
+                "score_every": every,
                 "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
                 **errors,
                 "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
@@ -334,7 +341,12 @@ def _write_section(saved: dict, quick: bool) -> None:
     results = [r for key, r in saved.items() if not key.startswith("_")]
     rows = [
         [
-            r["name"],
+            r["name"]
+            + (
+                f" (errors on every {r['score_every']}th test hour, time scaled)"
+                if r.get("score_every", 1) > 1
+                else ""
+            ),
             r["train_hours"],
             r["epochs"],
             f"{r['train_s']:.0f}",
