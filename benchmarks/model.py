@@ -354,7 +354,7 @@ def _write_section(saved: dict, quick: bool) -> None:
             f"{r['peak_rss_gb']:.2f}",
             f"{r['log10_mse']:.2e}",
             f"{r['log10_rer']:.2e}",
-            f"{r['dgp_r2']:.3f}",
+            f"{r['dgp_r2']:.4f}",
             f"{r['dgp_mse']:.2e}",
         ]
         for r in results
@@ -407,6 +407,15 @@ model's (window edges, obstructions).
 {_radiance_text(saved)}
 Precision: the `, bfloat16` row predicts with the same trained network as the row
 above it, with `ndfield predict --precision bfloat16` (bfloat16 matrix products).
+
+Timings: the two March rows, the sun-disc ablation, June, December, the 9-day set,
+k-means, 256x128 and the paper preset ran on an otherwise idle machine; the
+window-feature and sky-pixel ablations and the balanced preset ran while other jobs
+shared the two cores, which inflates their seconds (torch's two threads wait for each other
+at every layer when the cores are oversubscribed) but not their errors, except where
+the time budget stopped training (balanced: 36 epochs, paper: 6).  The paper preset
+is Liu's architecture, about 29x the fast preset's arithmetic per pixel: on 2 CPU
+cores it does not train in a practical time; it is meant for a GPU.
 """
     update_section("model", text)
 
