@@ -1006,33 +1006,7 @@ def dgp_batch_wienold2006(
         for start in starts:
             src_parts.extend(process(start))
 
-    if src_parts:
-        view_ix = np.concatenate([np.full(p[1].size, p[0]) for p in src_parts])
-        cols = [np.concatenate([p[j] for p in src_parts]) for j in range(1, 9)]
-    else:
-        view_ix = np.zeros(0, dtype=np.int64)
-        cols = [np.zeros(0) for _ in range(8)]
-    s_lum, s_om, s_p, s_row, s_col, s_sig, s_npx, s_peak = cols
-    glare_sum = np.bincount(view_ix, weights=s_lum**2 * s_om / s_p**2, minlength=n)
-    dgp = dgp_formula_wienold2006(ev, glare_sum)
-    if low_light:
-        dgp = dgp * low_light_factor_wienold2006(ev)
-    return DgpBatch(
-        dgp=dgp,
-        ev_lux=ev,
-        av_lum_cdm2=av,
-        threshold_cdm2=thr,
-        n_sources=np.bincount(view_ix, minlength=n).astype(np.int64),
-        source_view=view_ix.astype(np.int64),
-        source_lum_cdm2=s_lum,
-        source_omega_sr=s_om,
-        source_position_index=s_p,
-        source_row=s_row,
-        source_col=s_col,
-        source_sigma_deg=s_sig,
-        source_n_pixels=s_npx.astype(np.int64),
-        source_peak=s_peak.astype(bool),
-    )
+    return _batch_from_sources(n, ev, av, thr, src_parts, low_light)
 
 
 def _sources_of_view(
