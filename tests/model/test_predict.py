@@ -57,16 +57,7 @@ def test_model_file_round_trip(tmp_path, trained):
     data, model = trained
     path = model.save(tmp_path / "room.ndmodel")
     back = TrainedModel.load(path)
-    table = build_feature_table(
-        data.valid,
-        data.conditions,
-        data.skymap_cdm2,
-        data.sunpatch_cdm2,
-        model.avg_cdm2,
-        data.solid_angle_sr,
-        model.transform,
-        model.ranges,
-    )
+    table = _toy_table(data, model)
     np.testing.assert_array_equal(predict_table(back.net, table), predict_table(model.net, table))
     assert back.info == {"preset": "tiny"} and back.transform == model.transform
 
