@@ -318,21 +318,10 @@ class ViewOperator:
         if n % th or n % tw:
             keep = rows < self.n_fisheye
             rows, out, wide = rows[keep], out[keep], wide[keep]
-        cols_all, vals_all, _, more = self._ell
+        more = self._ell[3]
         sub = np.flatnonzero(wide)
-        if sub.size:
-            rw = rows.take(sub)
-            part = out.take(sub)
-            for k in range(_ELL_COMMON, _ELL_WIDTH):
-                part += vals_all[k].take(rw) * pano_flat.take(cols_all[k].take(rw))
-            out[sub] = part
-            extra = sub[more.take(rw)]
-            if extra.size:
-                starts = self.indptr[rows[extra]] + _ELL_WIDTH
-                stops = self.indptr[rows[extra] + 1]
-                k = _ranges(starts, stops)
-                rest = self.data[k] * pano_flat[self.indices[k]]
-                out[extra] += np.add.reduceat(rest, np.cumsum(stops - starts) - (stops - starts))
+        extra = sub[more.take(rows.take(sub))]
+        self._add_beyond_common(rows, out, sub, extra, pano_flat)
         return rows, out
 
     def row_values(self, rows: ArrayLike, pano_flat: NDArray) -> NDArray[np.float64]:
@@ -358,20 +347,35 @@ class ViewOperator:
         for k in range(1, _ELL_COMMON):
             out += vals[k].take(r) * pano_flat.take(cols[k].take(r))
         sub = np.flatnonzero(wide.take(r))
+        extra = np.flatnonzero(more.take(r))
+        self._add_beyond_common(r, out, sub, extra, pano_flat)
+        return out
+
+    def _add_beyond_common(
+        self,
+        rows: NDArray[np.int64],
+        out: NDArray[np.float64],
+        sub: NDArray[np.intp],
+        extra: NDArray[np.intp],
+        pano_flat: NDArray,
+    ) -> None:
+        """Add the weights past the common slots: ``sub`` rows' wide slots, ``extra`` rows' rest.
+
+        ``sub`` and ``extra`` index ``rows`` and ``out``; the sums keep slot order.
+        """
+        cols, vals = self._ell[0], self._ell[1]
         if sub.size:
-            rw = r.take(sub)
+            rw = rows.take(sub)
             part = out.take(sub)
             for k in range(_ELL_COMMON, _ELL_WIDTH):
                 part += vals[k].take(rw) * pano_flat.take(cols[k].take(rw))
             out[sub] = part
-        extra = np.flatnonzero(more.take(r))
         if extra.size:
-            starts = self.indptr[r[extra]] + _ELL_WIDTH
-            stops = self.indptr[r[extra] + 1]
+            starts = self.indptr[rows[extra]] + _ELL_WIDTH
+            stops = self.indptr[rows[extra] + 1]
             k = _ranges(starts, stops)
             products = self.data[k] * pano_flat[self.indices[k]]
             out[extra] += np.add.reduceat(products, np.cumsum(stops - starts) - (stops - starts))
-        return out
 
 
 class _Samples:
