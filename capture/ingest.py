@@ -34,7 +34,9 @@ Speed
 A card holds many brackets, and decoding raw frames is the floor of the work
 (LibRaw).  The brackets are pipelined: while bracket k is merged and written in
 the calling thread, the frames of bracket k+1 are decoded in a thread pool
-(LibRaw, libjpeg and hashlib release the GIL; see :func:`decode_workers`), so
+(LibRaw, libjpeg and hashlib release the GIL), one frame per core with LibRaw's
+OpenMP threads shared out between the frames (:func:`decode_workers`,
+:func:`openmp_threads_per_frame`), so
 at most two brackets are in memory.  All catalog work stays in the calling
 thread, in bracket order.  The captures' EXR files use lossless RLE compression
 (:data:`EXR_COMPRESSION`).  The SHA-256 of the .hdr and the overflow PNG is taken
@@ -57,7 +59,8 @@ stage fixes the absolute scale.
 
 Public objects
 --------------
-ingest, IngestSummary, IngestError, nominal_scale, decode_workers, DEFAULT_VIEW,
+ingest, IngestSummary, IngestError, nominal_scale, decode_workers, openmp_threads_per_frame,
+DEFAULT_VIEW,
 EXR_COMPRESSION
 """
 
@@ -91,6 +94,7 @@ __all__ = [
     "METER_K_CDM2",
     "EXR_COMPRESSION",
     "decode_workers",
+    "openmp_threads_per_frame",
 ]
 
 #: Radiance view of an equidistant 180° fisheye capture.
@@ -525,23 +529,43 @@ def decode_workers(raw: bool) -> int:
     Parameters
     ----------
     raw : bool
-        True if the card holds raw files.
+        True if the card holds raw files (kept for callers; the answer is the same).
 
     Returns
     -------
     int
-        For raw files with a LibRaw built with OpenMP (which spreads parts of
-        each frame over the cores itself), one frame per two cores: on two
-        cores a frame at a time, as concurrent frames oversubscribe them.
-        Otherwise one frame per core.  At most 4.
+        One frame per core, at most 4.  Each raw frame is decoded with
+        :func:`openmp_threads_per_frame` OpenMP threads, so the frames together
+        fill the cores without oversubscribing them.
     """
-    cores = os.cpu_count() or 1
-    if raw:
-        import rawpy
+    del raw
+    return max(1, min(os.cpu_count() or 1, 4))
 
-        if getattr(rawpy, "flags", None) and rawpy.flags.get("OPENMP"):
-            return max(1, min(cores // 2, 4))
-    return max(1, min(cores, 4))
+
+def openmp_threads_per_frame(workers: int) -> int:
+    """OpenMP threads LibRaw may use for one frame when ``workers`` frames decode at once.
+
+    LibRaw (where built with OpenMP) spreads parts of a frame over the cores.  On two
+    cores that makes one frame 25 % faster for 18 % more CPU: its threads spin at the
+    barriers between parallel parts, and spin against the merge running beside them.
+    Frames decoded side by side on one thread each do the same work with no spinning,
+    so the cores are shared out between the frames: ``cores // workers``, at least 1.
+    """
+    return max(1, (os.cpu_count() or 1) // max(1, workers))
+
+
+def _limit_openmp(threads: int) -> None:
+    """Thread-pool initializer: at most ``threads`` OpenMP threads for this thread's work.
+
+    OpenMP's thread count is a per-thread setting (``omp_set_num_threads`` in the
+    calling thread), so this limits only the decode worker that runs it.
+    """
+    try:
+        import rawpy  # noqa: F401  (loads LibRaw's OpenMP runtime so it can be limited)
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - both are dependencies
+        return
+    ThreadpoolController().select(user_api="openmp").limit(limits=threads)
 
 
 #: Brackets decoded ahead of the one being merged (each holds its frames in memory).
@@ -605,7 +629,12 @@ class _BracketRun:
         self.explicit_response, self.response_path = explicit_response, response_path
         self.run_id, self.summary = run_id, summary
         self.used_stems: set[str] = set()
-        self.pool = ThreadPoolExecutor(max_workers=max(1, workers))
+        workers = max(1, workers)
+        self.pool = ThreadPoolExecutor(
+            max_workers=workers,
+            initializer=_limit_openmp,
+            initargs=(openmp_threads_per_frame(workers),),
+        )
         self.frame_bytes = 0  # decoded size of the largest bracket so far
 
     def __enter__(self) -> _BracketRun:

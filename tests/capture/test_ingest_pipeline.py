@@ -120,16 +120,32 @@ def test_pipeline_library_error_fails_one_bracket_and_resumes(card, tmp_path, mo
 
 
 @pytest.mark.parametrize(
-    ("cores", "openmp", "raw_workers", "jpeg_workers"),
-    [(1, True, 1, 1), (2, True, 1, 2), (8, True, 4, 4), (2, False, 2, 2), (16, False, 4, 4)],
+    ("cores", "workers", "openmp_threads"),
+    [(1, 1, 1), (2, 2, 1), (3, 3, 1), (8, 4, 2), (16, 4, 4)],
 )
-def test_decode_workers_per_core(monkeypatch, cores, openmp, raw_workers, jpeg_workers):
-    import rawpy
-
+def test_decode_workers_share_the_cores(monkeypatch, cores, workers, openmp_threads):
+    """One frame per core (at most 4); LibRaw's OpenMP threads shared out between them."""
     monkeypatch.setattr(ingest_mod.os, "cpu_count", lambda: cores)
-    monkeypatch.setattr(rawpy, "flags", {**(rawpy.flags or {}), "OPENMP": openmp})
-    assert ingest_mod.decode_workers(True) == raw_workers
-    assert ingest_mod.decode_workers(False) == jpeg_workers
+    assert ingest_mod.decode_workers(True) == ingest_mod.decode_workers(False) == workers
+    assert ingest_mod.openmp_threads_per_frame(workers) == openmp_threads
+
+
+def test_decode_worker_limits_openmp_in_its_own_thread():
+    """The limit is per thread: a decode worker's, not the caller's (nor torch's)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import rawpy  # noqa: F401  (LibRaw's OpenMP runtime)
+    from threadpoolctl import threadpool_info
+
+    def openmp_threads() -> list[int]:
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "openmp"]
+
+    before = openmp_threads()
+    if not before:
+        pytest.skip("this LibRaw is built without OpenMP")
+    with ThreadPoolExecutor(1, initializer=ingest_mod._limit_openmp, initargs=(1,)) as pool:
+        assert set(pool.submit(openmp_threads).result()) == {1}
+    assert openmp_threads() == before
 
 
 def test_catalog_hashes_are_the_files_hashes(card, tmp_path):
