@@ -70,6 +70,7 @@ import dataclasses
 import hashlib
 import math
 import os
+import threading
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -568,20 +569,22 @@ def _limit_openmp(threads: int) -> None:
     ThreadpoolController().select(user_api="openmp").limit(limits=threads)
 
 
-#: Brackets decoded ahead of the one being merged (each holds its frames in memory).
+#: Brackets decoded ahead of the one being merged (0: decode, merge, write in turn).
 _DECODE_AHEAD = 1
-#: No bracket is decoded ahead once a bracket's frames took more than this [bytes]:
-#: a 7 x 24 MP bracket (about 1 GB of 16-bit frames) then merges alone, within the
-#: merge's 2 GB budget, instead of beside the next one.
+#: Decoded frames held ahead of the bracket being merged [bytes].  Frames of the next
+#: bracket decode while the current one merges until they reach this; the rest wait
+#: for the current bracket to be written.  A 4 MP bracket (7 x 24 MB) decodes
+#: wholly ahead; of a 7 x 24 MP bracket (144 MB a frame) three frames do, so the
+#: cores stay busy while the 1 GB bracket before it merges within its 2 GB.
 _DECODE_AHEAD_MAX_BYTES = 512 * 2**20
-#: Decoded bytes per file byte, to judge a bracket before any is decoded
+#: Decoded bytes per file byte, to judge a frame before any is decoded
 #: (generous: 16-bit RGB from a compressed raw, 8-bit RGB from a JPEG).
 _DECODED_PER_FILE_BYTE = {"raw": 6.0, "jpeg": 30.0, "tiff": 2.0}
 
 
 def _estimated_frame_bytes(bracket: Bracket) -> float:
-    """Memory the decoded frames of a bracket will take [bytes], from the file sizes."""
-    return sum(
+    """Memory the largest decoded frame of a bracket will take [bytes], from file sizes."""
+    return max(
         shot.size_bytes * _DECODED_PER_FILE_BYTE.get(shot.kind, 6.0) for shot in bracket.shots
     )
 
@@ -595,6 +598,8 @@ class _Job:
     stem: str
     members: list[tuple[str, str]]
     decoding: list[Future[Any]]
+    #: Set once this bracket's frames are dropped: the next bracket's held-back frames go.
+    released: threading.Event = dataclasses.field(default_factory=threading.Event)
 
 
 class _BracketRun:
@@ -635,26 +640,29 @@ class _BracketRun:
             initializer=_limit_openmp,
             initargs=(openmp_threads_per_frame(workers),),
         )
-        self.frame_bytes = 0  # decoded size of the largest bracket so far
+        self.largest_frame_bytes = 0  # decoded size of the largest frame so far
+        self.closing = False
+        self.gates: list[threading.Event] = []
 
     def __enter__(self) -> _BracketRun:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        self.closing = True  # held-back frames then return without decoding
+        for gate in self.gates:
+            gate.set()
         self.pool.shutdown(wait=True, cancel_futures=True)
 
     def ingest_all(self, brackets: Sequence[Bracket]) -> Iterator[Bracket]:
         """Ingest every bracket; yields each one when it is finished (for the progress bar)."""
         pending: deque[_Job] = deque()
         for bracket in brackets:
-            job = self._guarded(bracket, self._prepare, bracket)
+            job = self._guarded(bracket, self._prepare, (bracket, pending[-1] if pending else None))
             if job is None:
                 yield bracket
             else:
                 pending.append(job)
-            size = self.frame_bytes or _estimated_frame_bytes(bracket)
-            ahead = _DECODE_AHEAD if size <= _DECODE_AHEAD_MAX_BYTES else 0
-            while len(pending) > ahead:
+            while len(pending) > _DECODE_AHEAD:
                 yield self._finish_next(pending)
         while pending:
             yield self._finish_next(pending)
@@ -664,7 +672,8 @@ class _BracketRun:
         self._guarded(job.bracket, self._finish, job)
         for future in job.decoding:  # a failed bracket's frames are not needed
             future.cancel()
-        job.decoding.clear()  # drop the frames before the next bracket is decoded
+        job.decoding.clear()  # drop the frames before the next bracket's held-back ones
+        job.released.set()
         return job.bracket
 
     def _guarded(self, bracket: Bracket, step: Any, arg: Any) -> Any:
@@ -681,8 +690,14 @@ class _BracketRun:
             self.cat.fail_bracket(bracket.bracket_id, reason, self.run_id)
             return None
 
-    def _prepare(self, bracket: Bracket) -> _Job | None:
-        """Skip a finished bracket, else record it and start decoding its frames."""
+    def _prepare(self, args: tuple[Bracket, _Job | None]) -> _Job | None:
+        """Skip a finished bracket, else record it and start decoding its frames.
+
+        ``args`` is the bracket and the job still to be merged before it, if any: of
+        this bracket's frames, those beyond :data:`_DECODE_AHEAD_MAX_BYTES` wait for
+        that job's frames to be dropped.
+        """
+        bracket, before = args
         cat, summary = self.cat, self.summary
         bid = bracket.bracket_id
         first = bracket.shots[0].path
@@ -714,8 +729,24 @@ class _BracketRun:
                 exposures_s=bracket.exposures_s, output_stem=stem, members=members,
                 run_id=self.run_id, conn=conn,
             )  # fmt: skip
-        decoding = [self.pool.submit(_decode_shot, shot, self.color) for shot in bracket.shots]
+        ahead = len(bracket.shots)
+        if before is not None:
+            frame_bytes = self.largest_frame_bytes or _estimated_frame_bytes(bracket)
+            ahead = int(_DECODE_AHEAD_MAX_BYTES // max(frame_bytes, 1.0))
+            self.gates.append(before.released)
+        decoding = [
+            self.pool.submit(self._decode, shot, before.released if i >= ahead else None)
+            for i, shot in enumerate(bracket.shots)
+        ]  # fmt: skip
         return _Job(bracket=bracket, local=local, stem=stem, members=members, decoding=decoding)
+
+    def _decode(self, shot: ShotInfo, gate: threading.Event | None) -> Any:
+        """Decode one frame in a worker thread, once ``gate`` (if any) is set."""
+        if gate is not None:
+            gate.wait()
+            if self.closing:
+                return None
+        return _decode_shot(shot, self.color)
 
     def _finish(self, job: _Job) -> None:
         """Merge a decoded bracket, write its outputs and mark it done."""
@@ -742,7 +773,9 @@ class _BracketRun:
                 frames.append(item)
                 shots.append(shot)
         del decoded
-        self.frame_bytes = max(self.frame_bytes, sum(f.pixels.nbytes for f in frames))
+        self.largest_frame_bytes = max(
+            [self.largest_frame_bytes] + [f.pixels.nbytes for f in frames]
+        )
         if len(frames) < 2:
             fail(f"bracket of {len(bracket.shots)} frames has {len(frames)} decodable; not merged")
             return

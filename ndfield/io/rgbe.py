@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import os
 import re
+from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -157,7 +158,8 @@ def write_hdr(
     if height < 1 or width < 1:
         raise ValueError("cannot write an empty picture")
     header = _header_bytes(meta, height, width)
-    body = _encode_scanlines(float_to_rgbe(pixels))
+    # built whole before the file opens: a NaN, inf or negative value writes nothing
+    body = _encode_scanlines(pixels, from_float=True)
     final = Path(path)
     with atomic_path(final) as tmp:
         with open(tmp, "wb") as handle:
@@ -300,13 +302,28 @@ def _to_standard_orientation(
 # --------------------------------------------------------------------------- scanlines
 
 
-def _encode_scanlines(rgbe: NDArray[np.uint8]) -> bytes:
-    height, width = rgbe.shape[:2]
-    if width < 8 or width > 0x7FFF:
-        return rgbe.tobytes()
-    # rows are independent: encode blocks of about 1 MB so the index arrays stay small
-    step = max(1, _BLOCK_BYTES // (4 * width))
-    return b"".join(_encode_rows(rgbe[r0 : r0 + step]) for r0 in range(0, height, step))
+def _encode_scanlines(image: NDArray[Any], *, from_float: bool = False) -> bytes:
+    """File bytes of all scanlines of RGBE ``image`` (H, W, 4), or of float RGB (H, W, 3).
+
+    Rows are independent: blocks of about 1 MB are converted (with ``from_float``)
+    and encoded on up to 4 threads (numpy releases the GIL), and joined in order,
+    so the bytes do not depend on the number of threads.
+    """
+    height, width = image.shape[:2]
+
+    def encoded(block: NDArray[Any]) -> bytes:
+        rgbe = float_to_rgbe(block) if from_float else block
+        if width < 8 or width > 0x7FFF:  # too narrow or wide for RLE: flat scanlines
+            return np.ascontiguousarray(rgbe).tobytes()
+        return _encode_rows(rgbe)
+
+    step = max(1, _BLOCK_BYTES // (4 * width))  # the index arrays of a block stay small
+    blocks = [image[r0 : r0 + step] for r0 in range(0, height, step)]
+    workers = min(len(blocks), os.cpu_count() or 1, 4)
+    if workers <= 1:
+        return b"".join(map(encoded, blocks))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return b"".join(pool.map(encoded, blocks))
 
 
 def _encode_rows(rgbe: NDArray[np.uint8]) -> bytes:

@@ -63,12 +63,40 @@ def test_pipeline_holds_at_most_two_brackets(card, tmp_path, monkeypatch):
     assert summary.ok and summary.brackets_merged == 3
     assert peak[0] == 2 and in_memory[0] == 0  # one bracket decoding ahead, never more
 
-    # brackets too big to hold two of in memory are decoded and merged one at a time
-    monkeypatch.setattr(ingest_mod, "_DECODE_AHEAD_MAX_BYTES", 1)
-    peak[0] = 0
-    summary = ingest(root, tmp_path / "big", quiet=True)
+
+@pytest.mark.parametrize("frames_ahead", [0, 2, 7])
+def test_frames_decoded_ahead_within_the_memory_allowance(
+    card, tmp_path, monkeypatch, frames_ahead
+):
+    """Only the next bracket's frames within the allowance decode before this one is written."""
+    root, files = card
+    bracket_of = {f.name: k for k, bracket in enumerate(files) for f in bracket}
+    frame_bytes = 32 * 64 * 3 * 2  # the fixture's 16-bit frames
+    monkeypatch.setattr(ingest_mod, "_estimated_frame_bytes", lambda bracket: frame_bytes)
+    budget = int((frames_ahead + 0.5) * frame_bytes) if frames_ahead < 7 else 2**30
+    monkeypatch.setattr(ingest_mod, "_DECODE_AHEAD_MAX_BYTES", budget)
+    events: list[tuple[str, int]] = []
+    decode, finish = ingest_mod._decode_shot, ingest_mod._BracketRun._finish
+
+    def logged_decode(shot, color):
+        events.append(("decode", bracket_of[Path(shot.path).name]))
+        return decode(shot, color)
+
+    def logged_finish(self, job):
+        result = finish(self, job)
+        events.append(("written", bracket_of[Path(job.bracket.shots[0].path).name]))
+        return result
+
+    monkeypatch.setattr(ingest_mod, "_decode_shot", logged_decode)
+    monkeypatch.setattr(ingest_mod._BracketRun, "_finish", logged_finish)
+    summary = ingest(root, tmp_path / "p", quiet=True)
     assert summary.ok and summary.brackets_merged == 3
-    assert peak[0] == 1 and in_memory[0] == 0
+    for k in (0, 1):  # frames of bracket k+1 decoded before bracket k was written
+        early = events[: events.index(("written", k))].count(("decode", k + 1))
+        assert early <= frames_ahead
+        if frames_ahead == 0:
+            assert early == 0
+    assert sum(e == "decode" for e, _ in events) == 21
 
 
 def test_pipeline_undecodable_frame_named_and_left_out(card, tmp_path, monkeypatch):
@@ -163,3 +191,33 @@ def test_catalog_hashes_are_the_files_hashes(card, tmp_path):
         assert row["sha256"] == hashlib.sha256(data).hexdigest(), row["path"]
     again = ingest(root, project, quiet=True)  # the recorded hashes make a re-run a no-op
     assert again.brackets_skipped == 3 and again.brackets_merged == 0
+
+
+def test_held_back_frames_do_not_hang_an_interrupted_run(card, tmp_path, monkeypatch):
+    """An unexpected error while frames wait for their turn ends the run, without a hang."""
+    import threading
+    import time
+
+    root, _ = card
+    monkeypatch.setattr(ingest_mod, "_DECODE_AHEAD_MAX_BYTES", 1)  # every next frame waits
+
+    def interrupted(self, job):
+        for frame in job.decoding:
+            frame.result()
+        time.sleep(0.2)  # the workers now hold the next bracket's frames, waiting
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ingest_mod._BracketRun, "_finish", interrupted)
+    raised: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            ingest(root, tmp_path / "p", quiet=True)
+        except BaseException as error:  # noqa: BLE001 - the test inspects it
+            raised.append(error)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(timeout=60)
+    assert not worker.is_alive(), "the run hung on frames waiting for their turn"
+    assert len(raised) == 1 and isinstance(raised[0], KeyboardInterrupt)

@@ -87,6 +87,29 @@ def test_rle_blocks_of_rows_join_seamlessly(monkeypatch):
     assert _encode_scanlines(image) == whole == _reference(image)
 
 
+@pytest.mark.parametrize("width", [5, 64])  # flat (too narrow for RLE) and RLE scanlines
+def test_picture_bytes_do_not_depend_on_threads(monkeypatch, tmp_path, width):
+    """Blocks of rows converted and encoded on several threads join into the same file."""
+    import ndfield.io.rgbe as rgbe
+
+    rng = np.random.default_rng(6)
+    rgb = rng.lognormal(0.0, 3.0, (23, width, 3)).astype(np.float32)
+    rgb[3:9, 2:] = 7.5  # runs worth coding
+    monkeypatch.setattr(rgbe, "_BLOCK_BYTES", 4 * width * 2)  # two rows per block
+    monkeypatch.setattr(rgbe.os, "cpu_count", lambda: 1)
+    serial = write_hdr(tmp_path / "serial.hdr", rgb).read_bytes()
+    monkeypatch.setattr(rgbe.os, "cpu_count", lambda: 4)
+    threaded = write_hdr(tmp_path / "threaded.hdr", rgb).read_bytes()
+    assert threaded == serial
+    rgbe = float_to_rgbe(rgb)
+    assert serial.endswith(_reference(rgbe) if width >= 8 else rgbe.tobytes())
+    bad = rgb.copy()
+    bad[21, 1, 0] = np.nan  # in the last block: nothing is written
+    with pytest.raises(ValueError, match="NaN"):
+        write_hdr(tmp_path / "bad.hdr", bad)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["serial.hdr", "threaded.hdr"]
+
+
 def test_rle_sun_sky_shadow_round_trip(tmp_path):
     rgb = np.full((40, 96, 3), 1e-3 / 179.0, dtype=np.float32)  # 0.001 cd/m² shadow
     rgb[:20] = np.linspace(10.0, 60.0, 96, dtype=np.float32)[None, :, None]  # smooth sky
