@@ -16,6 +16,7 @@ Run from the repository root::
 
     python -m benchmarks.ingest            # 2048 px fisheye: 1 and 6 brackets of 7
     python -m benchmarks.ingest --quick    # 1024 px: 1 and 4 brackets of 7
+    python -m benchmarks.ingest --large    # also 24 MP: 1 and 3 brackets of 7
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ import io
 import os
 import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -107,14 +110,34 @@ def _interleaved(actions: dict[str, Callable[[], Any]], repeats: int) -> dict[st
     return {n: (statistics.median(walls[n]), statistics.median(cpus[n])) for n in actions}
 
 
-def _speed_rows(work: Path, size_px: int, n_brackets: int, repeats: int) -> list[list[str]]:
+def _peak_rss_gb(card: Path, project: Path, response: Path | None) -> float:
+    """Peak resident memory of one ingest of ``card`` in a process of its own [GB]."""
+    code = (
+        "import sys; from pathlib import Path; from ndfield.capture.ingest import ingest; "
+        "r = sys.argv[3] or None; "
+        "s = ingest(Path(sys.argv[1]), Path(sys.argv[2]), response_path=r, quiet=True); "
+        "sys.exit(0 if s.ok else 1)"
+    )
+    child = subprocess.Popen(
+        [sys.executable, "-c", code, str(card), str(project), str(response or "")]
+    )
+    _, status, usage = os.wait4(child.pid, 0)  # the child's own resource usage
+    child.returncode = os.waitstatus_to_exitcode(status)  # reaped: Popen must not wait
+    if child.returncode:
+        raise RuntimeError(f"ingest of {card} failed in its own process")
+    shutil.rmtree(project, ignore_errors=True)
+    return usage.ru_maxrss / 2**20  # kB on Linux
+
+
+def _speed_rows(work: Path, cards: list[tuple[bool, int, int]], repeats: int) -> list[list[str]]:
+    """One row per card (raw?, brackets, frame size [px]): decode alone vs the whole ingest."""
     from ndfield.capture.debevec1997 import CameraResponse
     from ndfield.capture.ingest import ingest
     from ndfield.capture.synthetic_card import write_card
 
     rows = []
-    for raw, brackets in ((True, 1), (True, n_brackets), (False, 1)):
-        card = work / f"{'dng' if raw else 'jpeg'}{brackets}"
+    for raw, brackets, size_px in cards:
+        card = work / f"{'dng' if raw else 'jpeg'}{brackets}-{size_px}"
         manifest = write_card(card, brackets=brackets, size_px=size_px, raw=raw, seed=1)
         files = [f for b in manifest.brackets for f in b.files]
         response = None
@@ -139,6 +162,7 @@ def _speed_rows(work: Path, size_px: int, n_brackets: int, repeats: int) -> list
             actions["threads"] = lambda f=files: _decode_dng_threads(f)
             actions["ndfield"] = lambda f=files: _decode_ndfield(f)
         t = _interleaved(actions, repeats)
+        rss = _peak_rss_gb(card, work / "rss", response)
         mpix = len(files) * size_px * size_px / 1e6
         (dec, dec_cpu), (ing, ing_cpu) = t["decode"], t["ingest"]
         rows.append(
@@ -153,8 +177,10 @@ def _speed_rows(work: Path, size_px: int, n_brackets: int, repeats: int) -> list
                 f"{ing / t['threads'][0]:.2f}" if raw else "",
                 f"{ing_cpu / dec_cpu:.2f}",
                 f"{mpix / ing:.1f}",
+                f"{rss:.2f}",
             ]
         )
+        shutil.rmtree(card)
     return rows
 
 
@@ -327,15 +353,21 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--large", action="store_true", help="also 24 MP DNG cards (1 and 3 brackets; ~10 min)"
+    )
     args = parser.parse_args(argv)
 
     import ndfield.capture.ingest as ingest_mod
 
     size_px, n_brackets = (1024, 4) if args.quick else (2048, 6)
+    cards = [(True, 1, size_px), (True, n_brackets, size_px), (False, 1, size_px)]
+    if args.large:  # 4896² = 24.0 MP, a full-frame camera's raw
+        cards += [(True, 1, 4896), (True, 3, 4896)]
     load_before = os.getloadavg()[0]
     work = Path(tempfile.mkdtemp(prefix="ndfield-bench-ingest-"))
     try:
-        speed = _speed_rows(work, size_px, n_brackets, args.repeats)
+        speed = _speed_rows(work, cards, args.repeats)
         shares, out = _stage_shares(work, size_px, args.repeats)
         exr = _exr_table(out / "c.exr", args.repeats)
     finally:
@@ -344,10 +376,12 @@ def main(argv: list[str] | None = None) -> None:
     table = markdown_table(
         ["input", "brackets x frames", "decode only [s]", "decode, one frame per core [s]",
          "ndfield decode [s]", "whole ingest [s]", "ingest / decode",
-         "ingest / threaded decode", "CPU: ingest / decode", "ingest [MP/s]"],
+         "ingest / threaded decode", "CPU: ingest / decode", "ingest [MP/s]",
+         "ingest peak RSS [GB]"],
         speed,
     )  # fmt: skip
     command = "python -m benchmarks.ingest" + (" --quick" if args.quick else "")
+    command += " --large" if args.large else ""
     if args.repeats != 3:
         command += f" --repeats {args.repeats}"
     markdown = "\n\n".join(
@@ -373,7 +407,9 @@ def main(argv: list[str] | None = None) -> None:
             "ingest / decode' is the ratio of the process CPU times (all threads): on a "
             "machine shared with other work it is what the wall-clock ratio tends to.  "
             "JPEG ingests use a stored camera response (recovery runs once per camera "
-            "body).  Target: RAW ingest within 1.5x of LibRaw's serial decode.",
+            "body).  'ingest peak RSS': the most resident memory of one ingest of the card "
+            "run in a process of its own (Python, numpy, LibRaw and OpenEXR included).  "
+            "Target: RAW ingest within 1.5x of LibRaw's serial decode.",
             table,
             "### Where the time goes",
             "One DNG bracket, each stage run alone one after another (medians of "

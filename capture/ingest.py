@@ -36,8 +36,9 @@ A card holds many brackets, and decoding raw frames is the floor of the work
 the calling thread, the frames of bracket k+1 are decoded in a thread pool
 (LibRaw, libjpeg and hashlib release the GIL), one frame per core with LibRaw's
 OpenMP threads shared out between the frames (:func:`decode_workers`,
-:func:`openmp_threads_per_frame`), so
-at most two brackets are in memory.  All catalog work stays in the calling
+:func:`openmp_threads_per_frame`).  At most two brackets are in memory, and of
+the next one only :data:`_DECODE_AHEAD_MAX_BYTES` of frames decode before the
+current one is written.  All catalog work stays in the calling
 thread, in bracket order.  The captures' EXR files use lossless RLE compression
 (:data:`EXR_COMPRESSION`).  The SHA-256 of the .hdr and the overflow PNG is taken
 from the bytes as they are written (the .exr, written by OpenEXR to a path, is
@@ -607,7 +608,8 @@ class _BracketRun:
 
     The frames of bracket k+1 are decoded in a thread pool (LibRaw, libjpeg and
     hashlib release the GIL) while bracket k is merged and written in the calling
-    thread; at most ``1 + _DECODE_AHEAD`` brackets are in memory.  Everything that
+    thread; at most ``1 + _DECODE_AHEAD`` brackets are in memory, the next one's
+    frames up to :data:`_DECODE_AHEAD_MAX_BYTES` before this one is written.  Everything that
     touches the catalog (skip check, bracket record, completion, failure) runs in
     the calling thread, in bracket order, and a bracket is marked done only after
     its outputs are in place, so the guarantees of a serial run hold.
@@ -895,7 +897,11 @@ def _merge(merge_bracket: Any, frames: list[Any], exposures: list[float], respon
             converted.append(value)
         pixels, scales = converted, {1.0}
     names = [Path(f.path).name for f in frames]
-    result = merge_bracket(pixels, exposures, response=response, align=align, names=names)
+    # on all cores: alone for the card's last bracket, else beside the next one's decode
+    workers = max(1, min(os.cpu_count() or 1, 4))
+    result = merge_bracket(
+        pixels, exposures, response=response, align=align, names=names, workers=workers
+    )
     scale = scales.pop()
     if scale != 1.0:
         result.radiance *= np.float32(scale)

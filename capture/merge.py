@@ -50,7 +50,8 @@ maps from photographs. Proc. SIGGRAPH 97, 369-378. doi:10.1145/258734.258884
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import cv2
@@ -192,6 +193,7 @@ def merge_bracket(
     duplicate_tolerance: float = 0.01,
     names: Sequence[str] | None = None,
     chunk_rows: int | None = None,
+    workers: int = 1,
 ) -> MergeResult:
     """Merge a bracket of one static scene into relative radiance.
 
@@ -230,6 +232,9 @@ def merge_bracket(
         Rows merged at a time; default about 32768 pixels per chunk, which keeps
         the chunk buffers in the CPU cache (memory use beyond the inputs is the
         float32 output plus a few such buffers).
+    workers : int
+        Threads merging chunks at once (numpy's gathers and sums release the GIL).
+        The chunks are disjoint rows, so the result does not depend on it.
 
     Returns
     -------
@@ -306,9 +311,12 @@ def merge_bracket(
     underflow = np.zeros((h, w), dtype=bool)
     merger = _Merger(kind, frames, used, lut, black, saturation, valid)
     step = max(1, int(chunk_rows) if chunk_rows else _CHUNK_PIXELS // max(w, 1))
-    for r0 in range(0, h, step):
-        rows = slice(r0, min(h, r0 + step))
+    chunks = [slice(r0, min(h, r0 + step)) for r0 in range(0, h, step)]
+
+    def merge_chunk(rows: slice) -> None:
         merger.merge_rows(rows, radiance[rows], overflow[rows], underflow[rows])
+
+    _run_chunks(merge_chunk, chunks, workers)
     n_over = int(overflow.sum())
     if n_over:
         warnings.append(f"{n_over} pixels saturated in every usable frame (overflow_mask)")
@@ -323,6 +331,16 @@ def merge_bracket(
         shifts=shifts,
         warnings=warnings,
     )
+
+
+def _run_chunks(work: Callable[[slice], None], chunks: list[slice], workers: int) -> None:
+    """``work`` on every chunk, on ``workers`` threads (in the calling thread for 1)."""
+    if workers <= 1 or len(chunks) < 2:
+        for rows in chunks:
+            work(rows)
+        return
+    with ThreadPoolExecutor(max_workers=min(workers, len(chunks))) as pool:
+        list(pool.map(work, chunks))  # re-raises a chunk's error
 
 
 class _Merger:

@@ -174,6 +174,28 @@ def test_merge_chunking_does_not_change_result(true_response):
     assert np.array_equal(a.overflow_mask, b.overflow_mask)
 
 
+@pytest.mark.parametrize("kind", ["uint8", "uint16", "float32"])
+def test_merge_on_threads_equals_serial(true_response, kind):
+    """Chunks merged on several threads give the bytes of a serial merge, masks included."""
+    radiance = bs.scene(61, 40, 1e-3, 1e3, seed=8)
+    radiance[:9, :7] = 1e9  # saturated in every frame: overflow
+    radiance[-5:, -6:] = 0.0  # black in every frame: underflow
+    exposures = bs.exposures(5, 2.0, 4.0)
+    if kind == "uint8":
+        frames, response = [bs.expose(radiance, h) for h in exposures], true_response
+    else:
+        linear = [np.clip(radiance * h, 0.0, 1.0).astype(np.float32) for h in exposures]
+        if kind == "uint16":
+            linear = [np.round(v * 65535).astype(np.uint16) for v in linear]
+        frames, response = linear, None
+    serial = merge_bracket(frames, exposures, response=response, chunk_rows=3)
+    threaded = merge_bracket(frames, exposures, response=response, chunk_rows=3, workers=3)
+    assert serial.overflow_mask.any() and serial.underflow_mask.any()
+    assert np.array_equal(threaded.radiance, serial.radiance)
+    assert np.array_equal(threaded.overflow_mask, serial.overflow_mask)
+    assert np.array_equal(threaded.underflow_mask, serial.underflow_mask)
+
+
 def test_merge_nan_input_never_nan_output():
     frames = [np.full((8, 8, 3), 0.3, np.float32), np.full((8, 8, 3), 0.6, np.float32)]
     frames[1][2, 3] = np.nan
