@@ -544,7 +544,7 @@ def decode_workers(raw: bool) -> int:
     return max(1, min(os.cpu_count() or 1, 4))
 
 
-def openmp_threads_per_frame(workers: int) -> int:
+def openmp_threads_per_frame(workers: int, waiting: int | None = None) -> int:
     """OpenMP threads LibRaw may use for one frame when ``workers`` frames decode at once.
 
     LibRaw (where built with OpenMP) spreads parts of a frame over the cores.  On two
@@ -552,12 +552,18 @@ def openmp_threads_per_frame(workers: int) -> int:
     barriers between parallel parts, and spin against the merge running beside them.
     Frames decoded side by side on one thread each do the same work with no spinning,
     so the cores are shared out between the frames: ``cores // workers``, at least 1.
+
+    ``waiting`` is the number of frames queued behind this one.  With fewer than
+    ``workers - 1``, no frame will start beside this one once the frames now running
+    end, so it takes the cores of the workers that will stand idle (the last frame
+    of a card's last bracket: on two cores, both).
     """
-    return max(1, (os.cpu_count() or 1) // max(1, workers))
+    beside = max(1, workers) if waiting is None else max(1, min(workers, 1 + waiting))
+    return max(1, (os.cpu_count() or 1) // beside)
 
 
 def _limit_openmp(threads: int) -> None:
-    """Thread-pool initializer: at most ``threads`` OpenMP threads for this thread's work.
+    """At most ``threads`` OpenMP threads for the calling thread's work.
 
     OpenMP's thread count is a per-thread setting (``omp_set_num_threads`` in the
     calling thread), so this limits only the decode worker that runs it.
@@ -636,12 +642,10 @@ class _BracketRun:
         self.explicit_response, self.response_path = explicit_response, response_path
         self.run_id, self.summary = run_id, summary
         self.used_stems: set[str] = set()
-        workers = max(1, workers)
-        self.pool = ThreadPoolExecutor(
-            max_workers=workers,
-            initializer=_limit_openmp,
-            initargs=(openmp_threads_per_frame(workers),),
-        )
+        self.workers = max(1, workers)
+        self.pool = ThreadPoolExecutor(max_workers=self.workers)
+        self.not_started = 0  # frames submitted whose decode has not begun
+        self.counting = threading.Lock()
         self.largest_frame_bytes = 0  # decoded size of the largest frame so far
         self.closing = False
         self.gates: list[threading.Event] = []
@@ -736,6 +740,8 @@ class _BracketRun:
             frame_bytes = self.largest_frame_bytes or _estimated_frame_bytes(bracket)
             ahead = int(_DECODE_AHEAD_MAX_BYTES // max(frame_bytes, 1.0))
             self.gates.append(before.released)
+        with self.counting:
+            self.not_started += len(bracket.shots)
         decoding = [
             self.pool.submit(self._decode, shot, before.released if i >= ahead else None)
             for i, shot in enumerate(bracket.shots)
@@ -746,8 +752,13 @@ class _BracketRun:
         """Decode one frame in a worker thread, once ``gate`` (if any) is set."""
         if gate is not None:
             gate.wait()
-            if self.closing:
-                return None
+        with self.counting:
+            self.not_started -= 1
+            waiting = self.not_started
+        if self.closing:
+            return None
+        if shot.kind == "raw":
+            _limit_openmp(openmp_threads_per_frame(self.workers, waiting))
         return _decode_shot(shot, self.color)
 
     def _finish(self, job: _Job) -> None:

@@ -156,6 +156,11 @@ def test_decode_workers_share_the_cores(monkeypatch, cores, workers, openmp_thre
     monkeypatch.setattr(ingest_mod.os, "cpu_count", lambda: cores)
     assert ingest_mod.decode_workers(True) == ingest_mod.decode_workers(False) == workers
     assert ingest_mod.openmp_threads_per_frame(workers) == openmp_threads
+    # with queued frames to start beside it, a frame keeps its share; the last takes the cores
+    assert ingest_mod.openmp_threads_per_frame(workers, waiting=workers) == openmp_threads
+    assert ingest_mod.openmp_threads_per_frame(workers, waiting=0) == cores
+    if workers > 2:
+        assert ingest_mod.openmp_threads_per_frame(workers, waiting=1) == cores // 2
 
 
 def test_decode_worker_limits_openmp_in_its_own_thread():
