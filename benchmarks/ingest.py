@@ -280,7 +280,7 @@ def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
         ("overflow PNG (with its SHA-256)", png),
         ("SHA-256 of the .exr (read back)", hash_exr),
         ("re-run check: SHA-256 of the 3 outputs", hash_outputs),
-        ("whole ingest, serial (no overlap)", whole_serial),
+        ("whole ingest, one bracket at a time (no decode ahead)", whole_serial),
     ]
     walls: dict[str, list[float]] = {name: [] for name, _ in stages}
     cpus: dict[str, list[float]] = {name: [] for name, _ in stages}
