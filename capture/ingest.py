@@ -351,10 +351,9 @@ def ingest(
 
         from ndfield.progress import progress as bar
 
-        raw = any(s.kind == "raw" for b in brackets for s in b.shots)
         run = _BracketRun(
             cat, card, project, zone, clock_offset_s, view, align, color,
-            explicit_response, response_path, run_id, summary, workers=decode_workers(raw),
+            explicit_response, response_path, run_id, summary, workers=decode_workers(),
         )  # fmt: skip
         with run:
             for _ in bar(run.ingest_all(brackets), total=len(brackets), desc="merging",
@@ -525,13 +524,8 @@ def _outputs_intact(cat: Catalog, project: Path, bracket_id: str) -> bool:
     return True
 
 
-def decode_workers(raw: bool) -> int:
+def decode_workers() -> int:
     """Frames :func:`ingest` decodes at once (threads of its decode pool).
-
-    Parameters
-    ----------
-    raw : bool
-        True if the card holds raw files (kept for callers; the answer is the same).
 
     Returns
     -------
@@ -540,7 +534,6 @@ def decode_workers(raw: bool) -> int:
         :func:`openmp_threads_per_frame` OpenMP threads, so the frames together
         fill the cores without oversubscribing them.
     """
-    del raw
     return max(1, min(os.cpu_count() or 1, 4))
 
 
@@ -676,8 +669,10 @@ class _BracketRun:
     def _finish_next(self, pending: deque[_Job]) -> Bracket:
         job = pending.popleft()
         self._guarded(job.bracket, self._finish, job)
-        for future in job.decoding:  # a failed bracket's frames are not needed
-            future.cancel()
+        # a failed bracket's frames are not needed; those cancelled never start
+        cancelled = sum(future.cancel() for future in job.decoding)
+        with self.counting:
+            self.not_started -= cancelled
         job.decoding.clear()  # drop the frames before the next bracket's held-back ones
         job.released.set()
         return job.bracket

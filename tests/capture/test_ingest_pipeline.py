@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import time
 from pathlib import Path
 
 import pytest
@@ -126,13 +127,24 @@ def test_pipeline_library_error_fails_one_bracket_and_resumes(card, tmp_path, mo
     load = decode_mod.load_frame
 
     def out_of_memory(path, *args, **kwargs):
-        if Path(path).name in first_bracket:
+        if Path(path).name == files[0][0].name:
             raise MemoryError("cannot allocate frame (test)")
+        if Path(path).name in first_bracket:
+            time.sleep(0.2)  # the bracket's later frames are still queued when it fails
         return load(path, *args, **kwargs)
 
     monkeypatch.setattr(decode_mod, "load_frame", out_of_memory)
+    left_to_start: list[int] = []  # frames counted as queued when the run ends
+    close = ingest_mod._BracketRun.__exit__
+
+    def counted_close(self, *exc):
+        left_to_start.append(self.not_started)
+        return close(self, *exc)
+
+    monkeypatch.setattr(ingest_mod._BracketRun, "__exit__", counted_close)
     project = tmp_path / "p"
     summary = ingest(root, project, quiet=True)
+    assert left_to_start == [0]  # cancelled frames of the failed bracket are not counted
     assert summary.exit_code == 1
     assert (summary.brackets_merged, summary.brackets_failed) == (2, 1)
     fatal = [p for p in summary.problems if p.fatal]
@@ -154,7 +166,7 @@ def test_pipeline_library_error_fails_one_bracket_and_resumes(card, tmp_path, mo
 def test_decode_workers_share_the_cores(monkeypatch, cores, workers, openmp_threads):
     """One frame per core (at most 4); LibRaw's OpenMP threads shared out between them."""
     monkeypatch.setattr(ingest_mod.os, "cpu_count", lambda: cores)
-    assert ingest_mod.decode_workers(True) == ingest_mod.decode_workers(False) == workers
+    assert ingest_mod.decode_workers() == workers
     assert ingest_mod.openmp_threads_per_frame(workers) == openmp_threads
     # with queued frames to start beside it, a frame keeps its share; the last takes the cores
     assert ingest_mod.openmp_threads_per_frame(workers, waiting=workers) == openmp_threads
@@ -201,7 +213,6 @@ def test_catalog_hashes_are_the_files_hashes(card, tmp_path):
 def test_held_back_frames_do_not_hang_an_interrupted_run(card, tmp_path, monkeypatch):
     """An unexpected error while frames wait for their turn ends the run, without a hang."""
     import threading
-    import time
 
     root, _ = card
     monkeypatch.setattr(ingest_mod, "_DECODE_AHEAD_MAX_BYTES", 1)  # every next frame waits
