@@ -81,7 +81,7 @@ def run(sizes: list[int], seeds: int) -> list[list[object]]:
     from ndfield.capture.align import align_mtb, measure_shifts
     from ndfield.capture.decode import load_frame
     from ndfield.capture.ingest import ingest
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     rows = []
     work = Path(tempfile.mkdtemp(prefix="ndfield-bench-align-"))

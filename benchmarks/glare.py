@@ -5,20 +5,20 @@ resolution trade on 24 scenes, the annual path on 100 hours with evalglare on 10
 views per size) or ``--quick`` (20 views, evalglare on 6, 8 scenes, 20 hours
 with evalglare on 4 views per size).
 
-Views are synthetic angular fisheyes (:func:`ndfield.model.glare_synth.random_glare_scene`:
+Views are synthetic angular fisheyes (:func:`ndfield.synthetic.glare_scenes.random_glare_scene`:
 graded backgrounds, windows, lamps, suns, speckled surfaces).  evalglare (the
 binary shipped by pyradiance) runs per image on the same machine, reading the
 same RGBE files; ndfield reads the same pixels from memory, as the annual
 pipeline hands them over.  A year is extrapolated as 4400 daylight hours × 10
 views from the measured time per view.
 
-The annual path is what ``ndfield glare`` runs: :func:`ndfield.model.glare.dgp_panoramas`
+The annual path is what ``ndfield glare`` runs: :func:`ndfield.model.glare.dgp.dgp_panoramas`
 on luminance panoramas (here rendered hours of the embedded demo office by
-:class:`ndfield.model.synthetic_site.RoomRenderer`, spread over its weather
+:class:`ndfield.synthetic.site.RoomRenderer`, spread over its weather
 year), 10 horizontal views per hour, 16 hours per call as
-:func:`ndfield.model.annual_glare.glare_for_store` does.  It is timed against
+:func:`ndfield.model.glare.annual.glare_for_store` does.  It is timed against
 the full-projection path it replaces (every fisheye formed by the sparse
-projector of :mod:`ndfield.model.view_projector`, then the batch DGP), with the
+projector of :mod:`ndfield.model.glare.view_projector`, then the batch DGP), with the
 largest DGP difference between the two, and set beside evalglare run on the
 same views written as RGBE files, per image, at the same fisheye size.
 """
@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, update_section
-from ndfield.model.glare import (
+from ndfield.model.glare.dgp import (
     _default_projector,
     _dgp_panoramas_projected,
     default_view_yaws_deg,
@@ -42,7 +42,7 @@ from ndfield.model.glare import (
     dgp_panoramas,
     fisheye_geometry_vta,
 )
-from ndfield.model.glare_synth import random_glare_scene
+from ndfield.synthetic.glare_scenes import random_glare_scene
 
 YEAR_HOURS = 4400
 YEAR_VIEWS = YEAR_HOURS * 10
@@ -155,9 +155,9 @@ def demo_office_panoramas(n_hours: int, width: int) -> tuple[np.ndarray, list[st
     """``n_hours`` daylight hours of the demo office spread over its year, (T, W/2, W) [cd/m²]."""
     from datetime import date
 
-    from ndfield.model.hours import site_daylight_hours
-    from ndfield.model.site import read_site
-    from ndfield.model.synthetic_site import RoomRenderer
+    from ndfield.model.inputs.hours import site_daylight_hours
+    from ndfield.model.inputs.site import read_site
+    from ndfield.synthetic.site import RoomRenderer
     from tests.conftest import DEMO_SITE
 
     site = read_site(DEMO_SITE)
@@ -225,7 +225,7 @@ def annual_section(
     n_hours: int, n_evalglare: int, widths: tuple[int, ...], sizes: tuple[int, ...]
 ) -> tuple[str, list[dict]]:
     """Seconds per hour of the annual path, old and new, against evalglare per image."""
-    from ndfield.model.view_projector import FisheyeViewProjector
+    from ndfield.model.glare.view_projector import FisheyeViewProjector
     from tests.model.evalglare_runner import read_luminance, run_evalglare, write_fisheye
 
     yaws = default_view_yaws_deg()

@@ -133,7 +133,7 @@ def _speed_rows(work: Path, cards: list[tuple[bool, int, int]], repeats: int) ->
     """One row per card (raw?, brackets, frame size [px]): decode alone vs the whole ingest."""
     from ndfield.capture.debevec1997 import CameraResponse
     from ndfield.capture.ingest import ingest
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     rows = []
     for raw, brackets, size_px in cards:
@@ -194,8 +194,8 @@ def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
     from ndfield.capture.exif import read_shot
     from ndfield.capture.exposure_ratio import measure_exposures
     from ndfield.capture.merge import merge_bracket
-    from ndfield.capture.synthetic_card import write_card
     from ndfield.io import ImageMeta, write_bytes_atomic, write_exr, write_hdr
+    from ndfield.synthetic.card import write_card
 
     card = work / "stages"
     manifest = write_card(card, brackets=1, size_px=size_px, raw=True, seed=2)

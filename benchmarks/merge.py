@@ -2,7 +2,7 @@
 
 For each image size a 7-frame bracket (1/8192 s ... 1/2 s in 2-EV steps, f/11,
 ISO 100) of the synthetic fisheye room (window, sky, 1.6e9 cd/m² sun, light
-trap) is exposed through :class:`ndfield.capture.synthetic_camera.SyntheticCamera`
+trap) is exposed through :class:`ndfield.synthetic.camera.SyntheticCamera`
 (known filmic response, vignetting, shot and read noise).  Both pipelines get the
 same uint8 frames and the same relative exposures ``t · (ISO/100) / N²`` (OpenCV
 has no f-number or ISO, so they are folded into its "times"):
@@ -37,8 +37,8 @@ import numpy as np
 from benchmarks.report import machine_line, markdown_table, update_section
 from ndfield.capture.debevec1997 import response_debevec1997
 from ndfield.capture.merge import merge_bracket, relative_exposure
-from ndfield.capture.synthetic_camera import SyntheticCamera
-from ndfield.capture.synthetic_scene import fisheye_scene
+from ndfield.synthetic.camera import SyntheticCamera
+from ndfield.synthetic.scene import fisheye_scene
 from ndfield.units import luminance_cdm2
 
 SAMPLES = 1000
@@ -120,7 +120,7 @@ def raw_check(size_px: int, repeats: int) -> list[list[object]] | None:
 
         from ndfield.capture.decode import load_frame
         from ndfield.capture.exif import read_shot
-        from ndfield.capture.synthetic_card import write_card
+        from ndfield.synthetic.card import write_card
     except ImportError:
         return None
     import io

@@ -5,13 +5,13 @@
 
 The synthetic site is the embedded demo site (a south-facing office after
 Liu 2019, Greensboro NC TMY3 weather, year 2026): every daylight hour of the
-year is rendered with :class:`ndfield.model.synthetic_site.RoomRenderer`
+year is rendered with :class:`ndfield.synthetic.site.RoomRenderer`
 (the truth), the network is trained on the hours a selection names (a March
-month by default) with the crude-model inputs of :mod:`ndfield.model.inputs`,
+month by default) with the crude-model inputs of :mod:`ndfield.model.inputs.hour_inputs`,
 and every *other* daylight hour is predicted and scored:
 
-* solid-angle-weighted log10 MSE and RER (:mod:`ndfield.model.metrics`);
-* DGP (:func:`ndfield.model.glare.dgp_panoramas`, evalglare's algorithm) of
+* solid-angle-weighted log10 MSE and RER (:mod:`ndfield.model.learn.metrics`);
+* DGP (:func:`ndfield.model.glare.dgp.dgp_panoramas`, evalglare's algorithm) of
   10 horizontal views at 36° steps, on every 8th test hour, as r² and MSE
   against the truth's DGP.
 
@@ -65,10 +65,10 @@ class Config:
 
 
 def _truth_and_inputs(width: int, cache_dir: str | None = None):
-    from ndfield.model.hours import site_daylight_hours
-    from ndfield.model.inputs import ModelInputs
-    from ndfield.model.site import read_site
-    from ndfield.model.synthetic_site import RoomRenderer
+    from ndfield.model.inputs.hour_inputs import ModelInputs
+    from ndfield.model.inputs.hours import site_daylight_hours
+    from ndfield.model.inputs.site import read_site
+    from ndfield.synthetic.site import RoomRenderer
     from tests.conftest import DEMO_SITE
 
     site = read_site(DEMO_SITE)
@@ -97,17 +97,17 @@ def _truth_and_inputs(width: int, cache_dir: str | None = None):
 
 
 def _dgp(lum: np.ndarray) -> np.ndarray:
-    from ndfield.model.glare import dgp_panoramas
+    from ndfield.model.glare.dgp import dgp_panoramas
 
     return dgp_panoramas(lum, size_px=128).dgp.reshape(len(lum), -1)
 
 
 def run_config(config: Config, queue: mp.Queue) -> None:
-    from ndfield.model.dataset import TrainingSet
-    from ndfield.model.metrics import equirect_solid_angle_sr, log10_errors
-    from ndfield.model.predict import predict_arrays
-    from ndfield.model.selection import select_hours
-    from ndfield.model.workflow import TrainOptions, train_model
+    from ndfield.model.learn.dataset import TrainingSet
+    from ndfield.model.learn.metrics import equirect_solid_angle_sr, log10_errors
+    from ndfield.model.learn.predict import predict_arrays
+    from ndfield.model.learn.selection import select_hours
+    from ndfield.model.learn.workflow import TrainOptions, train_model
 
     began = time.perf_counter()
     site, hours, truth, inputs = _truth_and_inputs(config.width, CACHE_DIR)
@@ -272,8 +272,8 @@ def _radiance_year(width: int, n_hours: int) -> dict:
         _pick,
         _separate_ground,
     )
-    from ndfield.model.hours import site_daylight_hours
-    from ndfield.model.site import read_site
+    from ndfield.model.inputs.hours import site_daylight_hours
+    from ndfield.model.inputs.site import read_site
     from tests.conftest import DEMO_SITE
 
     site = read_site(DEMO_SITE)

@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, update_section
-from ndfield.model.sky_perez1993 import (
+from ndfield.model.inputs.sky_perez1993 import (
     _panorama_directions,
     iter_sky_maps_perez1993,
     sky_parameters_perez1993,
 )
-from ndfield.model.sun import sun_position
-from ndfield.model.weather import read_epw
+from ndfield.model.inputs.sun import sun_position
+from ndfield.model.inputs.weather import read_epw
 
 ROOT = Path(__file__).resolve().parents[1]
 EPW = ROOT / "tests" / "data" / "greensboro_723170.epw"
@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             rows,
         ),
         "",
-        "Accuracy (tests/model/test_sky_perez1993.py, 6 hours from overcast to clear and "
+        "Accuracy (tests/model/inputs/test_sky_perez1993.py, 6 hours from overcast to clear and "
         "low sun): with gendaylit's normalisation the median per-pixel difference above 15° "
         "is below 0.03 %; with the exact normalisation (default) about 1 % (2.9 % for the "
         "clearest sky), because gendaylit's sky integrates to only 97.3-99.3 % of its "

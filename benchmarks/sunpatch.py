@@ -9,7 +9,7 @@ camera at (3, 7, 1.6) m, daylight hours of a year in Seattle (47.6 N,
 * ``SunPatchRenderer.render`` - one hour with the view rays traced once;
 * ``render_many`` - a batch of hours, per hour;
 * Radiance - ``oconv`` (scene + sun) and ``rtrace -ab 0`` with the same rays,
-  per hour (:func:`ndfield.model.sunpatch.sun_patch_rtrace`).
+  per hour (:func:`ndfield.model.inputs.sunpatch.sun_patch_rtrace`).
 
 Also reported: the share of pixels whose lit/unlit class agrees and the median
 relative difference of pixels lit in both, over the Radiance hours.
@@ -34,9 +34,9 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.report import machine_line, markdown_table, median_seconds, update_section  # noqa: E402
-from ndfield.model.room import Box, RadianceScene, RoomModel, Window  # noqa: E402
-from ndfield.model.sun import daylight_hours  # noqa: E402
-from ndfield.model.sunpatch import SunPatchRenderer, sun_patch, sun_patch_rtrace  # noqa: E402
+from ndfield.model.inputs.room import Box, RadianceScene, RoomModel, Window  # noqa: E402
+from ndfield.model.inputs.sun import daylight_hours  # noqa: E402
+from ndfield.model.inputs.sunpatch import SunPatchRenderer, sun_patch, sun_patch_rtrace  # noqa: E402
 
 E_DN_LUX = 80000.0
 CAMERA_M = (3.0, 7.0, 1.6)
@@ -134,7 +134,7 @@ def run(quick: bool) -> str:
     )
     command = "python -m benchmarks.sunpatch" + (" --quick" if quick else "")
     return (
-        "## Sun patches (`ndfield.model.sunpatch`)\n\n"
+        "## Sun patches (`ndfield.model.inputs.sunpatch`)\n\n"
         f"{machine_line()} One core (BLAS threads 1).\n\n"
         "Liu's room (docs/room-model.md example: south window, desk, building across the "
         f"street), camera (3, 7, 1.6) m, E_dn 80 klx; batch of {n_batch} random daylight "

@@ -10,12 +10,12 @@ overcast sky, an intermediate sky, clear skies with a sun patch on the floor
 (equinox and winter noon, a summer late morning) and a low winter sun (the
 quick run: the overcast hour and the winter noon), by
 
-* **ours**: :class:`ndfield.model.synthetic_site.RoomRenderer` (64 x 32 px,
+* **ours**: :class:`ndfield.synthetic.site.RoomRenderer` (64 x 32 px,
   2 x 2 rays per pixel, 0.5 m radiosity patches), with the hours' Perez
   parameters built with ``normalisation="gendaylit"`` so that both sides use
   the same sky scale (``gendaylit``'s sky integrates to 97-99 % of the nominal
   diffuse illuminance; our default ``"exact"`` normalisation is 1-3 % brighter);
-* **Radiance**: :func:`ndfield.model.room.room_to_radiance` (Lambertian
+* **Radiance**: :func:`ndfield.model.inputs.room.room_to_radiance` (Lambertian
   ``plastic`` surfaces, glazing as ``trans`` with full specular transmission, a
   400 m ground polygon) plus ``gendaylit -ang ALT AZ -W DNI DHI -g RHO`` (the same
   sun position as ours, irradiances scaled by k = E0(day 0) / E0(day) and the
@@ -57,15 +57,15 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, update_section
-from ndfield.model.hours import site_daylight_hours
-from ndfield.model.room import RoomModel, room_to_radiance
-from ndfield.model.site import read_site
-from ndfield.model.sky_perez1993 import (
+from ndfield.model.inputs.hours import site_daylight_hours
+from ndfield.model.inputs.room import RoomModel, room_to_radiance
+from ndfield.model.inputs.site import read_site
+from ndfield.model.inputs.sky_perez1993 import (
     PerezSkyParameters,
     eccentricity_spencer1971,
     sky_parameters_perez1993,
 )
-from ndfield.model.synthetic_site import RoomRenderer
+from ndfield.synthetic.site import RoomRenderer
 from ndfield.units import luminance_cdm2, panorama_azimuth_deg, panorama_elevation_deg
 
 ROOT = Path(__file__).resolve().parents[1]

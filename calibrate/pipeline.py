@@ -67,7 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ndfield.calibrate.setup import CameraSetup, setup_to_dict
-from ndfield.capture.catalog import Catalog
+from ndfield.catalog import Catalog
 from ndfield.io import (
     ExrFormatError,
     HdrFormatError,
@@ -802,7 +802,7 @@ def calibrate_project(
     """
     from ndfield.calibrate.setup import read_setup
     from ndfield.capture.meter_log import load_readings, match_readings
-    from ndfield.model.panorama_folder import write_index
+    from ndfield.io.panorama_folder import write_index
     from ndfield.progress import progress
 
     root = Path(project)

@@ -84,8 +84,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ndfield.capture.brackets import DEFAULT_MAX_GAP_S, Bracket, Problem, group_brackets
-from ndfield.capture.catalog import Catalog
 from ndfield.capture.exif import ExifError, ShotInfo, file_kind, read_shot
+from ndfield.catalog import Catalog
 
 __all__ = [
     "ingest",

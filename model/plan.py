@@ -12,7 +12,7 @@ Sun-path coverage of a month
 The coverage of a month is the share of the *area* of the year's sun-path
 band on the sky that the month's sun positions sweep, as in Liu's figure 52.
 Sun positions are sampled every ``step_min`` minutes (default 10) with astral
-(:mod:`ndfield.model.sun`); the sky above the horizon is sampled by a
+(:mod:`ndfield.model.inputs.sun`); the sky above the horizon is sampled by a
 near-uniform (Fibonacci) lattice of directions, so every lattice point stands
 for the same solid angle; a point belongs to a period's area when a daylight
 sun position of that period lies within ``radius_deg`` (angular distance,
@@ -28,7 +28,7 @@ the zenith.  Months are ranked by coverage.
 Schedule
 --------
 Captures are planned hourly at the mid-hour times of the weather records
-(hh:30 standard time, as :func:`ndfield.model.sun.daylight_hours` gives them)
+(hh:30 standard time, as :func:`ndfield.model.inputs.sun.daylight_hours` gives them)
 whose sun is above the horizon; they are listed in local wall-clock time
 (daylight saving included) with the day's sunrise and sunset.
 
@@ -60,7 +60,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ndfield.io.atomic import atomic_path
-from ndfield.model.sun import daylight_hours, hourly_times, standard_offset, sun_position
+from ndfield.model.inputs.sun import daylight_hours, hourly_times, standard_offset, sun_position
 
 __all__ = [
     "SHORT_PERIODS",

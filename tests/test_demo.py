@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from datetime import date
 
-from ndfield.demo import DemoSettings, run_demo
+from ndfield.synthetic.demo import DemoSettings, run_demo
 
 
 def test_demo_runs_every_stage_and_scores_against_truth(tmp_path):

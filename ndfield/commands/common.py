@@ -33,8 +33,8 @@ def hour_irradiance(
     import numpy as np
 
     from ndfield.cli import CliError
-    from ndfield.model.site import SiteError
-    from ndfield.model.weather import WeatherFormatError
+    from ndfield.model.inputs.site import SiteError
+    from ndfield.model.inputs.weather import WeatherFormatError
 
     if (args.dni is None) != (args.dhi is None):
         raise CliError("give both --dni and --dhi, or neither (to use the weather file)")

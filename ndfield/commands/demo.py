@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ndfield.cli import CliError
-    from ndfield.demo import DemoError, DemoSettings, run_demo
+    from ndfield.synthetic.demo import DemoError, DemoSettings, run_demo
 
     try:
         summary = run_demo(args.out, DemoSettings(train_budget=args.budget))

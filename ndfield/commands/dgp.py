@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ndfield.cli import CliError
     from ndfield.io import ExrFormatError, HdrFormatError, read_image
-    from ndfield.model.glare import (
+    from ndfield.model.glare.dgp import (
         GlareViewError,
         default_view_yaws_deg,
         dgp_batch_wienold2006,

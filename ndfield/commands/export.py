@@ -41,8 +41,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ndfield.cli import CliError
-    from ndfield.model.export import ExportError, export_hours, hours_at
-    from ndfield.model.predict import PredictionStore
+    from ndfield.model.glare.export import ExportError, export_hours, hours_at
+    from ndfield.model.learn.predict import PredictionStore
     from ndfield.progress import should_show_progress
 
     project = Path(args.project)

@@ -36,8 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ndfield.cli import CliError
-    from ndfield.model.annual_glare import glare_for_project
-    from ndfield.model.glare import GlareViewError
+    from ndfield.model.glare.annual import glare_for_project
+    from ndfield.model.glare.dgp import GlareViewError
     from ndfield.progress import should_show_progress
 
     if args.views < 1 or args.size < 8 or args.chunk < 1:

@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
 
     tz = args.tz
     if tz is None and args.site:
-        from ndfield.model.site import SiteError, read_site
+        from ndfield.model.inputs.site import SiteError, read_site
 
         try:
             tz = read_site(args.site).time_zone

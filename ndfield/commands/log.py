@@ -43,9 +43,9 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ndfield.capture.meter_log import MeterCsvError, import_readings_csv, log_readings
-    from ndfield.capture.meter_sim import simulate
     from ndfield.capture.meters import METER_DRIVERS, MeterError
     from ndfield.cli import CliError
+    from ndfield.synthetic.meter_sim import simulate
 
     project = Path(args.project)
     if not project.is_dir():

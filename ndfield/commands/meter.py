@@ -48,9 +48,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_read(args: argparse.Namespace) -> int:
-    from ndfield.capture.meter_sim import simulate
     from ndfield.capture.meters import MeterError, open_meter
     from ndfield.cli import CliError
+    from ndfield.synthetic.meter_sim import simulate
 
     if not args.simulate and not args.port:
         raise CliError("give --port PORT (or --simulate)")
@@ -97,7 +97,7 @@ def run_read(args: argparse.Namespace) -> int:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    from ndfield.capture.meter_sim import main
+    from ndfield.synthetic.meter_sim import main
 
     argv = ["--kind", args.kind]
     if args.value is not None:

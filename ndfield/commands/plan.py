@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.plan import format_plan, plan_captures, plot_sun_path
 
     if args.site:
-        from ndfield.model.site import SiteError, read_site
+        from ndfield.model.inputs.site import SiteError, read_site
 
         try:
             site = read_site(args.site)

@@ -50,11 +50,11 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ndfield.cli import CliError
-    from ndfield.model.model_file import ModelFileError, TrainedModel
-    from ndfield.model.room import RoomModelError
-    from ndfield.model.site import SiteError, read_site
-    from ndfield.model.weather import WeatherFormatError
-    from ndfield.model.workflow import predict_site
+    from ndfield.model.inputs.room import RoomModelError
+    from ndfield.model.inputs.site import SiteError, read_site
+    from ndfield.model.inputs.weather import WeatherFormatError
+    from ndfield.model.learn.model_file import ModelFileError, TrainedModel
+    from ndfield.model.learn.workflow import predict_site
     from ndfield.progress import should_show_progress
 
     project = Path(args.project)

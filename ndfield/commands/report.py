@@ -61,10 +61,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ndfield.cli import CliError
-    from ndfield.model.glare import GlareViewError
-    from ndfield.model.glare_summary import parse_schedule
-    from ndfield.model.panorama_folder import PanoramaFolderError
-    from ndfield.model.report import site_time_zone, write_report
+    from ndfield.io.panorama_folder import PanoramaFolderError
+    from ndfield.model.glare.dgp import GlareViewError
+    from ndfield.model.glare.report import site_time_zone, write_report
+    from ndfield.model.glare.summary import parse_schedule
 
     if args.views < 1 or args.size < 8 or args.fisheye_px < 8 or args.worst < 0:
         raise CliError("--views must be >= 1, --size and --fisheye-px >= 8, --worst >= 0")

@@ -50,8 +50,8 @@ def run(args: argparse.Namespace) -> int:
 
     from ndfield.cli import CliError
     from ndfield.io import ImageMeta, write_image
-    from ndfield.model.site import SiteError, read_site
-    from ndfield.model.sky_perez1993 import (
+    from ndfield.model.inputs.site import SiteError, read_site
+    from ndfield.model.inputs.sky_perez1993 import (
         sky_maps_perez1993,
         sky_parameters_perez1993,
         sun_disc_perez1993,

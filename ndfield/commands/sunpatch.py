@@ -50,7 +50,7 @@ def _direct_normal_lux(args: argparse.Namespace, site, time, sun) -> tuple[float
     import numpy as np
 
     from ndfield.cli import CliError
-    from ndfield.model.sky_perez1993 import sky_parameters_perez1993, sun_disc_perez1993
+    from ndfield.model.inputs.sky_perez1993 import sky_parameters_perez1993, sun_disc_perez1993
 
     if args.edn is not None:
         if args.dni is not None or args.dhi is not None:
@@ -72,9 +72,9 @@ def run(args: argparse.Namespace) -> int:
 
     from ndfield.cli import CliError
     from ndfield.io import ImageMeta, write_image
-    from ndfield.model.room import RoomModelError
-    from ndfield.model.site import SiteError, read_site
-    from ndfield.model.sunpatch import SunPatchRenderer
+    from ndfield.model.inputs.room import RoomModelError
+    from ndfield.model.inputs.site import SiteError, read_site
+    from ndfield.model.inputs.sunpatch import SunPatchRenderer
     from ndfield.units import radiance_from_luminance
 
     width, height = parse_panorama_size(args.size)

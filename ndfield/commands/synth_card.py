@@ -95,8 +95,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ndfield.capture.synthetic_card import write_card
     from ndfield.cli import CliError
+    from ndfield.synthetic.card import write_card
 
     if args.brackets < 1:
         raise CliError(f"--brackets must be at least 1, got {args.brackets}")

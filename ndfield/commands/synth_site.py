@@ -35,12 +35,12 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ndfield.cli import CliError
-    from ndfield.model.hours import site_daylight_hours
-    from ndfield.model.room import RoomModelError
-    from ndfield.model.site import SiteError, read_site
-    from ndfield.model.synthetic_year import render_site_hours
-    from ndfield.model.weather import WeatherFormatError
+    from ndfield.model.inputs.hours import site_daylight_hours
+    from ndfield.model.inputs.room import RoomModelError
+    from ndfield.model.inputs.site import SiteError, read_site
+    from ndfield.model.inputs.weather import WeatherFormatError
     from ndfield.progress import should_show_progress
+    from ndfield.synthetic.year import render_site_hours
 
     width, _ = parse_panorama_size(args.size)
     try:

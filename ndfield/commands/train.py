@@ -64,12 +64,12 @@ def run(args: argparse.Namespace) -> int:
 
     from ndfield.cli import CliError
     from ndfield.commands.common import parse_panorama_size
-    from ndfield.model.panorama_folder import PanoramaFolderError
-    from ndfield.model.room import RoomModelError
-    from ndfield.model.selection import SelectionError
-    from ndfield.model.site import SiteError, read_site
-    from ndfield.model.weather import WeatherFormatError
-    from ndfield.model.workflow import TrainOptions, train_from_folder
+    from ndfield.io.panorama_folder import PanoramaFolderError
+    from ndfield.model.inputs.room import RoomModelError
+    from ndfield.model.inputs.site import SiteError, read_site
+    from ndfield.model.inputs.weather import WeatherFormatError
+    from ndfield.model.learn.selection import SelectionError
+    from ndfield.model.learn.workflow import TrainOptions, train_from_folder
     from ndfield.progress import should_show_progress
 
     project = Path(args.project)
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         device=args.device,
         checkpoint=checkpoint,
     )
-    from ndfield.model.train import PRESETS
+    from ndfield.model.learn.train import PRESETS
 
     bar = tqdm(
         total=args.epochs or PRESETS[args.preset].max_epochs,

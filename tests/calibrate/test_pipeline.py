@@ -12,16 +12,16 @@ import pytest
 from ndfield.calibrate.illuminance import ev_fisheye_lux
 from ndfield.calibrate.pipeline import calibrate_project, lens_from_view, list_captures
 from ndfield.calibrate.vignetting import VignettingProfile, save_profile
-from ndfield.capture.catalog import Catalog
 from ndfield.capture.meter_log import (
     MeterRecord,
     add_reading,
     import_readings_csv,
     open_readings_db,
 )
+from ndfield.catalog import Catalog
 from ndfield.cli import main
 from ndfield.io import ImageMeta, read_exr, read_hdr, write_exr
-from ndfield.model.panorama_folder import read_index
+from ndfield.io.panorama_folder import read_index
 from ndfield.projections import fisheye_directions
 from ndfield.units import luminance_cdm2, radiance_from_luminance
 

@@ -81,7 +81,7 @@ def test_proxy_8bit_handles_nan_and_ranges():
 def _handheld_bracket(tmp_path, raw, size_px, seed):
     """Decoded frames in exposure order, their exposures, and the true alignment shifts."""
     from ndfield.capture.decode import load_frame
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     manifest = write_card(
         tmp_path / "card", brackets=1, handheld=True, size_px=size_px, seed=seed, raw=raw
@@ -137,7 +137,7 @@ def test_align_mostly_black_frame():
 def test_measure_shifts_sub_pixel():
     import cv2
 
-    from ndfield.capture.synthetic_camera import shift_image
+    from ndfield.synthetic.camera import shift_image
 
     radiance = cv2.GaussianBlur(_scene(seed=4).astype(np.float32), (0, 0), 1.5)
     base = _crop(radiance, 0, 0, size=160)

@@ -136,8 +136,8 @@ def test_camera_response_rejects_nan():
 
 def test_response_of_synthetic_fisheye_camera():
     # The project's synthetic camera and room scene (sun, window, light trap).
-    camera_mod = pytest.importorskip("ndfield.capture.synthetic_camera")
-    scene_mod = pytest.importorskip("ndfield.capture.synthetic_scene")
+    camera_mod = pytest.importorskip("ndfield.synthetic.camera")
+    scene_mod = pytest.importorskip("ndfield.synthetic.scene")
     from ndfield.capture.merge import relative_exposure
 
     camera = camera_mod.SyntheticCamera()

@@ -155,7 +155,7 @@ def _count_libraw(monkeypatch):
 
 
 def test_raw_with_complete_exif_is_not_opened_by_libraw(tmp_path, monkeypatch):
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     manifest = write_card(tmp_path / "card", brackets=1, size_px=48, raw=True, seed=3)
     path = manifest.brackets[0].files[0]
@@ -169,7 +169,7 @@ def test_raw_with_complete_exif_is_not_opened_by_libraw(tmp_path, monkeypatch):
 
 def test_raw_missing_exif_values_fall_back_to_libraw(tmp_path, monkeypatch):
     import ndfield.capture.exif as exif_mod
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     manifest = write_card(tmp_path / "card", brackets=1, size_px=48, raw=True, seed=3)
     path = manifest.brackets[0].files[0]

@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 import pytest
 
-from ndfield.capture.catalog import Catalog
 from ndfield.capture.ingest import IngestError, ingest, nominal_scale
+from ndfield.catalog import Catalog
 from ndfield.cli import main
 from ndfield.io import read_exr, read_hdr
 from tests.capture.exif_fixtures import (
@@ -330,7 +330,7 @@ def _truth_errors(manifest, project: Path, erode_px: int = 0) -> tuple[float, fl
 
 
 def test_ingest_synthetic_jpeg_card_vs_truth(tmp_path):
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     manifest = write_card(tmp_path / "card", brackets=1, size_px=128, seed=3)
     summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
@@ -340,7 +340,7 @@ def test_ingest_synthetic_jpeg_card_vs_truth(tmp_path):
 
 
 def test_ingest_synthetic_dng_card_vs_truth(tmp_path):
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     manifest = write_card(tmp_path / "card", brackets=1, size_px=128, raw=True, seed=3)
     summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
@@ -351,7 +351,7 @@ def test_ingest_synthetic_dng_card_vs_truth(tmp_path):
 
 
 def test_ingest_raw_plus_jpeg_card_merges_raw(tmp_path):
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     write_card(tmp_path / "card", brackets=1, size_px=64, raw=True, raw_plus_jpeg=True)
     summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
@@ -363,7 +363,7 @@ def test_ingest_raw_plus_jpeg_card_merges_raw(tmp_path):
 
 @pytest.mark.parametrize("raw", [False, True], ids=["jpeg", "dng"])
 def test_ingest_synthetic_faulty_card(tmp_path, raw):
-    from ndfield.capture.synthetic_card import write_faulty_card
+    from ndfield.synthetic.card import write_faulty_card
 
     manifest = write_faulty_card(tmp_path / "card", raw=raw, size_px=64)
     summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)

@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from ndfield.capture.catalog import Catalog
 from ndfield.capture.ingest import ingest
+from ndfield.catalog import Catalog
 from ndfield.io import read_exr, read_hdr
 from ndfield.units import luminance_cdm2
 
@@ -43,7 +43,7 @@ def _errors(manifest, project, erode_px=4, max_contrast=None):
 
 @pytest.mark.parametrize("raw", [False, True], ids=["jpeg", "dng"])
 def test_ingest_align_handheld_card_vs_truth(tmp_path, raw):
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     card = tmp_path / "card"
     manifest = write_card(card, brackets=1, handheld=True, size_px=256, seed=0, raw=raw)
@@ -64,7 +64,7 @@ def test_ingest_align_handheld_card_vs_truth(tmp_path, raw):
 
 
 def test_ingest_align_records_shifts(tmp_path):
-    from ndfield.capture.synthetic_card import write_card
+    from ndfield.synthetic.card import write_card
 
     card = tmp_path / "card"
     manifest = write_card(card, brackets=1, handheld=True, size_px=128, seed=1, raw=True)

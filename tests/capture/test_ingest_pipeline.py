@@ -10,9 +10,9 @@ import pytest
 
 import ndfield.capture.decode as decode_mod
 import ndfield.capture.ingest as ingest_mod
-from ndfield.capture.catalog import Catalog
 from ndfield.capture.decode import DecodeError
 from ndfield.capture.ingest import ingest
+from ndfield.catalog import Catalog
 from tests.capture.exif_fixtures import write_dng_card
 
 

@@ -273,8 +273,8 @@ def test_relative_exposure_rejects_missing_fnumber():
 
 
 def _synthetic_camera_bracket():
-    camera_mod = pytest.importorskip("ndfield.capture.synthetic_camera")
-    scene_mod = pytest.importorskip("ndfield.capture.synthetic_scene")
+    camera_mod = pytest.importorskip("ndfield.synthetic.camera")
+    scene_mod = pytest.importorskip("ndfield.synthetic.scene")
     camera = camera_mod.SyntheticCamera()
     scene = scene_mod.fisheye_scene(192, seed=2)
     times_s = [2.0**-k for k in range(13, 0, -2)]  # the default card: 1/8192 ... 1/2 s, f/11
@@ -324,7 +324,7 @@ def test_merge_synthetic_camera_raw_path():
 def test_merge_synthetic_card_files(tmp_path, raw):
     # Real files of the synthetic card: compressed JPEGs (through a recovered curve)
     # and DNGs (linear), decoded as ingest does, against the card's truth radiance.
-    card_mod = pytest.importorskip("ndfield.capture.synthetic_card")
+    card_mod = pytest.importorskip("ndfield.synthetic.card")
     decode = pytest.importorskip("ndfield.capture.decode")
     exif = pytest.importorskip("ndfield.capture.exif")
     from ndfield.io import read_exr

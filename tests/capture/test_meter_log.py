@@ -24,7 +24,7 @@ from ndfield.capture.meter_log import (
     open_readings_db,
     parse_readings_csv,
 )
-from ndfield.capture.meter_sim import SimulatedLS100, SimulatedT10A
+from ndfield.synthetic.meter_sim import SimulatedLS100, SimulatedT10A
 
 T0 = datetime(2026, 6, 21, 12, 0, 0, tzinfo=timezone.utc)
 OPTS = {
@@ -385,7 +385,7 @@ def test_readings_survive_a_killed_process(tmp_path):
         f"""
         import os, signal
         from ndfield.capture.meter_log import log_readings
-        from ndfield.capture.meter_sim import SimulatedLS100, SimulatedT10A
+        from ndfield.synthetic.meter_sim import SimulatedLS100, SimulatedT10A
         t10a, ls100 = SimulatedT10A(321.0).start(), SimulatedLS100(45.6).start()
         calls = []
         def prompt(_text):

@@ -11,7 +11,6 @@ from datetime import timezone
 
 import pytest
 
-from ndfield.capture.meter_sim import SimulatedLS100, SimulatedT10A, simulate
 from ndfield.capture.meters import (
     METER_DRIVERS,
     LS100Meter,
@@ -30,6 +29,7 @@ from ndfield.capture.meters import (
     register_meter,
     t10a_frame,
 )
+from ndfield.synthetic.meter_sim import SimulatedLS100, SimulatedT10A, simulate
 
 pytest.importorskip("serial")
 

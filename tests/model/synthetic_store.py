@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ndfield.model.predict import INDEX_COLUMNS
+from ndfield.model.learn.predict import INDEX_COLUMNS
 
 ROOM_CDM2 = 30.0
 

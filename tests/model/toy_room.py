@@ -6,7 +6,8 @@ from datetime import datetime, timedelta, timezone
 
 import numpy as np
 
-from ndfield.model.dataset import HourConditions, TrainingSet
+from ndfield.model.inputs.conditions import HourConditions
+from ndfield.model.learn.dataset import TrainingSet
 
 
 def toy_room(n_hours=40, height=8, width=16, seed=0) -> TrainingSet:

@@ -8,7 +8,7 @@ import pytest
 from ndfield.capture.debevec1997 import CameraResponse
 from ndfield.cli import main
 
-synthetic_card = pytest.importorskip("ndfield.capture.synthetic_card")
+synthetic_card = pytest.importorskip("ndfield.synthetic.card")
 
 
 def test_response_command_recovers_card_curve(tmp_path, capsys):
@@ -19,7 +19,7 @@ def test_response_command_recovers_card_curve(tmp_path, capsys):
     response = CameraResponse.load(out)
     assert "SynthCam" in response.camera
     assert len(response.provenance["files"]) == 7
-    from ndfield.capture.synthetic_camera import SyntheticCamera
+    from ndfield.synthetic.camera import SyntheticCamera
 
     truth = SyntheticCamera().inverse_log_response()
     diff = response.log_inverse[:, 9:246] - truth[:, 9:246]

@@ -1,0 +1,16 @@
+"""ndfield.model.inputs: what physics knows about a room before any capture.
+
+Modules, in the order the light travels:
+
+- :mod:`~ndfield.model.inputs.site` — site files: place, weather, camera, crude model
+- :mod:`~ndfield.model.inputs.weather` — hourly weather files (EPW, TMY3, TMY2)
+- :mod:`~ndfield.model.inputs.sun` — sun positions and daylight hours
+- :mod:`~ndfield.model.inputs.conditions` — the sun and weather of a list of hours
+- :mod:`~ndfield.model.inputs.hours` — a site's daylight hours with their Perez skies
+- :mod:`~ndfield.model.inputs.sky_perez1993` — Perez all-weather sky luminance maps
+- :mod:`~ndfield.model.inputs.room` — the crude room model written by hand
+- :mod:`~ndfield.model.inputs.sunpatch` — direct-sun patches of the crude room
+- :mod:`~ndfield.model.inputs.hour_inputs` — the per-hour physical inputs of the network
+
+Nothing here imports :mod:`ndfield.model.learn` or :mod:`ndfield.model.glare`.
+"""

@@ -1,0 +1,131 @@
+"""The model file: network weights plus everything needed to use them correctly.
+
+A ``.ndmodel`` file (a torch ``save`` of plain Python and tensors, loaded with
+``weights_only=True``) records the architecture, the pre-processing (fixed
+ranges, luminance floor and maximum, the chosen gamma), the resolution, the
+valid-pixel mask, which pixels are taken from the sky map instead of the
+network, the per-pixel training average, the site, the training period and the
+sun-position/sky coverage of the training data.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from ndfield.io.atomic import atomic_path
+from ndfield.model.learn.coverage import TrainingCoverage
+from ndfield.model.learn.network import NetworkShape, TwoBranchDense
+from ndfield.model.learn.preprocess import FeatureRanges, LuminanceTransform
+
+__all__ = ["TrainedModel", "ModelFileError"]
+
+FORMAT_VERSION = 1
+
+
+class ModelFileError(ValueError):
+    """A model file that cannot be used (names the file and the problem)."""
+
+
+@dataclasses.dataclass
+class TrainedModel:
+    """A trained network and its pre-processing.
+
+    Attributes
+    ----------
+    net : TwoBranchDense
+        The network (best validation weights).
+    transform : LuminanceTransform
+        Luminance transform with the gamma chosen for this room.
+    ranges : FeatureRanges
+        Fixed feature ranges.
+    valid : ndarray (H, W) bool
+        Pixels the model predicts.
+    sky_pixels : ndarray (H, W) bool
+        Pixels that see the sky or ground straight through a window; they take
+        the sky map (times the glazing transmittance) instead of the network.
+    sky_transmittance : ndarray (H, W) float32
+        Visible transmittance applied to ``sky_pixels``.
+    avg_cdm2 : ndarray (H, W)
+        Mean luminance of the training captures [cd/m²].
+    coverage : TrainingCoverage
+        Conditions the training hours covered (extrapolation flags).
+    info : dict
+        Site, training period, preset, losses - free-form provenance.
+    """
+
+    net: TwoBranchDense
+    transform: LuminanceTransform
+    ranges: FeatureRanges
+    valid: NDArray[np.bool_]
+    sky_pixels: NDArray[np.bool_]
+    sky_transmittance: NDArray[np.float32]
+    avg_cdm2: NDArray[np.float32]
+    coverage: TrainingCoverage
+    info: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def resolution(self) -> tuple[int, int]:
+        """(width, height) of the panoramas [px]."""
+        height, width = self.valid.shape
+        return width, height
+
+    @property
+    def network_pixels(self) -> NDArray[np.bool_]:
+        """Pixels the network predicts (valid and not taken from the sky map)."""
+        return self.valid & ~self.sky_pixels
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        payload = {
+            "format": "ndfield-model",
+            "version": FORMAT_VERSION,
+            "shape": self.net.shape.to_dict(),
+            "state_dict": self.net.state_dict(),
+            "transform": dataclasses.asdict(self.transform),
+            "ranges": {k: list(v) for k, v in dataclasses.asdict(self.ranges).items()},
+            "valid": torch.from_numpy(self.valid.astype(np.uint8)),
+            "sky_pixels": torch.from_numpy(self.sky_pixels.astype(np.uint8)),
+            "sky_transmittance": torch.from_numpy(self.sky_transmittance.astype(np.float32)),
+            "avg_cdm2": torch.from_numpy(self.avg_cdm2.astype(np.float32)),
+            "coverage": self.coverage.to_dict(),
+            "info": self.info,
+        }
+        final = Path(path)
+        with atomic_path(final) as tmp:
+            torch.save(payload, tmp)
+        return final
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], device: torch.device | None = None) -> TrainedModel:
+        source = Path(path)
+        try:
+            payload = torch.load(source, map_location="cpu", weights_only=True)
+        except Exception as error:  # torch raises several unrelated types
+            raise ModelFileError(f"{source}: not a readable model file ({error})") from None
+        if not isinstance(payload, dict) or payload.get("format") != "ndfield-model":
+            raise ModelFileError(f"{source}: not an ndfield model file")
+        if payload["version"] > FORMAT_VERSION:
+            raise ModelFileError(f"{source}: written by a newer ndfield (v{payload['version']})")
+        net = TwoBranchDense(NetworkShape(**payload["shape"]))
+        net.load_state_dict(payload["state_dict"])
+        net.eval()
+        if device is not None:
+            net.to(device)
+        ranges = FeatureRanges(**{k: tuple(v) for k, v in payload["ranges"].items()})
+        return cls(
+            net=net,
+            transform=LuminanceTransform(**payload["transform"]),
+            ranges=ranges,
+            valid=payload["valid"].numpy().astype(bool),
+            sky_pixels=payload["sky_pixels"].numpy().astype(bool),
+            sky_transmittance=payload["sky_transmittance"].numpy(),
+            avg_cdm2=payload["avg_cdm2"].numpy(),
+            coverage=TrainingCoverage.from_dict(payload["coverage"]),
+            info=payload["info"],
+        )

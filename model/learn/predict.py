@@ -1,0 +1,287 @@
+"""Predict luminance panoramas for any list of hours, streamed to disk in chunks.
+
+Prediction store layout (a folder)::
+
+    PRED/meta.json              resolution, model file, layout version, units
+    PRED/index.csv              one row per hour: hour, time (ISO 8601 with offset),
+                                altitude_deg, azimuth_deg, dni_wm2, dhi_wm2,
+                                distance, extrapolated, chunk, offset
+    PRED/chunks/lum_00000.npy   float32 luminance [cd/m²], shape (n, H, W),
+                                panorama convention of ndfield.units
+    PRED/valid.png              8-bit mask of the pixels the model predicts (255);
+                                the others (no data in the captures) are 0 in the chunks
+
+Chunks are plain ``.npy`` files (``numpy.load(..., mmap_mode="r")`` reads
+them lazily); ``ndfield export`` (:mod:`ndfield.model.glare.export`) writes any hour
+as a Radiance ``.hdr`` panorama or fisheye view for Radiance tools.  Each chunk
+is written atomically and the index last, so an interrupted run resumes at the
+first missing chunk; memory stays bounded by one chunk whatever the period.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Callable, Iterator
+from datetime import datetime
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from ndfield.io.atomic import atomic_path, write_bytes_atomic
+from ndfield.model.inputs.conditions import HourConditions
+from ndfield.model.learn.dataset import build_feature_table
+from ndfield.model.learn.model_file import TrainedModel
+from ndfield.model.learn.train import predict_table
+
+__all__ = [
+    "predict_hours",
+    "predict_arrays",
+    "PredictionStore",
+    "InputsFunction",
+    "INDEX_COLUMNS",
+]
+
+#: ``inputs(conditions) -> (skymap_cdm2, sunpatch_cdm2)``, each (n, H, W) [cd/m²].
+InputsFunction = Callable[[HourConditions], tuple[NDArray[np.float32], NDArray[np.float32]]]
+#: ``sun_disc(conditions) -> sun_disc_cdm2``, (n, H, W) [cd/m²].
+SunDiscFunction = Callable[[HourConditions], NDArray[np.float32]]
+
+INDEX_COLUMNS = (
+    "hour",
+    "time",
+    "altitude_deg",
+    "azimuth_deg",
+    "dni_wm2",
+    "dhi_wm2",
+    "distance",
+    "extrapolated",
+    "chunk",
+    "offset",
+)
+LAYOUT_VERSION = 1
+
+
+def predict_hours(
+    model: TrainedModel,
+    conditions: HourConditions,
+    inputs: InputsFunction,
+    out_dir: str | os.PathLike[str],
+    *,
+    chunk_hours: int = 256,
+    device: torch.device | None = None,
+    on_chunk: Callable[[int, int], None] | None = None,
+    precision: str = "float32",
+    sun_disc: SunDiscFunction | None = None,
+) -> PredictionStore:
+    """Predict every hour of ``conditions`` into a prediction store at ``out_dir``.
+
+    Parameters
+    ----------
+    model : TrainedModel
+        The trained model.
+    conditions : HourConditions
+        Hours to predict (daylight hours; sun altitude > 0).
+    inputs : callable
+        Returns the Perez sky maps and crude-model sun patches of a chunk of hours.
+    chunk_hours : int
+        Hours per chunk file (bounds memory).
+    on_chunk : callable, optional
+        ``on_chunk(done_hours, total_hours)`` progress callback.
+    precision : str
+        Network arithmetic, one of :data:`ndfield.model.learn.train.PRECISIONS`.
+    sun_disc : callable, optional
+        The sun disc seen through the windows of a chunk of hours (added to
+        the prediction, never learned; :meth:`ModelInputs.sun_disc`).
+    """
+    root = Path(out_dir)
+    (root / "chunks").mkdir(parents=True, exist_ok=True)
+    width, height = model.resolution
+    meta = {
+        "layout_version": LAYOUT_VERSION,
+        "width": width,
+        "height": height,
+        "units": "cd/m2",
+        "dtype": "float32",
+        "panorama": "equirectangular; column u -> azimuth (u+0.5)/W*360 deg east of north; "
+        "row v -> elevation 90-(v+0.5)/H*180 deg",
+        "model": model.info,
+        "hours": len(conditions),
+        "chunk_hours": chunk_hours,
+        "precision": precision,
+    }
+    write_bytes_atomic(root / "meta.json", json.dumps(meta, indent=2).encode())
+    ok, png = cv2.imencode(".png", model.valid.astype(np.uint8) * 255)
+    if not ok:
+        raise RuntimeError("could not encode the validity mask")
+    write_bytes_atomic(root / "valid.png", png.tobytes())
+    distance, flag = model.coverage.assess(conditions, model.ranges)
+    net_mask = model.network_pixels
+    rows: list[dict[str, object]] = []
+    total = len(conditions)
+    for chunk_id, start in enumerate(range(0, total, chunk_hours)):
+        index = np.arange(start, min(start + chunk_hours, total))
+        chunk_path = root / "chunks" / f"lum_{chunk_id:05d}.npy"
+        if not _chunk_complete(chunk_path, len(index), height, width):
+            part = conditions.subset(index)
+            skymap, sunpatch = inputs(part)
+            disc = None if sun_disc is None else sun_disc(part)
+            lum = _predict_chunk(model, part, skymap, sunpatch, net_mask, device, precision, disc)
+            with atomic_path(chunk_path) as tmp:
+                with open(tmp, "wb") as handle:
+                    np.save(handle, lum)
+        for offset, hour in enumerate(index):
+            rows.append(
+                {
+                    "hour": int(hour),
+                    "time": conditions.times[hour].isoformat(),
+                    "altitude_deg": f"{conditions.altitude_deg[hour]:.4f}",
+                    "azimuth_deg": f"{conditions.azimuth_deg[hour]:.4f}",
+                    "dni_wm2": f"{conditions.dni_wm2[hour]:.2f}",
+                    "dhi_wm2": f"{conditions.dhi_wm2[hour]:.2f}",
+                    "distance": f"{distance[hour]:.5f}",
+                    "extrapolated": int(flag[hour]),
+                    "chunk": chunk_path.name,
+                    "offset": offset,
+                }
+            )
+        if on_chunk is not None:
+            on_chunk(int(index[-1]) + 1, total)
+    with atomic_path(root / "index.csv") as tmp:
+        with open(tmp, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=INDEX_COLUMNS)
+            writer.writeheader()
+            writer.writerows(rows)
+    return PredictionStore(root)
+
+
+def _chunk_complete(path: Path, hours: int, height: int, width: int) -> bool:
+    if not path.exists():
+        return False
+    try:
+        existing = np.load(path, mmap_mode="r")
+    except (ValueError, OSError):
+        return False
+    return existing.shape == (hours, height, width)
+
+
+def predict_arrays(
+    model: TrainedModel,
+    conditions: HourConditions,
+    skymap: NDArray[np.float32],
+    sunpatch: NDArray[np.float32],
+    device: torch.device | None = None,
+    precision: str = "float32",
+    sun_disc_cdm2: NDArray[np.float32] | None = None,
+) -> NDArray[np.float32]:
+    """Predicted luminance (N, H, W) [cd/m²] of hours whose inputs are in memory.
+
+    ``sun_disc_cdm2`` (N, H, W), the sun disc seen through the windows, is added.
+    """
+    return _predict_chunk(
+        model, conditions, skymap, sunpatch, model.network_pixels, device, precision, sun_disc_cdm2
+    )
+
+
+def _predict_chunk(
+    model: TrainedModel,
+    part: HourConditions,
+    skymap: NDArray[np.float32],
+    sunpatch: NDArray[np.float32],
+    net_mask: NDArray[np.bool_],
+    device: torch.device | None,
+    precision: str = "float32",
+    sun_disc_cdm2: NDArray[np.float32] | None = None,
+) -> NDArray[np.float32]:
+    n = len(part)
+    height, width = model.valid.shape
+    expected = model.net.shape.room_inputs - 4
+    given = 6 if part.has_window_features else 4
+    if given != expected:
+        raise ValueError(
+            f"the model takes {expected} hour features but the hours have {given}: "
+            "annotate them with ModelInputs.annotate (window features)"
+        )
+    if skymap.shape != (n, height, width) or sunpatch.shape != (n, height, width):
+        raise ValueError(
+            f"inputs must be ({n}, {height}, {width}); got {skymap.shape} and {sunpatch.shape}"
+        )
+    table = build_feature_table(
+        net_mask,
+        part,
+        skymap,
+        sunpatch,
+        model.avg_cdm2,
+        np.ones((height, width)),
+        model.transform,
+        model.ranges,
+    )
+    units = predict_table(model.net, table, device, precision=precision)
+    lum = np.zeros((n, height * width), dtype=np.float32)
+    lum[:, table.pixel_index] = model.transform.inverse(units)
+    lum = lum.reshape(n, height, width)
+    if model.sky_pixels.any():
+        lum[:, model.sky_pixels] = (skymap * model.sky_transmittance[None])[:, model.sky_pixels]
+    if sun_disc_cdm2 is not None:
+        if sun_disc_cdm2.shape != lum.shape:
+            raise ValueError(f"sun disc must be {lum.shape}; got {sun_disc_cdm2.shape}")
+        lum += np.where(model.valid[None], sun_disc_cdm2, 0.0).astype(np.float32)
+    return lum
+
+
+class PredictionStore:
+    """Read a prediction store written by :func:`predict_hours`."""
+
+    def __init__(self, root: str | os.PathLike[str]) -> None:
+        self.root = Path(root)
+        try:
+            self.meta = json.loads((self.root / "meta.json").read_text())
+            with open(self.root / "index.csv", newline="") as handle:
+                self.index = list(csv.DictReader(handle))
+        except FileNotFoundError as error:
+            raise FileNotFoundError(f"{self.root}: not a prediction store ({error})") from None
+        self._cache: tuple[str, NDArray[np.float32]] | None = None
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    @property
+    def times(self) -> list[datetime]:
+        return [datetime.fromisoformat(row["time"]) for row in self.index]
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """(H, W) pixels holding predictions (all pixels for stores without a mask)."""
+        path = self.root / "valid.png"
+        if not path.exists():
+            return np.ones((self.meta["height"], self.meta["width"]), dtype=bool)
+        mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        if mask is None:
+            raise ValueError(f"{path}: not a readable mask")
+        return mask > 0
+
+    @property
+    def extrapolated(self) -> NDArray[np.bool_]:
+        return np.array([row["extrapolated"] == "1" for row in self.index])
+
+    def read(self, i: int) -> NDArray[np.float32]:
+        """Luminance panorama of hour ``i`` [cd/m²], (H, W)."""
+        row = self.index[i]
+        return np.asarray(self._chunk(row["chunk"])[int(row["offset"])])
+
+    def iter_chunks(self) -> Iterator[tuple[list[int], NDArray[np.float32]]]:
+        """Yield (hour positions, luminance (n, H, W)) chunk by chunk."""
+        by_chunk: dict[str, list[int]] = {}
+        for position, row in enumerate(self.index):
+            by_chunk.setdefault(row["chunk"], []).append(position)
+        for name, positions in by_chunk.items():
+            yield positions, np.asarray(self._chunk(name))
+
+    def _chunk(self, name: str) -> NDArray[np.float32]:
+        if self._cache is None or self._cache[0] != name:
+            self._cache = (name, np.load(self.root / "chunks" / name, mmap_mode="r"))
+        return self._cache[1]

@@ -1,0 +1,255 @@
+"""Train on a folder of calibrated panoramas and predict a site's year: the model stage end to end.
+
+"Model only what a scene requires" is decided here, from physics and inputs:
+
+* pixels that see the sky or ground straight through a window are the Perez
+  sky map times the glazing transmittance (``sky_from_map``), so the network
+  learns only the room;
+* the sun-patch branch is dropped when the crude model says direct sun never
+  enters the room in any daylight hour of the weather year;
+* invalid pixels (no data in the captures) are never trained on or predicted.
+
+``benchmarks/model.py`` measures what each choice saves and costs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable
+from datetime import date
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from ndfield.io.panorama_folder import read_index
+from ndfield.model.inputs.hour_inputs import ModelInputs
+from ndfield.model.inputs.hours import site_daylight_hours
+from ndfield.model.inputs.site import Site
+from ndfield.model.inputs.sunpatch import direct_sun_reaches_room
+from ndfield.model.inputs.weather import WeatherData
+from ndfield.model.learn.coverage import TrainingCoverage
+from ndfield.model.learn.dataset import (
+    HourConditions,
+    TrainingSet,
+    split_hours,
+)
+from ndfield.model.learn.model_file import TrainedModel
+from ndfield.model.learn.predict import PredictionStore, predict_hours
+from ndfield.model.learn.preprocess import FeatureRanges, LuminanceTransform, choose_gamma
+from ndfield.model.learn.selection import select_hours
+from ndfield.model.learn.train import PRESETS, TrainingLog, choose_device, train_network
+from ndfield.model.learn.training_set import build_training_set, hour_irradiance
+
+__all__ = ["TrainOptions", "train_from_folder", "train_model", "predict_site", "sun_disc_pixels"]
+
+
+@dataclasses.dataclass
+class TrainOptions:
+    """Choices of ``ndfield train`` (see the command's help)."""
+
+    width: int = 128
+    preset: str = "fast"
+    selection: str | None = None
+    start: date | None = None
+    end: date | None = None
+    budget_s: float | None = None
+    max_epochs: int | None = None
+    seed: int = 0
+    sky_from_map: bool = True
+    window_features: bool = True
+    drop_unused_sun_branch: bool = True
+    validation_fraction: float = 0.2
+    device: str | None = None
+    checkpoint: Path | None = None
+
+
+def sun_disc_pixels(sun_disc_cdm2: NDArray[np.float32], margin_px: int = 1) -> NDArray[np.bool_]:
+    """(N, H, W) samples near a visible sun disc: the disc's pixels grown by ``margin_px``.
+
+    The network is not trained on them: the disc comes from physics
+    (:meth:`ModelInputs.sun_disc`), and a capture's sun may sit a pixel off the
+    crude model's (lens, stitching, the flux spread by the overflow fix).
+    """
+    near = np.asarray(sun_disc_cdm2) > 0
+    if margin_px <= 0 or not near.any():
+        return near
+    size = 2 * margin_px + 1
+    kernel = np.ones((size, size), dtype=np.uint8)
+    grown = np.empty_like(near)
+    for i, layer in enumerate(near):
+        if layer.any():  # columns wrap round the panorama's azimuth
+            padded = np.pad(layer.astype(np.uint8), ((0, 0), (margin_px, margin_px)), mode="wrap")
+            grown[i] = cv2.dilate(padded, kernel)[:, margin_px:-margin_px] > 0
+        else:
+            grown[i] = False
+    return grown
+
+
+def train_from_folder(
+    folder: str | os.PathLike[str],
+    site: Site,
+    options: TrainOptions,
+    weather: WeatherData | None = None,
+    on_epoch: Callable[[int, float, float, float], None] | None = None,
+) -> tuple[TrainedModel, TrainingLog]:
+    """Train a model on the hours of a panorama folder chosen by ``options``."""
+    if options.preset not in PRESETS:
+        raise ValueError(f"unknown preset {options.preset!r}; choose from {', '.join(PRESETS)}")
+    began = time.perf_counter()
+    weather = weather if weather is not None else site.weather()
+    records = read_index(folder)
+    times = [r.time for r in records]
+    sun = site.sun_position(times)
+    dni, dhi = hour_irradiance(records, site, weather)
+    candidates = HourConditions(times, sun.altitude_deg, sun.azimuth_deg, dni, dhi)
+    chosen = select_hours(
+        candidates, options.selection, start=options.start, end=options.end, seed=options.seed
+    )
+    chosen = chosen[sun.altitude_deg[chosen] > 0]
+    records = [records[i] for i in chosen]
+    room = site.room()
+    if site.camera_position_m is None:
+        raise ValueError(f"{site.source}: [camera] position is needed")
+    inputs = ModelInputs(room, site.camera_position_m, options.width, site.ground_reflectance)
+    data = build_training_set(records, site, inputs, weather)
+    year = site_daylight_hours(site, weather).conditions
+    model, log = train_model(data, inputs, options, year_conditions=year, on_epoch=on_epoch)
+    model.info.update(
+        {
+            "site": site.name,
+            "latitude_deg": site.latitude_deg,
+            "longitude_deg": site.longitude_deg,
+            "time_zone": site.time_zone,
+            "camera_position_m": list(site.camera_position_m),
+            "seconds": time.perf_counter() - began,
+        }
+    )
+    return model, log
+
+
+def train_model(
+    data: TrainingSet,
+    inputs: ModelInputs,
+    options: TrainOptions,
+    *,
+    year_conditions: HourConditions | None = None,
+    on_epoch: Callable[[int, float, float, float], None] | None = None,
+) -> tuple[TrainedModel, TrainingLog]:
+    """Train on an in-memory training set whose sky maps and sun patches come from ``inputs``.
+
+    ``year_conditions`` (all daylight hours of the weather year) decide whether
+    the sun-patch branch is needed; without them, the training hours decide.
+    """
+    began = time.perf_counter()
+    if options.window_features and not data.conditions.has_window_features:
+        data = dataclasses.replace(data, conditions=inputs.annotate(data.conditions))
+    if data.learn is None:
+        data = dataclasses.replace(data, learn=~sun_disc_pixels(inputs.sun_disc(data.conditions)))
+    sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
+    net_pixels = data.valid & ~sky_pixels
+    n = len(data.conditions)
+    train_idx, val_idx = split_hours(n, options.validation_fraction, options.seed)
+    avg = data.average_cdm2(train_idx)
+    weights = np.broadcast_to(
+        data.solid_angle_sr[net_pixels], (len(train_idx), int(net_pixels.sum()))
+    )
+    gamma = choose_gamma(data.lum_cdm2[train_idx][:, net_pixels], weights)
+    transform = LuminanceTransform(gamma=gamma)
+    ranges = FeatureRanges()
+    use_sun = True
+    if options.drop_unused_sun_branch:
+        hours = year_conditions if year_conditions is not None else data.conditions
+        use_sun = bool(data.sunpatch_cdm2.max() > 0) or bool(
+            direct_sun_reaches_room(inputs.room, hours.altitude_deg, hours.azimuth_deg).any()
+        )
+
+    def table(index):
+        return data.feature_table(index, net_pixels, avg, transform, ranges)
+
+    preset = PRESETS[options.preset]
+    if options.max_epochs is not None:
+        preset = dataclasses.replace(preset, max_epochs=max(1, options.max_epochs))
+    net, log = train_network(
+        table(train_idx),
+        table(val_idx),
+        preset,
+        use_sun_branch=use_sun,
+        budget_s=options.budget_s,
+        seed=options.seed,
+        device=choose_device(options.device),
+        checkpoint_path=options.checkpoint,
+        on_epoch=on_epoch,
+    )
+    train_conditions = data.conditions.subset(train_idx)
+    model = TrainedModel(
+        net=net.cpu(),
+        transform=transform,
+        ranges=ranges,
+        valid=data.valid,
+        sky_pixels=sky_pixels,
+        sky_transmittance=inputs.window.transmittance,
+        avg_cdm2=avg,
+        coverage=TrainingCoverage.from_conditions(data.conditions, ranges),
+        info={
+            "resolution": [inputs.width, inputs.height],
+            "preset": options.preset,
+            "selection": options.selection or f"{options.start}..{options.end}",
+            "training_period": [
+                min(train_conditions.times).isoformat(),
+                max(train_conditions.times).isoformat(),
+            ],
+            "captures": n,
+            "training_hours": len(train_idx),
+            "validation_hours": len(val_idx),
+            "gamma": gamma,
+            "sun_branch": use_sun,
+            "window_features": options.window_features,
+            "sky_pixels": int(sky_pixels.sum()),
+            "sun_disc": "physics",
+            "best_validation_loss": min(log.val_loss) if log.val_loss else None,
+            "epochs": len(log.val_loss),
+            "stopped_because": log.stopped_because,
+            "seconds": time.perf_counter() - began,
+        },
+    )
+    return model, log
+
+
+def predict_site(
+    model: TrainedModel,
+    site: Site,
+    out_dir: str | os.PathLike[str],
+    *,
+    start: date | None = None,
+    end: date | None = None,
+    weather: WeatherData | None = None,
+    chunk_hours: int = 256,
+    device: str | None = None,
+    on_chunk: Callable[[int, int], None] | None = None,
+    precision: str = "float32",
+) -> PredictionStore:
+    """Predict every daylight hour of the site's weather file (or a date range).
+
+    ``precision`` is the network arithmetic (:data:`ndfield.model.learn.train.PRECISIONS`).
+    """
+    hours = site_daylight_hours(site, weather, start=start, end=end)
+    width, _ = model.resolution
+    inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
+    conditions = hours.conditions
+    if model.info.get("window_features"):
+        conditions = inputs.annotate(conditions)
+    return predict_hours(
+        model,
+        conditions,
+        inputs,
+        out_dir,
+        chunk_hours=chunk_hours,
+        device=choose_device(device),
+        on_chunk=on_chunk,
+        precision=precision,
+        sun_disc=inputs.sun_disc,
+    )

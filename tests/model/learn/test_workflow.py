@@ -1,0 +1,119 @@
+"""End to end: synth-site -> train -> predict through the command line, on a tiny room."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ndfield.cli import main
+from ndfield.io.panorama_folder import read_index, read_luminance
+from ndfield.model.learn.metrics import equirect_solid_angle_sr, log10_errors
+from ndfield.model.learn.model_file import TrainedModel
+from ndfield.model.learn.predict import PredictionStore
+from tests.conftest import DEMO_SITE
+
+
+def test_train_and_predict_commands_beat_the_mean(tmp_path):
+    project = tmp_path / "project"
+    base = ["--site", str(DEMO_SITE), "--size", "32x16", "--supersample", "1", "--quiet"]
+    assert (
+        main(["synth-site", str(project), "--from", "2026-03-01", "--to", "2026-03-14", *base]) == 0
+    )
+    assert (
+        main(
+            [
+                "train",
+                str(project),
+                "--site",
+                str(DEMO_SITE),
+                "--resolution",
+                "32x16",
+                "--epochs",
+                "12",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    model = TrainedModel.load(project / "model.ndmodel")
+    assert model.info["sun_branch"] and model.info["window_features"]
+    assert model.info["epochs"] == 12
+    truth_dir = tmp_path / "truth"
+    assert (
+        main(["synth-site", str(truth_dir), "--from", "2026-03-20", "--to", "2026-03-21", *base])
+        == 0
+    )
+    assert (
+        main(
+            [
+                "predict",
+                str(project),
+                "--site",
+                str(DEMO_SITE),
+                "--from",
+                "2026-03-20",
+                "--to",
+                "2026-03-21",
+                "--weather-year",
+                "2026",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    store = PredictionStore(project / "predictions")
+    truth = np.stack([read_luminance(r.file) for r in read_index(truth_dir)])
+    pred = np.stack([store.read(i) for i in range(len(store))])
+    assert pred.shape == truth.shape
+    omega = equirect_solid_angle_sr(32, 16)
+    ours = log10_errors(pred, truth, omega)["log10_mse"]
+    mean = log10_errors(np.broadcast_to(model.avg_cdm2, truth.shape), truth, omega)["log10_mse"]
+    assert ours < 0.5 * mean, (ours, mean)
+
+
+def test_train_with_a_bad_selection_is_a_clear_error(tmp_path, capsys):
+    project = tmp_path / "p"
+    assert (
+        main(
+            [
+                "synth-site",
+                str(project),
+                "--site",
+                str(DEMO_SITE),
+                "--from",
+                "2026-03-01",
+                "--to",
+                "2026-03-02",
+                "--size",
+                "16x8",
+                "--supersample",
+                "1",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    code = main(
+        [
+            "train",
+            str(project),
+            "--site",
+            str(DEMO_SITE),
+            "--set",
+            "month:6",
+            "--resolution",
+            "16x8",
+            "--quiet",
+        ]
+    )
+    assert code == 1 and "no hours" in capsys.readouterr().err
+
+
+def test_sun_disc_pixels_grow_by_a_pixel_and_wrap_round_in_azimuth():
+    from ndfield.model.learn.workflow import sun_disc_pixels
+
+    disc = np.zeros((2, 8, 16), dtype=np.float32)
+    disc[0, 3, 0] = 5e7  # on the panorama's seam
+    near = sun_disc_pixels(disc)
+    assert near[0, 2:5][:, [15, 0, 1]].all() and near[0].sum() == 9
+    assert not near[1].any()
+    assert sun_disc_pixels(disc, margin_px=0).sum() == 1
