@@ -37,6 +37,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "ndfield.commands.dgp",
     "ndfield.commands.glare",
     "ndfield.commands.report",
+    "ndfield.commands.synth_campaign",
+    "ndfield.commands.campaign",
     "ndfield.commands.info",
 )
 

@@ -15,7 +15,13 @@ STAGE_FOLDERS = {
     "ndfield.calibrate": ROOT / "calibrate",
     "ndfield.model": ROOT / "model",
 }
-APPLICATIONS = ("ndfield.commands", "ndfield.synthetic", "ndfield.cli", "ndfield.__main__")
+APPLICATIONS = (
+    "ndfield.commands",
+    "ndfield.campaign",
+    "ndfield.synthetic",
+    "ndfield.cli",
+    "ndfield.__main__",
+)
 STAGES = tuple(STAGE_FOLDERS)
 FORBIDDEN = {
     "ndfield.capture": ("ndfield.calibrate", "ndfield.model", *APPLICATIONS),
