@@ -50,11 +50,11 @@ class RoomOutcome:
         return self.error is None and all(r.skipped for r in self.results)
 
 
-def _submit_room(client, room: RoomSpec, steps: Sequence[str], threads: int, runner) -> list:  # noqa: ANN001
+def _submit_room(client, room: RoomSpec, steps: Sequence[str], threads: int, runner, run: str):  # noqa: ANN001
     futures, previous = [], ()
     for step in steps:
-        key = f"{step}-{room.name}-{uuid.uuid4().hex[:8]}"
-        future = client.submit(runner, step, room, threads, *previous, key=key, pure=False)
+        key = f"{step}-{room.name}-{run}"
+        future = client.submit(runner, step, room, threads, *previous, run=run, key=key, pure=False)
         futures.append(future)
         previous = (future,)
     return futures
@@ -88,7 +88,7 @@ def run_campaign(
     say : callable
         Receives one progress line per finished step.
     runner : callable
-        The task: ``runner(step, room, threads, *after) -> StepResult``
+        The task: ``runner(step, room, threads, *after, run=RUN_ID) -> StepResult``
         (:func:`~ndfield.campaign.steps.run_step`; tests wrap it).
 
     Returns
@@ -98,11 +98,12 @@ def run_campaign(
     """
     from distributed import as_completed
 
+    run = uuid.uuid4().hex[:12]
     outcomes = {room.name: RoomOutcome(room) for room in campaign.rooms}
     where: dict[str, tuple[RoomSpec, str]] = {}
     futures = []
     for room in campaign.rooms:
-        submitted = _submit_room(client, room, campaign.steps, threads, runner)
+        submitted = _submit_room(client, room, campaign.steps, threads, runner, run)
         for step, future in zip(campaign.steps, submitted, strict=True):
             where[future.key] = (room, step)
             futures.append(future)

@@ -11,7 +11,7 @@ Public objects
 --------------
 * :func:`file_digests` - SHA-256 of a file or of every file below a folder
 * :func:`inputs_digest` - one digest of files and options
-* :func:`step_done` - is a step's stamp current?
+* :func:`current_stamp`, :func:`step_done` - is a step's stamp current?
 * :func:`write_stamp`, :func:`stamp_path`
 """
 
@@ -26,7 +26,14 @@ from typing import Any
 
 from ndfield.io.atomic import write_bytes_atomic
 
-__all__ = ["file_digests", "inputs_digest", "step_done", "write_stamp", "stamp_path"]
+__all__ = [
+    "file_digests",
+    "inputs_digest",
+    "current_stamp",
+    "step_done",
+    "write_stamp",
+    "stamp_path",
+]
 
 STAMP_FOLDER = ".campaign"
 _BLOCK = 1 << 20
@@ -86,20 +93,25 @@ def _read_stamp(project: Path, step: str) -> dict[str, Any] | None:
     return stamp if isinstance(stamp, dict) else None
 
 
-def step_done(project: str | os.PathLike[str], step: str, inputs: str) -> bool:
-    """True when the stamp of ``step`` has these ``inputs`` and its outputs are intact."""
+def current_stamp(project: str | os.PathLike[str], step: str, inputs: str) -> dict | None:
+    """The stamp of ``step`` when it has these ``inputs`` and its outputs are intact, else None."""
     project = Path(project)
     stamp = _read_stamp(project, step)
     if stamp is None or stamp.get("inputs") != inputs:
-        return False
+        return None
     recorded = stamp.get("outputs")
     if not isinstance(recorded, dict) or not recorded:
-        return False
+        return None
     for name, digest in recorded.items():
         path = project / name
         if not path.is_file() or _sha256(path) != digest:
-            return False
-    return True
+            return None
+    return stamp
+
+
+def step_done(project: str | os.PathLike[str], step: str, inputs: str) -> bool:
+    """True when the stamp of ``step`` has these ``inputs`` and its outputs are intact."""
+    return current_stamp(project, step, inputs) is not None
 
 
 def write_stamp(

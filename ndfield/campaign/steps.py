@@ -37,7 +37,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from ndfield.campaign.config import RoomSpec
-from ndfield.campaign.stamps import STAMP_FOLDER, inputs_digest, step_done, write_stamp
+from ndfield.campaign.stamps import STAMP_FOLDER, current_stamp, inputs_digest, write_stamp
 
 __all__ = ["StepResult", "RoomStepError", "run_step", "step_inputs", "STEP_OUTPUTS"]
 
@@ -253,7 +253,9 @@ def _describe(error: BaseException) -> str:
     return str(error) if isinstance(error, expected) else f"{type(error).__name__}: {error}"
 
 
-def run_step(step: str, room: RoomSpec, threads: int = 1, *after: object) -> StepResult:
+def run_step(
+    step: str, room: RoomSpec, threads: int = 1, *after: object, run: str = ""
+) -> StepResult:
     """Run ``step`` of ``room`` unless its outputs are complete and current.
 
     Parameters
@@ -266,6 +268,10 @@ def run_step(step: str, room: RoomSpec, threads: int = 1, *after: object) -> Ste
         Threads the step may use (torch, BLAS, OpenCV) [-].
     *after
         Results of the steps this one waits for (only ordering; ignored).
+    run : str
+        Identifier of this campaign run.  A step found done *by this run*
+        (Dask recomputes a task whose result was held by a worker that died)
+        reports the original run, not a skip.
 
     Returns
     -------
@@ -279,14 +285,20 @@ def run_step(step: str, room: RoomSpec, threads: int = 1, *after: object) -> Ste
     began = time.perf_counter()
     try:
         inputs = step_inputs(room, step)
-        skipped = step_done(room.project, step, inputs)
-        if not skipped:
+        stamp = current_stamp(room.project, step, inputs)
+        if stamp is None:
             room.project.mkdir(parents=True, exist_ok=True)
             with _threads(max(1, threads)):
                 _RUNNERS[step](room)
-            write_stamp(room.project, step, inputs, [room.project / STEP_OUTPUTS[step]])
+            seconds = time.perf_counter() - began
+            info = {"run": run, "seconds": seconds, "pid": os.getpid()}
+            write_stamp(room.project, step, inputs, [room.project / STEP_OUTPUTS[step]], info)
+            return StepResult(room.name, step, False, seconds, _peak_rss_mb(), os.getpid())
     except Exception as error:  # noqa: BLE001 - every failure is the room's, named
         raise RoomStepError(f"{room.name}: {step}: {_describe(error)}") from None
+    info = stamp.get("info", {})
+    if run and info.get("run") == run:
+        return StepResult(room.name, step, False, info["seconds"], _peak_rss_mb(), info["pid"])
     return StepResult(
-        room.name, step, skipped, time.perf_counter() - began, _peak_rss_mb(), os.getpid()
+        room.name, step, True, time.perf_counter() - began, _peak_rss_mb(), os.getpid()
     )

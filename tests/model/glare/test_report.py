@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import csv
-import re
-import shutil
-import subprocess
 from datetime import datetime, timedelta, timezone
 from html.parser import HTMLParser
 from pathlib import Path
@@ -19,6 +16,7 @@ from ndfield.model.glare.annual import read_glare_csv
 from ndfield.model.glare.report import compare_captures, match_hours, write_report
 from ndfield.model.glare.summary import parse_schedule
 from ndfield.model.learn.predict import PredictionStore
+from tests.chromium import image_states, requires_chromium
 from tests.model.synthetic_store import window_panorama, write_store
 
 TZ = timezone(timedelta(hours=-5))
@@ -215,58 +213,10 @@ def test_glare_command_reports_bad_hour(tmp_path, capsys):
     assert "hour 0 (2026-03-16T09:30:00-05:00)" in err and "infinite" in err
 
 
-_CHECK_SCRIPT = """
-<script>
-window.addEventListener('load', function () {
-  var out = [];
-  document.querySelectorAll('img').forEach(function (img) {
-    out.push(img.getAttribute('src') + '=' + (img.complete && img.naturalWidth > 0 ? 'ok' : 'bad'));
-  });
-  var p = document.createElement('pre');
-  p.id = 'image-check';
-  p.textContent = out.join(';');
-  document.body.appendChild(p);
-});
-</script>
-"""
-
-
-@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium is not installed")
+@requires_chromium
 def test_report_loads_in_headless_chromium(report, tmp_path):
     _, index = report
-    # A copy of the page with a script that records whether each image decoded.
-    probe = index.parent / "_probe.html"
-    probe.write_text(
-        index.read_text(encoding="utf-8").replace("</body>", _CHECK_SCRIPT + "</body>"),
-        encoding="utf-8",
-    )
-    try:
-        result = subprocess.run(
-            [
-                shutil.which("chromium"),
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                f"--user-data-dir={tmp_path / 'chromium'}",
-                "--virtual-time-budget=5000",
-                "--dump-dom",
-                probe.as_uri(),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-    finally:
-        probe.unlink()
-    assert result.returncode == 0, result.stderr[-2000:]
-    match = re.search(r'<pre id="image-check">([^<]*)</pre>', result.stdout)
-    assert match, result.stdout[-2000:]
-    checks = dict(item.split("=") for item in match.group(1).split(";"))
+    checks = image_states(index, tmp_path / "chromium")
     assert len(checks) >= 8
     assert all(state == "ok" for state in checks.values()), checks
 
