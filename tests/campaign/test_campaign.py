@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from distributed import LocalCluster
 from threadpoolctl import threadpool_limits
 
 from ndfield import exit_status
@@ -153,11 +154,14 @@ def test_campaign_on_two_workers(tmp_path, capsys):
         _steps_one_by_one(room, direct, threads)
         _assert_same_outputs(room.project, direct)
 
-    # A rerun does nothing for the rooms that are done, and still names the broken one.
+    # A rerun (here on an existing scheduler) does nothing for the rooms that are done,
+    # and still names the broken one.
     projects = [room.project for room in campaign.rooms[:2]]
     before = {p: {f: os.stat(p / f).st_mtime_ns for f in file_digests(p, p)} for p in projects}
     capsys.readouterr()
-    assert main(["campaign", str(path), "--workers", "2"]) == exit_status.PROBLEMS
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False) as running:
+        code = main(["campaign", str(path), "--scheduler", running.scheduler_address])
+    assert code == exit_status.PROBLEMS
     out, err = capsys.readouterr()
     assert out.count(": up to date") == 8 and "2 already up to date" in out
     assert "room03: train:" in err and "latitude" in err
