@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, median_seconds, update_section
-from ndfield import projections as pj
+from ndfield import geometry as geo
 from ndfield.calibrate.grey_card import BoxRegion, apply_grey_card, grey_card_factor
 from ndfield.calibrate.illuminance import ev_fisheye_lux
 from ndfield.calibrate.overflow import correct_overflow_jakubiec2016
@@ -43,16 +43,16 @@ SUN_AZ, SUN_EL = 15.0, 30.0
 
 def make_capture(side: int):
     """Vignetted luminance capture, overflow mask and meter Ev of the true scene."""
-    dirs, valid = pj.fisheye_directions(side, yaw_deg=0.0, pitch_deg=0.0)
+    dirs, valid = geo.fisheye_directions(side, yaw_deg=0.0, pitch_deg=0.0)
     elevation = np.degrees(np.arcsin(np.clip(dirs[..., 2], -1, 1)))
     lum = np.where(elevation > 0, 4000.0 + 3000.0 * np.sin(np.radians(elevation)), 1500.0)
-    sun = pj.direction_from_angles(SUN_AZ, SUN_EL)
+    sun = geo.direction_from_angles(SUN_AZ, SUN_EL)
     sun_px = np.degrees(np.arccos(np.clip(dirs @ sun, -1, 1))) < 0.265
     if not sun_px.any():
-        x, y, _ = pj.fisheye_pixels_from_directions(sun, side)
+        x, y, _ = geo.fisheye_pixels_from_directions(sun, side)
         sun_px[int(y), int(x)] = True
     true = lum.copy()
-    omega = pj.fisheye_solid_angles(side)
+    omega = geo.fisheye_solid_angles(side)
     true[sun_px] = 1.6e9 * (6.8e-5 / omega[sun_px].sum()) if sun_px.sum() else 1.6e9
     ev_true = ev_fisheye_lux(np.where(valid, true, 0.0))
     lum[sun_px] = 1e5  # clipped in every exposure
@@ -74,15 +74,15 @@ def _grey(img, box, card):
 
 
 def naive_remap(img, width):
-    dirs = pj.equirect_directions(width)
-    x, y, inside = pj.fisheye_pixels_from_directions(dirs, img.shape[:2])
+    dirs = geo.equirect_directions(width)
+    x, y, inside = geo.fisheye_pixels_from_directions(dirs, img.shape[:2])
     map_x = np.where(inside, x - 0.5, -10).astype(np.float32)
     map_y = np.where(inside, y - 0.5, -10).astype(np.float32)
     return cv2.remap(img, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
 
 def pano_flux(pano):
-    return float(np.sum(pano * pj.equirect_solid_angles(pano.shape[1])))
+    return float(np.sum(pano * geo.equirect_solid_angles(pano.shape[1])))
 
 
 def evalglare_seconds(img, ev_lux, repeats):
@@ -114,10 +114,10 @@ def run(sides: list[int], repeats: int, mode: str) -> str:
         )
         card = float(np.mean(captured[box.y0 : box.y1, box.x0 : box.x1])) / 0.8
         # geometry: first capture pays for the solid angles, later ones reuse the cache
-        pj._cached_integral_map.cache_clear()
+        geo.solid_angles._cached_integral_map.cache_clear()
         start = time.perf_counter()
-        pj.fisheye_solid_angles(side)
-        pj.fisheye_projected_solid_angles(side)
+        geo.fisheye_solid_angles(side)
+        geo.fisheye_projected_solid_angles(side)
         geometry_s = time.perf_counter() - start
         t_vig = median_seconds(partial(correct_vignetting, captured, profile), repeats)
         t_grey = median_seconds(partial(_grey, captured, box, card), repeats)
@@ -130,12 +130,12 @@ def run(sides: list[int], repeats: int, mode: str) -> str:
         t_eg = (
             evalglare_seconds(calibrated, ev_true, max(1, repeats // 2)) if side <= 5000 else None
         )
-        flux_src = float(np.sum(calibrated * pj.fisheye_solid_angles(side)))
+        flux_src = float(np.sum(calibrated * geo.fisheye_solid_angles(side)))
         t_total = t_vig + t_grey + t_over
         for width in PANO_WIDTHS:
-            t_ours = median_seconds(partial(pj.fisheye_to_panorama, calibrated, width), repeats)
+            t_ours = median_seconds(partial(geo.fisheye_to_panorama, calibrated, width), repeats)
             t_naive = median_seconds(partial(naive_remap, calibrated, width), repeats)
-            ours, _ = pj.fisheye_to_panorama(calibrated, width)
+            ours, _ = geo.fisheye_to_panorama(calibrated, width)
             err_ours = pano_flux(ours) / flux_src - 1
             err_naive = pano_flux(naive_remap(calibrated, width)) / flux_src - 1
             proj_rows.append(

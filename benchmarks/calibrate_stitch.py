@@ -9,7 +9,7 @@ grey card, overflow fix and panorama for every capture (timed from a fresh copy 
 project each repeat, so nothing is skipped as up to date).
 
 Side by side, the fisheye -> panorama step alone: ndfield's flux-conserving warp
-(:func:`ndfield.projections.fisheye_to_panorama`) against ``cv2.remap`` with
+(:func:`ndfield.geometry.fisheye_to_panorama`) against ``cv2.remap`` with
 ``INTER_LINEAR`` point sampling of the same calibrated fisheye, with the error of the
 vertical illuminance toward the camera's heading computed from each panorama against the
 true Ev (the calibrated fisheye's Ev equals the meter after the overflow fix).
@@ -35,8 +35,7 @@ from ndfield.calibrate.illuminance import ev_fisheye_lux, ev_panorama_lux
 from ndfield.calibrate.pipeline import calibrate_project
 from ndfield.calibrate.vignetting import VignettingProfile, save_profile
 from ndfield.capture.meter_log import MeterRecord, add_reading, open_readings_db
-from ndfield.io import ImageMeta, read_exr, write_exr
-from ndfield.projections import (
+from ndfield.geometry import (
     equirect_directions,
     equirect_solid_angles,
     fisheye_directions,
@@ -44,6 +43,7 @@ from ndfield.projections import (
     fisheye_solid_angles,
     fisheye_to_panorama,
 )
+from ndfield.io import ImageMeta, read_exr, write_exr
 from ndfield.units import luminance_cdm2, radiance_from_luminance
 
 WIDTHS = (128, 256, 512)

@@ -4,7 +4,7 @@ Contents
 --------
 :class:`BoxRegion`, :class:`CircleRegion`, :func:`region_mask`
     The grey target's region in the capture's pixel coordinates (row 0 = top,
-    column 0 = left, continuous coordinates as in :mod:`ndfield.projections`).
+    column 0 = left, continuous coordinates as in :mod:`ndfield.geometry`).
 :class:`GreyCardResult`, :func:`grey_card_factor`
     The factor with its provenance and warnings.
 :func:`apply_grey_card`

@@ -10,7 +10,7 @@ Contents
     The same for an equirectangular panorama and a view direction (yaw, pitch).
 
 The fisheye weights are the exact cosine-weighted solid angles of
-:func:`ndfield.projections.fisheye_projected_solid_angles`, so a uniform sky of luminance
+:func:`ndfield.geometry.fisheye_projected_solid_angles`, so a uniform sky of luminance
 ``L`` seen by a 180° (or wider) fisheye gives exactly ``Ev = π L``.  For panoramas each
 pixel's exact solid angle is weighted by the cosine at its centre (zero behind the view
 plane).  NaN, infinite and negative pixels and pixels outside ``valid`` contribute nothing.
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ndfield.projections import (
+from ndfield.geometry import (
     Projection,
     direction_from_angles,
     equirect_directions,
@@ -84,7 +84,7 @@ def ev_fisheye_lux(
     fov_deg : float
         Field of view across the image circle [deg].
     centre_px, radius_px
-        Image circle (see :func:`ndfield.projections.fisheye_directions`) [px].
+        Image circle (see :func:`ndfield.geometry.fisheye_directions`) [px].
     valid : array_like of bool, shape (H, W), optional
         Pixels to use.
     primaries : {"srgb", "radiance"}

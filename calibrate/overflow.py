@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ndfield.calibrate.illuminance import luminance_map
-from ndfield.projections import (
+from ndfield.geometry import (
     Projection,
     fisheye_directions,
     fisheye_off_axis_deg,
@@ -152,7 +152,7 @@ def correct_overflow_jakubiec2016(
         Vertical illuminance measured at the lens during the capture [lux]; ``None`` or NaN
         when there is no reading.
     projection, fov_deg, centre_px, radius_px
-        Lens geometry (see :func:`ndfield.projections.fisheye_directions`).
+        Lens geometry (see :func:`ndfield.geometry.fisheye_directions`).
     valid : array_like of bool, optional
         Pixels that count in Ev.
     primaries : {"srgb", "radiance"}
@@ -285,7 +285,7 @@ def overflow_mask_disc(
     Parameters
     ----------
     size_px, projection, fov_deg, centre_px, radius_px
-        Picture geometry (see :func:`ndfield.projections.fisheye_directions`).
+        Picture geometry (see :func:`ndfield.geometry.fisheye_directions`).
     x_px, y_px : float
         Cone axis: a point in continuous picture coordinates [px] (rows from the top; the
         centre of pixel ``[i, j]`` is ``(j + 0.5, i + 0.5)``).  evalglare's ``-N x y``
@@ -298,7 +298,8 @@ def overflow_mask_disc(
     -------
     ndarray of bool, shape (H, W)
     """
-    from ndfield.projections import _circle, _fisheye_px_to_camera, _shape
+    from ndfield.geometry.directions import _fisheye_px_to_camera
+    from ndfield.geometry.fisheye import _circle, _shape
 
     height, width = _shape(size_px)
     cx, cy, radius = _circle(height, width, centre_px, radius_px)

@@ -413,7 +413,7 @@ def _calibrate_capture(
 ) -> _Calibrated:
     from ndfield.calibrate.grey_card import GreyCardWarning, apply_grey_card, grey_card_factor
     from ndfield.calibrate.vignetting import correct_vignetting, load_profile
-    from ndfield.projections import detect_image_circle
+    from ndfield.geometry import detect_image_circle
 
     image, meta, overflow = _read_capture(info)
     notes: list[str] = []
@@ -577,7 +577,7 @@ def _header_extra(prov: dict[str, Any]) -> dict[str, str]:
 
 
 def _write_fisheye(project: Path, cal: _Calibrated) -> list[Path]:
-    from ndfield.projections import radiance_view
+    from ndfield.geometry import radiance_view
 
     extra = {**cal.meta.extra, **_header_extra(cal.provenance)}
     extra["NDFIELD_SOURCE_CAPTURE"] = _ascii(cal.capture.path.name)

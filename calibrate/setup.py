@@ -52,7 +52,7 @@ from typing import Any
 import tomllib
 
 from ndfield.calibrate.grey_card import BoxRegion, CircleRegion, Region
-from ndfield.projections import PROJECTIONS
+from ndfield.geometry import PROJECTIONS
 
 __all__ = ["CameraSetup", "SetupError", "read_setup", "setup_from_dict", "setup_to_dict"]
 
@@ -78,7 +78,7 @@ class CameraSetup:
     Attributes
     ----------
     projection : str
-        Fisheye projection (see :data:`ndfield.projections.PROJECTIONS`).
+        Fisheye projection (see :data:`ndfield.geometry.PROJECTIONS`).
     fov_deg : float
         Field of view across the image circle [deg].
     circle : str or ((float, float), float)

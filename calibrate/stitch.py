@@ -18,7 +18,7 @@ Method
 ------
 Each shot ``k`` looks along azimuth ``heading + yaw_k`` at elevation ``pitch``; its
 camera-to-world rotation ``R_k`` has the columns (right, up, forward) of
-:func:`ndfield.projections.camera_basis`.
+:func:`ndfield.geometry.camera_basis`.
 
 *Refinement.*  For every pair of shots whose circles overlap, both pictures are
 tone-mapped to 8 bit (log luminance with one common scale, so the same scene looks the
@@ -37,7 +37,7 @@ cameras; only the 8-bit proxies ever go through OpenCV's feature code, and ``cv2
 is not used at all (its exposure compensation would change the photometry).
 
 *Warping and blending.*  The float pictures are resampled into the panorama with
-:func:`ndfield.projections.fisheye_to_panorama` at their refined orientation
+:func:`ndfield.geometry.fisheye_to_panorama` at their refined orientation
 (flux-conserving area averages, no negative values, validity carried).  Where several
 shots see a pixel their values are averaged with feathered weights ``w = s²(3 − 2s)``,
 ``s = clip((θ_max − θ)/feather_deg, 0, 1)``, with ``θ`` the pixel's off-axis angle in
@@ -63,7 +63,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ndfield.projections import (
+from ndfield.geometry import (
     Projection,
     camera_basis,
     direction_from_angles,
@@ -645,7 +645,7 @@ def stitch_fisheyes(
         Width of the weight ramp inside each circle's edge [deg].
     supersample : int, optional
         Sub-samples per panorama pixel side (see
-        :func:`ndfield.projections.resample_conserving_flux`).
+        :func:`ndfield.geometry.resample_conserving_flux`).
     proxy_width : int, optional
         Width of the matching proxies [px].
 

@@ -42,8 +42,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ndfield.calibrate.illuminance import luminance_map
+from ndfield.geometry import Projection, fisheye_off_axis_deg
 from ndfield.io import write_bytes_atomic
-from ndfield.projections import Projection, fisheye_off_axis_deg
 
 __all__ = [
     "VignettingProfile",
@@ -274,7 +274,7 @@ def characterise_vignetting_uniform(
     lens, f_number, degree, notes
         As in :func:`fit_vignetting_series`.
     projection, fov_deg, centre_px, radius_px
-        Lens geometry (see :func:`ndfield.projections.fisheye_directions`).
+        Lens geometry (see :func:`ndfield.geometry.fisheye_directions`).
     bin_deg : float
         Ring width [deg].
     primaries : {"srgb", "radiance"}
@@ -336,7 +336,7 @@ def vignetting_correction_map(
     profile : VignettingProfile
         Lens + aperture profile.
     size_px, projection, fov_deg, centre_px, radius_px
-        Picture geometry (see :func:`ndfield.projections.fisheye_directions`).
+        Picture geometry (see :func:`ndfield.geometry.fisheye_directions`).
 
     Returns
     -------

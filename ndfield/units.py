@@ -22,6 +22,12 @@ inside functions (``_rad``).  Azimuth is measured in degrees **east of north**
 (clockwise seen from above: N = 0°, E = 90°, S = 180°, W = 270°), as in pvlib.
 Altitude (elevation) is degrees above the horizon.
 
+The sun
+-------
+The sun is a disc of the mean apparent diameter ``SUN_DIAMETER_DEG`` = 0.533°
+(Radiance's ``gensky``/``gendaylit`` value; the true diameter varies between
+0.524° in July and 0.542° in January).
+
 Panoramas
 ---------
 Equirectangular panoramas have width = 2 × height.  The centre of column ``u``
@@ -41,6 +47,7 @@ __all__ = [
     "LUMINANCE_WEIGHTS",
     "PRIMARIES_CHROMATICITIES",
     "Primaries",
+    "SUN_DIAMETER_DEG",
     "luminance_cdm2",
     "radiance_from_luminance",
     "panorama_azimuth_deg",
@@ -57,6 +64,9 @@ LUMINANCE_WEIGHTS: dict[str, tuple[float, float, float]] = {
     "srgb": (0.2126, 0.7152, 0.0722),
     "radiance": (0.265, 0.670, 0.065),
 }
+
+#: Mean apparent angular diameter of the solar disc [deg] (Radiance's ``gensky`` value).
+SUN_DIAMETER_DEG = 0.533
 
 #: CIE xy chromaticities (red, green, blue, white) of each set of primaries.
 PRIMARIES_CHROMATICITIES: dict[str, tuple[float, ...]] = {

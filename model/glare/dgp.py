@@ -1116,10 +1116,10 @@ def _default_projector(width: int, size_px: int):  # noqa: ANN202 - a projector 
 
     (Each fisheye pixel then spans less than a panorama pixel, where bilinear
     sub-sampling is exact enough; finer panoramas go through
-    :func:`ndfield.projections.panorama_to_fisheye`, which block-averages first.)
+    :func:`ndfield.geometry.panorama_to_fisheye`, which block-averages first.)
     """
+    from ndfield.geometry import panorama_to_fisheye
     from ndfield.model.glare.view_projector import FisheyeViewProjector
-    from ndfield.projections import panorama_to_fisheye
 
     if 180.0 / size_px > 360.0 / width:
         return panorama_to_fisheye
@@ -1143,7 +1143,7 @@ def dgp_panoramas(
     """DGP of fisheye views cut from equirectangular luminance panoramas.
 
     Each panorama is projected to ``size_px`` angular (``-vta``, 180°) fisheyes
-    looking at each yaw (with :func:`ndfield.projections.panorama_to_fisheye`,
+    looking at each yaw (with :func:`ndfield.geometry.panorama_to_fisheye`,
     flux-conserving), and all views of all panoramas are evaluated as
     :func:`dgp_batch_wienold2006` evaluates them.
 

@@ -9,7 +9,7 @@ RGBE (or float32 OpenEXR) pictures:
   Radiance's and sRGB primaries;
 * ``<time>_yaw<deg>_pitch<deg>.hdr`` - with view directions, 180° angular
   fisheyes (``VIEW= -vta -vh 180 -vv 180 -vd ... -vu 0 0 1``) cut from the panorama
-  with the flux-conserving :func:`ndfield.projections.panorama_to_fisheye`, ready
+  with the flux-conserving :func:`ndfield.geometry.panorama_to_fisheye`, ready
   for ``evalglare``, ``pcomb`` or ``falsecolor``.
 
 ``<time>`` is the hour's local time as ``YYYY-MM-DDTHH-MM-SS`` (the captures'
@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ndfield.geometry import camera_basis, panorama_to_fisheye
 from ndfield.io import ImageMeta, write_image
 from ndfield.model.learn.predict import PredictionStore
-from ndfield.projections import camera_basis, panorama_to_fisheye
 from ndfield.units import radiance_from_luminance
 
 __all__ = ["ExportError", "export_hours", "hours_at", "fisheye_view_string"]

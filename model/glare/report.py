@@ -314,7 +314,7 @@ def falsecolor_figure(
     """
     from matplotlib.colors import LogNorm
 
-    from ndfield.projections import panorama_to_fisheye
+    from ndfield.geometry import panorama_to_fisheye
 
     plt = _plt()
     pano = np.asarray(lum_cdm2, dtype=np.float32)

@@ -23,9 +23,9 @@ holds about 52 MB at 512 px (its CSR weights, a dense copy of the first six
 weights per fisheye pixel, and the first four again grouped by 8 × 8 px tile,
 which the pixel values of :meth:`ViewOperator.values_near` read as blocks).
 
-The mapping follows :func:`ndfield.projections.panorama_to_fisheye`
+The mapping follows :func:`ndfield.geometry.panorama_to_fisheye`
 (equidistant ``-vta`` fisheye, image circle inscribed in the square, row 0 at
-the top, the camera basis of :func:`ndfield.projections.camera_basis`); for
+the top, the camera basis of :func:`ndfield.geometry.camera_basis`); for
 panoramas no finer than the fisheye (each fisheye pixel smaller than a
 panorama pixel) it agrees with that function, which also handles shrinking
 by exact block means.
@@ -48,7 +48,7 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike, NDArray
 
-from ndfield.projections import camera_basis
+from ndfield.geometry import camera_basis
 
 __all__ = ["FisheyeViewProjector", "ViewOperator"]
 
@@ -414,7 +414,7 @@ class _Samples:
         east = cam_x * right[0] + cam_y * up[0] + cam_z * forward[0]
         north = cam_x * right[1] + cam_y * up[1] + cam_z * forward[1]
         zenith = cam_x * right[2] + cam_y * up[2] + cam_z * forward[2]
-        # panorama coordinates (ndfield.projections.equirect_pixels_from_directions)
+        # panorama coordinates (ndfield.geometry.equirect_pixels_from_directions)
         self.az0_deg = np.degrees(np.arctan2(east, north))
         el_deg = np.degrees(np.arcsin(np.clip(zenith, -1.0, 1.0)))
         self.fy = np.clip((90.0 - el_deg) / 180.0 * h - 0.5, 0.0, h - 1.0)

@@ -23,12 +23,12 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
+from ndfield.geometry import equirect_solid_angles
 from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.hours import conditions_sky
 from ndfield.model.inputs.room import RoomModel
 from ndfield.model.inputs.sky_perez1993 import sky_luminance_perez1993, sky_maps_perez1993
 from ndfield.model.inputs.sunpatch import SunPatchRenderer, direct_sun_reaches_room
-from ndfield.projections import equirect_solid_angles
 from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 
 __all__ = ["ModelInputs", "WindowView", "window_view"]

@@ -30,11 +30,11 @@ from pathlib import Path
 import numpy as np
 
 from ndfield.calibrate.illuminance import ev_fisheye_lux
+from ndfield.geometry import fisheye_pixels_from_directions
 from ndfield.io.atomic import atomic_path
 from ndfield.model.glare.view_projector import FisheyeViewProjector
 from ndfield.model.inputs.hours import SiteHours
 from ndfield.model.inputs.room import RoomModel
-from ndfield.projections import fisheye_pixels_from_directions
 from ndfield.synthetic.card import write_card
 from ndfield.synthetic.scene import FISHEYE_VIEW, SyntheticScene
 from ndfield.synthetic.site import RoomRenderer

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ndfield import projections as pj
+from ndfield import geometry as geo
 from ndfield.calibrate.illuminance import (
     ev_fisheye_lux,
     ev_panorama_lux,
@@ -15,7 +15,7 @@ from ndfield.calibrate.illuminance import (
 from ndfield.units import radiance_from_luminance
 
 
-@pytest.mark.parametrize("projection", list(pj.PROJECTIONS))
+@pytest.mark.parametrize("projection", list(geo.PROJECTIONS))
 def test_uniform_sky_gives_pi_l(projection):
     lum = np.full((90, 90), 2500.0)
     assert ev_fisheye_lux(lum, projection, 180.0) == pytest.approx(np.pi * 2500.0, rel=1e-9)
@@ -38,12 +38,12 @@ def test_uniform_sky_rgb_input():
 def test_small_source_at_known_angle(theta_deg):
     """A 2-degree disc of luminance Ls at angle theta: Ev = Ls * omega * cos(theta)."""
     n = 400
-    dirs, valid = pj.fisheye_directions(n)
-    axis = pj.camera_basis(0.0, 0.0)
+    dirs, valid = geo.fisheye_directions(n)
+    axis = geo.camera_basis(0.0, 0.0)
     source = np.cos(np.radians(theta_deg)) * axis[2] + np.sin(np.radians(theta_deg)) * axis[0]
     disc = valid & (np.degrees(np.arccos(np.clip(dirs @ source, -1, 1))) <= 2.0)
     lum = np.where(disc, 1e6, 0.0)
-    omega = pj.fisheye_solid_angles(n)[disc].sum()
+    omega = geo.fisheye_solid_angles(n)[disc].sum()
     assert omega == pytest.approx(2 * np.pi * (1 - np.cos(np.radians(2.0))), rel=0.06)
     expected = 1e6 * omega * np.cos(np.radians(theta_deg))
     assert ev_fisheye_lux(lum) == pytest.approx(expected, rel=2e-3)
@@ -78,19 +78,19 @@ def test_panorama_point_source_cosine():
     pano = np.zeros((width // 2, width))
     row, col = 40, 60
     pano[row, col] = 1e7
-    direction = pj.equirect_directions(width)[row, col]
-    omega = pj.equirect_solid_angles(width)[row, col]
+    direction = geo.equirect_directions(width)[row, col]
+    omega = geo.equirect_solid_angles(width)[row, col]
     for yaw, pitch in [(0.0, 0.0), (80.0, 20.0)]:
-        cos = max(float(direction @ pj.direction_from_angles(yaw, pitch)), 0.0)
+        cos = max(float(direction @ geo.direction_from_angles(yaw, pitch)), 0.0)
         assert ev_panorama_lux(pano, yaw, pitch) == pytest.approx(1e7 * omega * cos, rel=1e-9)
 
 
 def test_panorama_and_cut_fisheye_agree():
     """Ev of a smooth sky from the panorama and from a fisheye view cut out of it."""
-    dirs = pj.equirect_directions(256)
+    dirs = geo.equirect_directions(256)
     pano = 2000.0 + 1500.0 * np.maximum(dirs[..., 2], 0) + 800.0 * dirs[..., 0]
     for yaw, pitch in [(90.0, 0.0), (200.0, 25.0)]:
-        img, _ = pj.panorama_to_fisheye(pano, yaw, pitch, 160)
+        img, _ = geo.panorama_to_fisheye(pano, yaw, pitch, 160)
         assert ev_fisheye_lux(img) == pytest.approx(ev_panorama_lux(pano, yaw, pitch), rel=5e-3)
 
 

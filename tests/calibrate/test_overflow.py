@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from ndfield import projections as pj
+from ndfield import geometry as geo
 from ndfield.calibrate.illuminance import ev_fisheye_lux
 from ndfield.calibrate.overflow import (
     LUM_CAP_CDM2,
@@ -26,8 +26,8 @@ SUN_AZ, SUN_EL = 20.0, 25.0  # camera looks north at the horizon
 
 
 def sun_scene(n=N, background=1000.0, sun=1e5, radius_deg=2.0):
-    dirs, valid = pj.fisheye_directions(n)
-    axis = pj.direction_from_angles(SUN_AZ, SUN_EL)
+    dirs, valid = geo.fisheye_directions(n)
+    axis = geo.direction_from_angles(SUN_AZ, SUN_EL)
     mask = valid & (np.degrees(np.arccos(np.clip(dirs @ axis, -1, 1))) < radius_deg)
     lum = np.where(valid, background, 0.0)
     lum[mask] = sun
@@ -87,7 +87,7 @@ def test_mask_shape_checked():
 def test_correction_closed_form():
     img, mask = sun_scene()
     lum = luminance_cdm2(img).astype(np.float64)
-    weights = pj.fisheye_projected_solid_angles(N)
+    weights = geo.fisheye_projected_solid_angles(N)
     ev_img = float(np.sum(lum * weights))
     meter = 3.0 * ev_img
     expected = (meter - ev_img + np.sum(lum[mask] * weights[mask])) / np.sum(weights[mask])
@@ -124,7 +124,7 @@ def test_correction_capped():
 def test_threshold_and_disc_masks():
     img, mask = sun_scene()
     np.testing.assert_array_equal(overflow_mask_threshold(img, 5e4), mask)
-    x, y, _ = pj.fisheye_pixels_from_directions(pj.direction_from_angles(SUN_AZ, SUN_EL), N)
+    x, y, _ = geo.fisheye_pixels_from_directions(geo.direction_from_angles(SUN_AZ, SUN_EL), N)
     disc = overflow_mask_disc(N, float(x), float(y), 4.0)
     assert abs(int(disc.sum()) - int(mask.sum())) <= 0.2 * mask.sum()
     assert (disc & mask).sum() >= 0.8 * mask.sum()
@@ -138,7 +138,9 @@ def test_threshold_and_disc_masks():
 
 # --------------------------------------------------------------------------- evalglare
 def _write_vta(path, img):
-    write_hdr(path, img, ImageMeta(primaries="radiance", view=pj.radiance_view("equidistant", 180)))
+    write_hdr(
+        path, img, ImageMeta(primaries="radiance", view=geo.radiance_view("equidistant", 180))
+    )
     return read_hdr(path)[0]  # the RGBE-quantised pixels both tools see
 
 
@@ -182,7 +184,7 @@ def test_disc_agrees_with_evalglare(tmp_path):
     img, sun_mask = sun_scene(n=n)
     img = _write_vta(tmp_path / "in.hdr", img)
     meter = 2.0 * ev_fisheye_lux(img, primaries="radiance")
-    x, y, _ = pj.fisheye_pixels_from_directions(pj.direction_from_angles(SUN_AZ, SUN_EL), n)
+    x, y, _ = geo.fisheye_pixels_from_directions(geo.direction_from_angles(SUN_AZ, SUN_EL), n)
     col, row = int(x), int(y)
     angle_deg = 5.0
     _evalglare(

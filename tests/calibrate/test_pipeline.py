@@ -20,9 +20,9 @@ from ndfield.capture.meter_log import (
 )
 from ndfield.catalog import Catalog
 from ndfield.cli import main
+from ndfield.geometry import fisheye_directions
 from ndfield.io import ImageMeta, read_exr, read_hdr, write_exr
 from ndfield.io.panorama_folder import read_index
-from ndfield.projections import fisheye_directions
 from ndfield.units import luminance_cdm2, radiance_from_luminance
 
 SIZE = 128  # fisheye size [px]

@@ -11,7 +11,7 @@ from ndfield.calibrate.stitch import (
     shot_rotation,
     stitch_fisheyes,
 )
-from ndfield.projections import (
+from ndfield.geometry import (
     direction_from_angles,
     equirect_directions,
     equirect_solid_angles,

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from ndfield import projections as pj
+from ndfield import geometry as geo
 from ndfield.calibrate.vignetting import (
     PROFILE_FORMAT,
     VignettingProfile,
@@ -78,7 +78,7 @@ def test_fit_series_length_mismatch():
 @pytest.mark.parametrize("projection", ["equidistant", "equisolid"])
 def test_uniform_field_recovers_profile_and_correction_flattens(projection):
     n = 200
-    dirs, valid = pj.fisheye_directions(n, projection)
+    dirs, valid = geo.fisheye_directions(n, projection)
     theta = np.degrees(np.arccos(np.clip(dirs[..., 1], -1, 1)))
     rng = np.random.default_rng(5)
     captures = []
@@ -99,7 +99,7 @@ def test_uniform_field_recovers_profile_and_correction_flattens(projection):
 def test_correct_vignetting_rgb_and_map():
     profile = VignettingProfile("L", 8.0, TRUE_COEF, 90.0, 0.0, 10, "target series")
     n = 64
-    dirs, valid = pj.fisheye_directions(n)
+    dirs, valid = geo.fisheye_directions(n)
     theta = np.degrees(np.arccos(np.clip(dirs[..., 1], -1, 1)))
     rgb = np.repeat((2.0 * true_v(theta))[..., None], 3, axis=-1)
     out = correct_vignetting(rgb, profile)

@@ -1,12 +1,12 @@
-"""Tests for model/glare/view_projector.py against ndfield.projections.panorama_to_fisheye."""
+"""Tests for model/glare/view_projector.py against ndfield.geometry.panorama_to_fisheye."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from ndfield.geometry import panorama_to_fisheye
 from ndfield.model.glare.view_projector import FisheyeViewProjector
-from ndfield.projections import panorama_to_fisheye
 
 
 def _smooth_panorama(width=64):
@@ -49,7 +49,7 @@ def test_wrong_size_is_refused():
 
 def dense_operator_by_definition(width, size_px, yaw, pitch, s=3):
     """The resampling matrix summed sub-sample by sub-sample (no vectorised coalescing)."""
-    from ndfield.projections import camera_basis, equirect_pixels_from_directions
+    from ndfield.geometry import camera_basis, equirect_pixels_from_directions
 
     h = width // 2
     right, up, forward = camera_basis(yaw, pitch)

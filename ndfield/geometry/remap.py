@@ -1,0 +1,653 @@
+"""Remapping float pictures without losing flux: panorama ↔ fisheye, panorama resize.
+
+Contents
+--------
+:func:`panorama_to_fisheye`
+    ``(pano, yaw_deg, pitch_deg, size_px, ...) -> (img, valid)``
+:func:`fisheye_to_panorama`
+    ``(img, width, ..., yaw_deg=, pitch_deg=) -> (pano, valid)``
+:func:`panorama_resize`
+    ``(pano, width) -> (pano, valid)``, area-averaging when shrinking.
+:func:`resample_conserving_flux`
+    The engine behind them: any picture through any coordinate mapping.
+:data:`MAX_SIDE_PX`
+    OpenCV's limit on the side of a picture.
+
+Every result is float32, flux-conserving, never negative, and comes with a validity mask.
+
+Method
+------
+Resampling goes through OpenCV's ``remap`` with ``INTER_LINEAR`` and float32 maps (never
+cubic or Lanczos, which ring negative around a 10⁹ cd/m² sun).  Invalid, NaN, infinite
+and negative source pixels are given zero weight *before* sampling, and the result is the
+weighted mean of the valid samples, so nothing spreads.  Shrinking is an area average:
+the source is first reduced by exact solid-angle-weighted block means, then each
+destination pixel averages ``s × s`` bilinear sub-samples over its footprint, weighted by
+solid angle.  Pixels far brighter than the rest (a sun: over 1000 × the median) are not
+interpolated at all: their flux ``L ω`` is moved exactly into the destination pixels
+around the point where they land, split bilinearly, which keeps both the flux and its
+centroid.  Ev from the result is then within 1 % of Ev from the source even with a
+one-pixel sun beside a pole of a 64 × 32 panorama (tests: within 0.6 %).  OpenCV limits
+pictures to fewer than 32767 pixels per side.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ndfield.geometry.directions import (
+    _fisheye_px_to_camera,
+    _pano_height,
+    camera_basis,
+    equirect_directions_at,
+    equirect_pixels_from_directions,
+    fisheye_off_axis_deg,
+    fisheye_pixels_from_directions,
+)
+from ndfield.geometry.fisheye import Projection, _check_projection, _circle, _shape
+from ndfield.geometry.solid_angles import (
+    _fisheye_density,
+    equirect_density,
+    equirect_solid_angles,
+    fisheye_solid_angles,
+)
+
+__all__ = [
+    "MAX_SIDE_PX",
+    "resample_conserving_flux",
+    "panorama_to_fisheye",
+    "fisheye_to_panorama",
+    "panorama_resize",
+]
+
+#: OpenCV's remap works on pictures with fewer than this many pixels per side.
+MAX_SIDE_PX = 32767
+
+
+def _check_side(shape: tuple[int, ...], what: str) -> None:
+    if max(shape[0], shape[1]) >= MAX_SIDE_PX:
+        raise ValueError(
+            f"{what} is {shape[1]}x{shape[0]} px; remapping needs fewer than {MAX_SIDE_PX} px "
+            "per side"
+        )
+
+
+def _block_average(
+    data: NDArray[np.float32],
+    good: NDArray[np.bool_],
+    omega: NDArray[np.float64] | None,
+    k: int,
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Solid-angle-weighted k × k block means and the valid fraction of each block.
+
+    Returns the block means times their valid fraction (premultiplied) and the valid
+    fraction, both float32; partial blocks at the right and bottom are padded with
+    zero weight.
+    """
+    height, width, channels = data.shape
+    out_h, out_w = -(-height // k), -(-width // k)
+    prem = np.zeros((out_h, out_w, channels), dtype=np.float32)
+    frac = np.zeros((out_h, out_w), dtype=np.float32)
+    rows_per_chunk = max(1, 512 // k)
+    for bstart in range(0, out_h, rows_per_chunk):
+        bstop = min(out_h, bstart + rows_per_chunk)
+        r0, r1 = bstart * k, min(height, bstop * k)
+        nb = bstop - bstart
+        om = np.ones((r1 - r0, width)) if omega is None else np.asarray(omega[r0:r1], np.float64)
+        w_all = np.zeros((nb * k, out_w * k))
+        w_all[: r1 - r0, :width] = om
+        w_good = np.zeros_like(w_all)
+        w_good[: r1 - r0, :width] = om * good[r0:r1]
+        vals = np.zeros((nb * k, out_w * k, channels))
+        vals[: r1 - r0, :width] = data[r0:r1] * w_good[: r1 - r0, :width, None]
+        sum_all = w_all.reshape(nb, k, out_w, k).sum(axis=(1, 3))
+        sum_good = w_good.reshape(nb, k, out_w, k).sum(axis=(1, 3))
+        sum_vals = vals.reshape(nb, k, out_w, k, channels).sum(axis=(1, 3))
+        f = np.where(sum_all > 0, sum_good / np.where(sum_all > 0, sum_all, 1.0), 0.0)
+        mean = sum_vals / np.where(sum_good > 0, sum_good, 1.0)[..., None]
+        prem[bstart:bstop] = mean * f[..., None]
+        frac[bstart:bstop] = f
+    return prem, frac
+
+
+def _bright_pixels(
+    data: NDArray[np.float32], good: NDArray[np.bool_], ratio: float, max_fraction: float = 0.005
+) -> NDArray[np.bool_]:
+    """Valid pixels brighter than ``ratio`` × the median (at most ``max_fraction`` of them)."""
+    peak = data.max(axis=-1)
+    positive = peak[good & (peak > 0)]
+    if positive.size == 0:
+        return np.zeros(good.shape, dtype=bool)
+    level = ratio * float(np.median(positive))
+    bright = good & (peak > level)
+    limit = max(1, int(max_fraction * positive.size))
+    if bright.sum() > limit:
+        cut = np.partition(peak[bright], -limit)[-limit]
+        bright &= peak >= cut
+    return bright
+
+
+def _splat_flux(
+    data: NDArray[np.float32],
+    bright: NDArray[np.bool_],
+    omega: NDArray[np.float64],
+    src_to_dest: Callable,
+    dest_omega: NDArray[np.float64],
+    dest_valid: NDArray[np.bool_],
+    wrap_x: bool,
+) -> NDArray[np.float64]:
+    """Luminance added to the destination by moving bright pixels' flux exactly."""
+    dest_h, dest_w = dest_omega.shape
+    rows, cols = np.nonzero(bright)
+    flux = data[rows, cols].astype(np.float64) * omega[rows, cols, None]
+    x, y, ok = src_to_dest(cols + 0.5, rows + 0.5)
+    fx, fy = np.asarray(x, np.float64) - 0.5, np.asarray(y, np.float64) - 0.5
+    x0, y0 = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
+    tx, ty = fx - x0, fy - y0
+    targets = []
+    for dx, dy, w in ((0, 0, (1 - tx) * (1 - ty)), (1, 0, tx * (1 - ty)), (0, 1, (1 - tx) * ty)):
+        targets.append((x0 + dx, y0 + dy, w))
+    targets.append((x0 + 1, y0 + 1, tx * ty))
+    usable = []
+    for xi, yi, w in targets:
+        if wrap_x:
+            xi = np.mod(xi, dest_w)
+        inside = np.asarray(ok, bool) & (xi >= 0) & (xi < dest_w) & (yi >= 0) & (yi < dest_h)
+        xc, yc = np.clip(xi, 0, dest_w - 1), np.clip(yi, 0, dest_h - 1)
+        inside &= dest_valid[yc, xc] & (dest_omega[yc, xc] > 0)
+        usable.append((xc, yc, np.where(inside, w, 0.0)))
+    total = sum(w for _, _, w in usable)
+    added = np.zeros((dest_h, dest_w, data.shape[2]), dtype=np.float64)
+    for xc, yc, w in usable:
+        share = np.where(total > 0, w / np.where(total > 0, total, 1.0), 0.0)
+        np.add.at(added, (yc, xc), flux * share[:, None])
+    return added / np.where(dest_omega > 0, dest_omega, 1.0)[..., None]
+
+
+def resample_conserving_flux(
+    src: ArrayLike,
+    dest_to_src: Callable[
+        [NDArray[np.float64], NDArray[np.float64]],
+        tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]],
+    ],
+    dest_shape: tuple[int, int],
+    *,
+    src_valid: ArrayLike | None = None,
+    src_solid_angles: ArrayLike | None = None,
+    wrap_x: bool = False,
+    pole_rows: bool = False,
+    dest_density: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
+    | None = None,
+    src_to_dest: Callable[
+        [NDArray[np.float64], NDArray[np.float64]],
+        tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]],
+    ]
+    | None = None,
+    dest_solid_angles: ArrayLike | None = None,
+    dest_wrap_x: bool = False,
+    splat_ratio: float = 1.0e3,
+    supersample: int | None = None,
+    max_supersample: int = 16,
+    sample_spacing_px: float = 0.1,
+) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+    """Resample a float picture through a coordinate mapping, averaging over footprints.
+
+    Two steps keep the flux of even a one-pixel sun:
+
+    1. where the destination is at least ``k`` times coarser than the source everywhere
+       (5th percentile of the local scale), the source is first reduced by exact
+       ``k × k`` block means weighted by solid angle (``src_solid_angles``), which
+       conserve ``Σ L ω``;
+    2. each destination pixel is the mean of ``s × s`` bilinear sub-samples spread evenly
+       over its footprint, ``s`` chosen so that sub-samples are at most
+       ``sample_spacing_px`` (reduced) source pixels apart, where the sampled integral of
+       a bilinear spike is exact to a fraction of a percent.  The mapping is evaluated
+       exactly at the destination pixel corners and interpolated bilinearly between them,
+       and sub-samples are weighted by ``dest_density`` (solid angle per unit area).
+
+    Invalid source pixels carry zero weight and each mean is taken over the valid weight
+    only, so a NaN, or the black border outside a fisheye's circle, never leaks in.
+
+    Parameters
+    ----------
+    src : array_like, shape (H, W) or (H, W, C), C <= 3
+        Source picture, e.g. linear RGB radiance [W sr⁻¹ m⁻²] or luminance [cd/m²].
+    dest_to_src : callable
+        ``(x, y) -> (sx, sy, ok)``: continuous destination coordinates [px] (float64 arrays)
+        to continuous source coordinates [px] and a mask of points that have a source.
+    dest_shape : (int, int)
+        Destination (height, width) [px].
+    src_valid : array_like of bool, shape (H, W), optional
+        Source pixels that may be used; NaN, infinite and negative pixels are always
+        excluded.
+    src_solid_angles : array_like, shape (H, W), optional
+        Solid angle of each source pixel [sr], the weights of the block means; default
+        uniform.
+    wrap_x : bool
+        Source columns wrap around (panoramas).
+    pole_rows : bool
+        The source is an equirectangular panorama: sampling above the top row or below the
+        bottom row continues across the pole (half a turn round in azimuth).
+    dest_density : callable, optional
+        ``(x, y) -> density``: solid angle per unit destination area at destination points
+        (any constant factor); sub-samples are weighted by it so that each destination
+        pixel is a solid-angle mean.  Default uniform.
+    src_to_dest : callable, optional
+        Inverse mapping ``(sx, sy) -> (x, y, ok)``.  With it, ``src_solid_angles`` and
+        ``dest_solid_angles``, pixels brighter than ``splat_ratio`` × the median (a sun;
+        at most 0.5 % of the pixels) that land in a destination pixel of at least their
+        own solid angle are not interpolated but their flux ``L ω`` is put exactly into
+        the destination pixels around where they land (split bilinearly), so a point sun
+        keeps its flux even next to a panorama's poles, where interpolation weights do
+        not follow the pixels' solid angles.  Where the destination is finer, bright
+        pixels are interpolated like the rest and keep their angular size.
+    dest_solid_angles : array_like, shape (dest_h, dest_w), optional
+        Solid angle of each destination pixel [sr], for the bright-pixel flux.
+    dest_wrap_x : bool
+        Destination columns wrap around (panoramas), for the bright-pixel flux.
+    splat_ratio : float
+        Brightness, relative to the median valid pixel, above which a pixel's flux is
+        moved exactly instead of interpolated.
+    supersample : int, optional
+        Sub-samples per destination pixel side; default from the mapping's local scale
+        (90th percentile) and ``sample_spacing_px``, at most ``max_supersample``.
+    max_supersample : int
+        Upper bound on the automatic ``supersample``.
+    sample_spacing_px : float
+        Largest wanted distance between sub-samples [source px].
+
+    Returns
+    -------
+    dest : ndarray, float32, shape (dest_h, dest_w[, C])
+        Resampled picture, zero where invalid, never negative.
+    valid : ndarray of bool, shape (dest_h, dest_w)
+        Destination pixels whose footprint is at least half covered by valid source.
+    """
+    data = np.asarray(src, dtype=np.float32)
+    squeeze = data.ndim == 2
+    if squeeze:
+        data = data[..., None]
+    if data.ndim != 3 or data.shape[2] > 3:
+        raise ValueError(f"expected an (H, W) or (H, W, C<=3) picture, got shape {data.shape}")
+    _check_side(data.shape, "source picture")
+    dest_h, dest_w = (int(v) for v in dest_shape)
+    _check_side((dest_h, dest_w), "destination picture")
+    src_h, src_w, channels = data.shape
+    good = np.all(np.isfinite(data) & (data >= 0), axis=-1)
+    if src_valid is not None:
+        good &= np.asarray(src_valid, dtype=bool)
+    omega = None if src_solid_angles is None else np.asarray(src_solid_angles, np.float64)
+    if omega is not None and omega.shape != (src_h, src_w):
+        raise ValueError(f"src_solid_angles has shape {omega.shape}, expected {(src_h, src_w)}")
+    dest_omega = None
+    if dest_solid_angles is not None:
+        dest_omega = np.asarray(dest_solid_angles, dtype=np.float64)
+        if dest_omega.shape != (int(dest_shape[0]), int(dest_shape[1])):
+            raise ValueError(f"dest_solid_angles has shape {dest_omega.shape}, not {dest_shape}")
+    bright = np.zeros((src_h, src_w), dtype=bool)
+    if src_to_dest is not None and omega is not None and dest_omega is not None:
+        bright = _bright_pixels(data, good, splat_ratio)
+        if bright.any():  # move exactly only where the destination is the coarser grid
+            rows, cols = np.nonzero(bright)
+            x, y, ok = src_to_dest(cols + 0.5, rows + 0.5)
+            xi = np.asarray(np.floor(x), dtype=np.int64)
+            yi = np.clip(np.asarray(np.floor(y), dtype=np.int64), 0, dest_omega.shape[0] - 1)
+            xi = np.mod(xi, dest_omega.shape[1]) if dest_wrap_x else xi
+            xi = np.clip(xi, 0, dest_omega.shape[1] - 1)
+            coarser = np.asarray(ok, bool) & (dest_omega[yi, xi] >= omega[rows, cols])
+            bright[rows[~coarser], cols[~coarser]] = False
+    gather_good = good & ~bright
+
+    # the mapping at every destination pixel corner; sub-samples interpolate between them
+    xc = np.arange(dest_w + 1, dtype=np.float64)[None, :]
+    yc = np.arange(dest_h + 1, dtype=np.float64)[:, None]
+    xc, yc = np.broadcast_arrays(xc, yc)
+    csx, csy, cok = dest_to_src(xc, yc)
+    corners_x = [csx[:-1, :-1], csx[:-1, 1:], csx[1:, :-1], csx[1:, 1:]]
+    corners_y = [csy[:-1, :-1], csy[:-1, 1:], csy[1:, :-1], csy[1:, 1:]]
+    if wrap_x:  # put the four corners of each pixel on the same turn
+        ref = corners_x[0]
+        corners_x = [ref] + [
+            ref + ((c - ref + src_w / 2.0) % src_w - src_w / 2.0) for c in corners_x[1:]
+        ]
+    okf = cok.astype(np.float32)
+    corners_ok = [okf[:-1, :-1], okf[:-1, 1:], okf[1:, :-1], okf[1:, 1:]]
+    if dest_density is not None:
+        cd = np.asarray(dest_density(xc, yc), dtype=np.float64)
+        corners_d = [cd[:-1, :-1], cd[:-1, 1:], cd[1:, :-1], cd[1:, 1:]]
+    scale = np.maximum(
+        np.hypot(corners_x[1] - corners_x[0], corners_y[1] - corners_y[0]),
+        np.hypot(corners_x[2] - corners_x[0], corners_y[2] - corners_y[0]),
+    )
+    usable = (np.minimum.reduce(corners_ok) > 0) & np.isfinite(scale)
+    if np.any(usable):
+        scale_lo, scale_hi = np.percentile(scale[usable], [5, 90])
+    else:
+        scale_lo = scale_hi = 1.0
+
+    # step 1: exact solid-angle-weighted block means
+    k = max(1, int(np.floor(scale_lo)))
+    if pole_rows or wrap_x:  # keep whole panorama rows and columns in every block
+        k = max(d for d in range(1, k + 1) if src_h % d == 0 and src_w % d == 0)
+    zeroed = np.where(gather_good[..., None], data, 0.0).astype(np.float32)
+    if k > 1:
+        prem, frac = _block_average(zeroed, gather_good, omega, k)
+        cover = _block_average(zeroed[..., :1], good, omega, k)[1] if bright.any() else frac
+    else:
+        frac = gather_good.astype(np.float32)
+        prem = zeroed
+        cover = good.astype(np.float32)
+    coarse = np.concatenate([prem, frac[..., None], cover[..., None]], axis=-1)
+    coarse_w = coarse.shape[1]
+    pad_x = 2 if wrap_x else 0
+    pad_y = 1 if pole_rows else 0
+    if pole_rows:  # the row beyond a pole is the same row half a turn round
+        top = np.roll(coarse[:1], coarse_w // 2, axis=1)
+        bottom = np.roll(coarse[-1:], coarse_w // 2, axis=1)
+        coarse = np.concatenate([top, coarse, bottom], axis=0)
+    if wrap_x:
+        coarse = np.concatenate([coarse[:, -pad_x:], coarse, coarse[:, :pad_x]], axis=1)
+    coarse = np.ascontiguousarray(coarse, dtype=np.float32)
+    _check_side(coarse.shape, "padded source picture")
+
+    # step 2: bilinear sub-samples over each destination footprint
+    if supersample is None:
+        level = scale_hi / k / sample_spacing_px
+        supersample = int(np.clip(np.ceil(level - 1e-9), 1, max_supersample))
+    s = int(supersample)
+    if s < 1:
+        raise ValueError(f"supersample must be >= 1, got {supersample}")
+    acc = np.zeros((dest_h, dest_w, channels + 2), dtype=np.float64)
+    dens_sum = np.zeros((dest_h, dest_w), dtype=np.float64)
+
+    def lerp(c, u, v):
+        return (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + (1 - u) * v * c[2] + u * v * c[3]
+
+    for a in range(s):
+        for b in range(s):
+            u, v = (a + 0.5) / s, (b + 0.5) / s
+            sx = lerp(corners_x, u, v)
+            sy = lerp(corners_y, u, v)
+            ok = lerp(corners_ok, u, v) >= 0.5
+            if wrap_x:
+                sx = np.mod(sx, src_w)
+            map_x = np.where(ok, sx / k - 0.5 + pad_x, -10.0).astype(np.float32)
+            map_y = np.where(ok, sy / k - 0.5 + pad_y, -10.0).astype(np.float32)
+            sample = cv2.remap(
+                coarse,
+                map_x,
+                map_y,
+                interpolation=cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
+            sample = sample.reshape(dest_h, dest_w, channels + 2)
+            if dest_density is None:
+                acc += sample
+                dens_sum += 1.0
+            else:
+                dens = lerp(corners_d, u, v)
+                acc += sample * dens[..., None]
+                dens_sum += dens
+    wsum = acc[..., channels]
+    valid = (acc[..., channels + 1] >= 0.5 * dens_sum) & (dens_sum > 0)
+    safe = np.where(wsum > 0, wsum, 1.0)
+    dest = np.where(
+        valid[..., None] & (wsum[..., None] > 0), acc[..., :channels] / safe[..., None], 0.0
+    )
+    if bright.any():
+        dest += _splat_flux(
+            data,
+            bright,
+            omega,
+            src_to_dest,
+            dest_omega,
+            valid,
+            dest_wrap_x,  # type: ignore[arg-type]
+        )
+    dest = np.maximum(dest, 0.0).astype(np.float32)
+    if squeeze:
+        dest = dest[..., 0]
+    return dest, valid
+
+
+def _pano_width_of(pano: NDArray[np.floating]) -> int:
+    height, width = pano.shape[:2]
+    if width != 2 * height:
+        raise ValueError(f"panorama must have width = 2 x height, got {width}x{height}")
+    return width
+
+
+def panorama_to_fisheye(
+    pano: ArrayLike,
+    yaw_deg: float,
+    pitch_deg: float,
+    size_px: int | tuple[int, int],
+    projection: Projection = "equidistant",
+    fov_deg: float = 180.0,
+    *,
+    roll_deg: float = 0.0,
+    valid: ArrayLike | None = None,
+    supersample: int | None = None,
+) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+    """Cut a fisheye view at any yaw and pitch out of an equirectangular panorama.
+
+    Parameters
+    ----------
+    pano : array_like, shape (H, 2H) or (H, 2H, 3)
+        Panorama (linear RGB radiance [W sr⁻¹ m⁻²] or luminance [cd/m²]).
+    yaw_deg : float
+        Azimuth of the view direction [deg east of north].
+    pitch_deg : float
+        Elevation of the view direction [deg].
+    size_px : int or (int, int)
+        Output size [px]; the image circle is inscribed (Radiance's layout).
+    projection : {"equidistant", "equisolid", "orthographic", "stereographic"}
+        Output projection.
+    fov_deg : float
+        Output field of view [deg].
+    roll_deg : float
+        Camera roll [deg] (see :func:`ndfield.geometry.camera_basis`).
+    valid : array_like of bool, shape (H, 2H), optional
+        Panorama pixels that hold data.
+    supersample : int, optional
+        See :func:`resample_conserving_flux`.
+
+    Returns
+    -------
+    img : ndarray, float32
+        Fisheye view, zero outside the image circle and where the panorama is invalid.
+    valid : ndarray of bool, shape (H, W)
+        Pixels inside the circle with valid panorama data.
+    """
+    data = np.asarray(pano, dtype=np.float32)
+    width = _pano_width_of(data)
+    _check_projection(projection, fov_deg)
+    out_h, out_w = _shape(size_px)
+    cx, cy, radius = _circle(out_h, out_w, None, None)
+    basis = np.stack(camera_basis(yaw_deg, pitch_deg, roll_deg), axis=0)
+
+    def mapping(x, y):
+        cam, ok = _fisheye_px_to_camera(x, y, projection, fov_deg, cx, cy, radius)
+        sx, sy = equirect_pixels_from_directions(cam @ basis, width)
+        return sx, sy, ok
+
+    def density(x, y):
+        return _fisheye_density(x, y, projection, fov_deg, cx, cy, radius)
+
+    def inverse(sx, sy):
+        dirs = equirect_directions_at(sx, sy, width)
+        return fisheye_pixels_from_directions(
+            dirs,
+            (out_h, out_w),
+            projection,
+            fov_deg,
+            yaw_deg=yaw_deg,
+            pitch_deg=pitch_deg,
+            roll_deg=roll_deg,
+        )
+
+    return resample_conserving_flux(
+        data,
+        mapping,
+        (out_h, out_w),
+        src_valid=valid,
+        src_solid_angles=equirect_solid_angles(width),
+        dest_density=density,
+        src_to_dest=inverse,
+        dest_solid_angles=fisheye_solid_angles((out_h, out_w), projection, fov_deg),
+        wrap_x=True,
+        pole_rows=True,
+        supersample=supersample,
+    )
+
+
+def fisheye_to_panorama(
+    img: ArrayLike,
+    width: int,
+    projection: Projection = "equidistant",
+    fov_deg: float = 180.0,
+    *,
+    yaw_deg: float = 0.0,
+    pitch_deg: float = 0.0,
+    roll_deg: float = 0.0,
+    centre_px: tuple[float, float] | None = None,
+    radius_px: float | None = None,
+    valid: ArrayLike | None = None,
+    supersample: int | None = None,
+) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+    """Project a fisheye picture into an equirectangular panorama.
+
+    Parameters
+    ----------
+    img : array_like, shape (H, W) or (H, W, 3)
+        Fisheye picture (linear RGB radiance [W sr⁻¹ m⁻²] or luminance [cd/m²]).
+    width : int
+        Panorama width [px] (height = width / 2).
+    projection, fov_deg, centre_px, radius_px
+        The fisheye's lens geometry (see :func:`ndfield.geometry.fisheye_directions`).
+    yaw_deg : float
+        Heading of the camera: azimuth of its view direction [deg east of north].
+    pitch_deg : float
+        Elevation of the view direction [deg] (+90 for a sky camera).
+    roll_deg : float
+        Camera roll [deg].
+    valid : array_like of bool, optional
+        Fisheye pixels that hold data (pixels outside the circle are always excluded).
+    supersample : int, optional
+        See :func:`resample_conserving_flux`.
+
+    Returns
+    -------
+    pano : ndarray, float32, shape (width/2, width[, 3])
+        Panorama, zero where the fisheye does not see.
+    valid : ndarray of bool, shape (width/2, width)
+        Panorama pixels covered by the fisheye (the hidden part is marked invalid).
+    """
+    data = np.asarray(img, dtype=np.float32)
+    _check_projection(projection, fov_deg)
+    src_h, src_w = data.shape[:2]
+    height = _pano_height(width)
+    cx, cy, radius = _circle(src_h, src_w, centre_px, radius_px)
+    _, geom_ok = fisheye_off_axis_deg(
+        (src_h, src_w), projection, fov_deg, centre_px=(cx, cy), radius_px=radius
+    )
+    src_valid = geom_ok if valid is None else geom_ok & np.asarray(valid, dtype=bool)
+    kwargs = dict(
+        centre_px=(cx, cy),
+        radius_px=radius,
+        yaw_deg=yaw_deg,
+        pitch_deg=pitch_deg,
+        roll_deg=roll_deg,
+    )
+
+    def mapping(x, y):
+        dirs = equirect_directions_at(x, y, width)
+        return fisheye_pixels_from_directions(
+            dirs,
+            (src_h, src_w),
+            projection,
+            fov_deg,
+            **kwargs,  # type: ignore[arg-type]
+        )
+
+    omega = fisheye_solid_angles(
+        (src_h, src_w), projection, fov_deg, centre_px=(cx, cy), radius_px=radius
+    )
+    basis = np.stack(camera_basis(yaw_deg, pitch_deg, roll_deg), axis=0)
+
+    def inverse(sx, sy):
+        cam, ok = _fisheye_px_to_camera(sx, sy, projection, fov_deg, cx, cy, radius)
+        x, y = equirect_pixels_from_directions(cam @ basis, width)
+        return x, y, ok
+
+    return resample_conserving_flux(
+        data,
+        mapping,
+        (height, width),
+        src_valid=src_valid,
+        src_solid_angles=omega,
+        dest_density=equirect_density(width),
+        src_to_dest=inverse,
+        dest_solid_angles=equirect_solid_angles(width),
+        dest_wrap_x=True,
+        supersample=supersample,
+    )
+
+
+def panorama_resize(
+    pano: ArrayLike,
+    width: int,
+    *,
+    valid: ArrayLike | None = None,
+    supersample: int | None = None,
+) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
+    """Resize an equirectangular panorama, area-averaging when shrinking.
+
+    Parameters
+    ----------
+    pano : array_like, shape (H, 2H) or (H, 2H, 3)
+        Panorama (linear RGB radiance or luminance).
+    width : int
+        New width [px] (height = width / 2).
+    valid : array_like of bool, optional
+        Panorama pixels that hold data.
+    supersample : int, optional
+        See :func:`resample_conserving_flux`.
+
+    Returns
+    -------
+    pano : ndarray, float32
+        Resized panorama.
+    valid : ndarray of bool
+        Valid pixels of the result.
+    """
+    data = np.asarray(pano, dtype=np.float32)
+    src_w = _pano_width_of(data)
+    height = _pano_height(width)
+    scale = src_w / width
+
+    def mapping(x, y):
+        return x * scale, y * scale, np.ones(x.shape, dtype=bool)
+
+    def inverse(sx, sy):
+        return sx / scale, sy / scale, np.ones(np.shape(sx), dtype=bool)
+
+    return resample_conserving_flux(
+        data,
+        mapping,
+        (height, width),
+        src_valid=valid,
+        src_solid_angles=equirect_solid_angles(src_w),
+        dest_density=equirect_density(width),
+        src_to_dest=inverse,
+        dest_solid_angles=equirect_solid_angles(width),
+        dest_wrap_x=True,
+        wrap_x=True,
+        pole_rows=True,
+        supersample=supersample,
+    )
