@@ -33,6 +33,7 @@ pictures to fewer than 32767 pixels per side.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import cv2
@@ -55,6 +56,12 @@ from ndfield.geometry.solid_angles import (
     equirect_solid_angles,
     fisheye_solid_angles,
 )
+
+_Mapping = Callable[
+    [NDArray[np.float64], NDArray[np.float64]],
+    tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]],
+]
+_Density = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
 
 __all__ = [
     "MAX_SIDE_PX",
@@ -135,7 +142,7 @@ def _splat_flux(
     data: NDArray[np.float32],
     bright: NDArray[np.bool_],
     omega: NDArray[np.float64],
-    src_to_dest: Callable,
+    src_to_dest: _Mapping,
     dest_omega: NDArray[np.float64],
     dest_valid: NDArray[np.bool_],
     wrap_x: bool,
@@ -170,23 +177,15 @@ def _splat_flux(
 
 def resample_conserving_flux(
     src: ArrayLike,
-    dest_to_src: Callable[
-        [NDArray[np.float64], NDArray[np.float64]],
-        tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]],
-    ],
+    dest_to_src: _Mapping,
     dest_shape: tuple[int, int],
     *,
     src_valid: ArrayLike | None = None,
     src_solid_angles: ArrayLike | None = None,
     wrap_x: bool = False,
     pole_rows: bool = False,
-    dest_density: Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
-    | None = None,
-    src_to_dest: Callable[
-        [NDArray[np.float64], NDArray[np.float64]],
-        tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]],
-    ]
-    | None = None,
+    dest_density: _Density | None = None,
+    src_to_dest: _Mapping | None = None,
     dest_solid_angles: ArrayLike | None = None,
     dest_wrap_x: bool = False,
     splat_ratio: float = 1.0e3,
@@ -267,6 +266,37 @@ def resample_conserving_flux(
     valid : ndarray of bool, shape (dest_h, dest_w)
         Destination pixels whose footprint is at least half covered by valid source.
     """
+    data, squeeze = _as_picture(src)
+    dest_h, dest_w = (int(v) for v in dest_shape)
+    _check_side((dest_h, dest_w), "destination picture")
+    src_h, src_w, channels = data.shape
+    good = np.all(np.isfinite(data) & (data >= 0), axis=-1)
+    if src_valid is not None:
+        good &= np.asarray(src_valid, dtype=bool)
+    omega = _solid_angle_map(src_solid_angles, (src_h, src_w), "src_solid_angles")
+    dest_omega = _solid_angle_map(dest_solid_angles, (dest_h, dest_w), "dest_solid_angles")
+    bright = np.zeros((src_h, src_w), dtype=bool)
+    if src_to_dest is not None and omega is not None and dest_omega is not None:
+        bright = _bright_pixels(data, good, splat_ratio)
+        if bright.any():
+            bright = _keep_where_dest_coarser(bright, omega, dest_omega, src_to_dest, dest_wrap_x)
+    corners = _corner_mapping(dest_to_src, dest_h, dest_w, src_w, wrap_x, dest_density)
+    k = _block_size(corners.scale_lo, src_h, src_w, pole_rows or wrap_x)
+    coarse = _reduced_source(data, good, bright, omega, k)
+    coarse, pad = _pad_source(coarse, wrap_x, pole_rows)
+    s = _supersample_level(supersample, corners.scale_hi / k / sample_spacing_px, max_supersample)
+    acc, dens_sum = _sample_footprints(coarse, corners, s, k, pad, src_w, wrap_x)
+    dest, valid = _weighted_means(acc, dens_sum, channels)
+    if bright.any():
+        dest += _splat_flux(data, bright, omega, src_to_dest, dest_omega, valid, dest_wrap_x)
+    dest = np.maximum(dest, 0.0).astype(np.float32)
+    if squeeze:
+        dest = dest[..., 0]
+    return dest, valid
+
+
+def _as_picture(src: ArrayLike) -> tuple[NDArray[np.float32], bool]:
+    """The source as float32 (H, W, C) and whether it had no channel axis."""
     data = np.asarray(src, dtype=np.float32)
     squeeze = data.ndim == 2
     if squeeze:
@@ -274,51 +304,82 @@ def resample_conserving_flux(
     if data.ndim != 3 or data.shape[2] > 3:
         raise ValueError(f"expected an (H, W) or (H, W, C<=3) picture, got shape {data.shape}")
     _check_side(data.shape, "source picture")
-    dest_h, dest_w = (int(v) for v in dest_shape)
-    _check_side((dest_h, dest_w), "destination picture")
-    src_h, src_w, channels = data.shape
-    good = np.all(np.isfinite(data) & (data >= 0), axis=-1)
-    if src_valid is not None:
-        good &= np.asarray(src_valid, dtype=bool)
-    omega = None if src_solid_angles is None else np.asarray(src_solid_angles, np.float64)
-    if omega is not None and omega.shape != (src_h, src_w):
-        raise ValueError(f"src_solid_angles has shape {omega.shape}, expected {(src_h, src_w)}")
-    dest_omega = None
-    if dest_solid_angles is not None:
-        dest_omega = np.asarray(dest_solid_angles, dtype=np.float64)
-        if dest_omega.shape != (int(dest_shape[0]), int(dest_shape[1])):
-            raise ValueError(f"dest_solid_angles has shape {dest_omega.shape}, not {dest_shape}")
-    bright = np.zeros((src_h, src_w), dtype=bool)
-    if src_to_dest is not None and omega is not None and dest_omega is not None:
-        bright = _bright_pixels(data, good, splat_ratio)
-        if bright.any():  # move exactly only where the destination is the coarser grid
-            rows, cols = np.nonzero(bright)
-            x, y, ok = src_to_dest(cols + 0.5, rows + 0.5)
-            xi = np.asarray(np.floor(x), dtype=np.int64)
-            yi = np.clip(np.asarray(np.floor(y), dtype=np.int64), 0, dest_omega.shape[0] - 1)
-            xi = np.mod(xi, dest_omega.shape[1]) if dest_wrap_x else xi
-            xi = np.clip(xi, 0, dest_omega.shape[1] - 1)
-            coarser = np.asarray(ok, bool) & (dest_omega[yi, xi] >= omega[rows, cols])
-            bright[rows[~coarser], cols[~coarser]] = False
-    gather_good = good & ~bright
+    return data, squeeze
 
-    # the mapping at every destination pixel corner; sub-samples interpolate between them
+
+def _solid_angle_map(
+    values: ArrayLike | None, shape: tuple[int, int], name: str
+) -> NDArray[np.float64] | None:
+    """Per-pixel solid angles [sr] as float64, checked against the picture's shape."""
+    if values is None:
+        return None
+    omega = np.asarray(values, dtype=np.float64)
+    if omega.shape != shape:
+        raise ValueError(f"{name} has shape {omega.shape}, expected {shape}")
+    return omega
+
+
+def _keep_where_dest_coarser(
+    bright: NDArray[np.bool_],
+    omega: NDArray[np.float64],
+    dest_omega: NDArray[np.float64],
+    src_to_dest: _Mapping,
+    dest_wrap_x: bool,
+) -> NDArray[np.bool_]:
+    """Bright pixels whose flux is moved exactly: those landing in a pixel at least as large."""
+    rows, cols = np.nonzero(bright)
+    x, y, ok = src_to_dest(cols + 0.5, rows + 0.5)
+    xi = np.asarray(np.floor(x), dtype=np.int64)
+    yi = np.clip(np.asarray(np.floor(y), dtype=np.int64), 0, dest_omega.shape[0] - 1)
+    xi = np.mod(xi, dest_omega.shape[1]) if dest_wrap_x else xi
+    xi = np.clip(xi, 0, dest_omega.shape[1] - 1)
+    coarser = np.asarray(ok, bool) & (dest_omega[yi, xi] >= omega[rows, cols])
+    kept = bright.copy()
+    kept[rows[~coarser], cols[~coarser]] = False
+    return kept
+
+
+@dataclasses.dataclass(frozen=True)
+class _Corners:
+    """The mapping at the four corners of every destination pixel (upper-left, upper-right,
+    lower-left, lower-right), and the spread of its local scale [source px per dest px]."""
+
+    x: list[NDArray[np.float64]]
+    y: list[NDArray[np.float64]]
+    ok: list[NDArray[np.float32]]
+    density: list[NDArray[np.float64]] | None
+    scale_lo: float
+    scale_hi: float
+
+
+def _corners_of(grid: NDArray) -> list[NDArray]:
+    return [grid[:-1, :-1], grid[:-1, 1:], grid[1:, :-1], grid[1:, 1:]]
+
+
+def _corner_mapping(
+    dest_to_src: _Mapping,
+    dest_h: int,
+    dest_w: int,
+    src_w: int,
+    wrap_x: bool,
+    dest_density: _Density | None,
+) -> _Corners:
+    """Evaluate the mapping (and the density) exactly at every destination pixel corner."""
     xc = np.arange(dest_w + 1, dtype=np.float64)[None, :]
     yc = np.arange(dest_h + 1, dtype=np.float64)[:, None]
     xc, yc = np.broadcast_arrays(xc, yc)
     csx, csy, cok = dest_to_src(xc, yc)
-    corners_x = [csx[:-1, :-1], csx[:-1, 1:], csx[1:, :-1], csx[1:, 1:]]
-    corners_y = [csy[:-1, :-1], csy[:-1, 1:], csy[1:, :-1], csy[1:, 1:]]
+    corners_x = _corners_of(csx)
+    corners_y = _corners_of(csy)
     if wrap_x:  # put the four corners of each pixel on the same turn
         ref = corners_x[0]
         corners_x = [ref] + [
             ref + ((c - ref + src_w / 2.0) % src_w - src_w / 2.0) for c in corners_x[1:]
         ]
-    okf = cok.astype(np.float32)
-    corners_ok = [okf[:-1, :-1], okf[:-1, 1:], okf[1:, :-1], okf[1:, 1:]]
+    corners_ok = _corners_of(cok.astype(np.float32))
+    corners_d = None
     if dest_density is not None:
-        cd = np.asarray(dest_density(xc, yc), dtype=np.float64)
-        corners_d = [cd[:-1, :-1], cd[:-1, 1:], cd[1:, :-1], cd[1:, 1:]]
+        corners_d = _corners_of(np.asarray(dest_density(xc, yc), dtype=np.float64))
     scale = np.maximum(
         np.hypot(corners_x[1] - corners_x[0], corners_y[1] - corners_y[0]),
         np.hypot(corners_x[2] - corners_x[0], corners_y[2] - corners_y[0]),
@@ -328,11 +389,30 @@ def resample_conserving_flux(
         scale_lo, scale_hi = np.percentile(scale[usable], [5, 90])
     else:
         scale_lo = scale_hi = 1.0
+    return _Corners(corners_x, corners_y, corners_ok, corners_d, scale_lo, scale_hi)
 
-    # step 1: exact solid-angle-weighted block means
+
+def _block_size(scale_lo: float, src_h: int, src_w: int, whole_rows_and_columns: bool) -> int:
+    """Side ``k`` of the block means: at most the finest local scale (5th percentile)."""
     k = max(1, int(np.floor(scale_lo)))
-    if pole_rows or wrap_x:  # keep whole panorama rows and columns in every block
+    if whole_rows_and_columns:  # keep whole panorama rows and columns in every block
         k = max(d for d in range(1, k + 1) if src_h % d == 0 and src_w % d == 0)
+    return k
+
+
+def _reduced_source(
+    data: NDArray[np.float32],
+    good: NDArray[np.bool_],
+    bright: NDArray[np.bool_],
+    omega: NDArray[np.float64] | None,
+    k: int,
+) -> NDArray[np.float32]:
+    """Step 1: k × k block means with two extra channels, the gathered and the valid fraction.
+
+    The picture channels are premultiplied by the gathered fraction (valid and not moved
+    exactly); the last channel is the valid fraction, bright pixels included.
+    """
+    gather_good = good & ~bright
     zeroed = np.where(gather_good[..., None], data, 0.0).astype(np.float32)
     if k > 1:
         prem, frac = _block_average(zeroed, gather_good, omega, k)
@@ -341,7 +421,13 @@ def resample_conserving_flux(
         frac = gather_good.astype(np.float32)
         prem = zeroed
         cover = good.astype(np.float32)
-    coarse = np.concatenate([prem, frac[..., None], cover[..., None]], axis=-1)
+    return np.concatenate([prem, frac[..., None], cover[..., None]], axis=-1)
+
+
+def _pad_source(
+    coarse: NDArray[np.float32], wrap_x: bool, pole_rows: bool
+) -> tuple[NDArray[np.float32], tuple[int, int]]:
+    """Pad a panorama across its poles and its wrap-around seam; returns (padded, (px, py))."""
     coarse_w = coarse.shape[1]
     pad_x = 2 if wrap_x else 0
     pad_y = 1 if pole_rows else 0
@@ -353,26 +439,48 @@ def resample_conserving_flux(
         coarse = np.concatenate([coarse[:, -pad_x:], coarse, coarse[:, :pad_x]], axis=1)
     coarse = np.ascontiguousarray(coarse, dtype=np.float32)
     _check_side(coarse.shape, "padded source picture")
+    return coarse, (pad_x, pad_y)
 
-    # step 2: bilinear sub-samples over each destination footprint
+
+def _supersample_level(supersample: int | None, level: float, max_supersample: int) -> int:
+    """Sub-samples per destination pixel side: given, or ``level`` rounded up (1 to the max)."""
     if supersample is None:
-        level = scale_hi / k / sample_spacing_px
         supersample = int(np.clip(np.ceil(level - 1e-9), 1, max_supersample))
     s = int(supersample)
     if s < 1:
         raise ValueError(f"supersample must be >= 1, got {supersample}")
-    acc = np.zeros((dest_h, dest_w, channels + 2), dtype=np.float64)
+    return s
+
+
+def _lerp(c: list[NDArray], u: float, v: float) -> NDArray[np.float64]:
+    """Bilinear interpolation between four corner arrays at (u, v) in [0, 1]²."""
+    return (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + (1 - u) * v * c[2] + u * v * c[3]
+
+
+def _sample_footprints(
+    coarse: NDArray[np.float32],
+    corners: _Corners,
+    s: int,
+    k: int,
+    pad: tuple[int, int],
+    src_w: int,
+    wrap_x: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Step 2: density-weighted sums of s × s bilinear sub-samples over each footprint.
+
+    Returns the weighted sums (dest_h, dest_w, C + 2) and the sums of the weights.
+    """
+    dest_h, dest_w = corners.ok[0].shape
+    depth = coarse.shape[2]
+    pad_x, pad_y = pad
+    acc = np.zeros((dest_h, dest_w, depth), dtype=np.float64)
     dens_sum = np.zeros((dest_h, dest_w), dtype=np.float64)
-
-    def lerp(c, u, v):
-        return (1 - u) * (1 - v) * c[0] + u * (1 - v) * c[1] + (1 - u) * v * c[2] + u * v * c[3]
-
     for a in range(s):
         for b in range(s):
             u, v = (a + 0.5) / s, (b + 0.5) / s
-            sx = lerp(corners_x, u, v)
-            sy = lerp(corners_y, u, v)
-            ok = lerp(corners_ok, u, v) >= 0.5
+            sx = _lerp(corners.x, u, v)
+            sy = _lerp(corners.y, u, v)
+            ok = _lerp(corners.ok, u, v) >= 0.5
             if wrap_x:
                 sx = np.mod(sx, src_w)
             map_x = np.where(ok, sx / k - 0.5 + pad_x, -10.0).astype(np.float32)
@@ -385,33 +493,27 @@ def resample_conserving_flux(
                 borderMode=cv2.BORDER_CONSTANT,
                 borderValue=0,
             )
-            sample = sample.reshape(dest_h, dest_w, channels + 2)
-            if dest_density is None:
+            sample = sample.reshape(dest_h, dest_w, depth)
+            if corners.density is None:
                 acc += sample
                 dens_sum += 1.0
             else:
-                dens = lerp(corners_d, u, v)
+                dens = _lerp(corners.density, u, v)
                 acc += sample * dens[..., None]
                 dens_sum += dens
+    return acc, dens_sum
+
+
+def _weighted_means(
+    acc: NDArray[np.float64], dens_sum: NDArray[np.float64], channels: int
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Means over the valid weight, and pixels whose footprint is at least half valid."""
     wsum = acc[..., channels]
     valid = (acc[..., channels + 1] >= 0.5 * dens_sum) & (dens_sum > 0)
     safe = np.where(wsum > 0, wsum, 1.0)
     dest = np.where(
         valid[..., None] & (wsum[..., None] > 0), acc[..., :channels] / safe[..., None], 0.0
     )
-    if bright.any():
-        dest += _splat_flux(
-            data,
-            bright,
-            omega,
-            src_to_dest,
-            dest_omega,
-            valid,
-            dest_wrap_x,  # type: ignore[arg-type]
-        )
-    dest = np.maximum(dest, 0.0).astype(np.float32)
-    if squeeze:
-        dest = dest[..., 0]
     return dest, valid
 
 
