@@ -103,8 +103,9 @@ def _dgp(lum: np.ndarray) -> np.ndarray:
 
 
 def run_config(config: Config, queue: mp.Queue) -> None:
+    from ndfield.geometry import equirect_solid_angles
     from ndfield.model.learn.dataset import TrainingSet
-    from ndfield.model.learn.metrics import equirect_solid_angle_sr, log10_errors
+    from ndfield.model.learn.metrics import log10_errors
     from ndfield.model.learn.predict import predict_arrays
     from ndfield.model.learn.selection import select_hours
     from ndfield.model.learn.workflow import TrainOptions, train_model
@@ -115,7 +116,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     conditions = inputs.annotate(hours.conditions) if config.window_features else hours.conditions
     train_idx = select_hours(conditions, config.selection, seed=0)
     test_idx = np.setdiff1d(np.arange(len(hours)), train_idx)
-    omega = equirect_solid_angle_sr(config.width, config.width // 2)
+    omega = equirect_solid_angles(config.width)
     sky, sun = inputs(conditions.subset(train_idx))
     learn = None
     if not config.sun_disc_physics:  # the disc goes to the network, which learns it all

@@ -84,6 +84,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ndfield.geometry import disc_solid_angle_sr, equirect_solid_angles
 from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 
 __all__ = [
@@ -569,10 +570,6 @@ class SunDisc:
     diameter_deg: float
 
 
-def _sun_solid_angle_sr(diameter_deg: float) -> float:
-    return float(2.0 * np.pi * (1.0 - np.cos(np.radians(diameter_deg / 2.0))))
-
-
 def sky_parameters_perez1993(
     dni_wm2: ArrayLike,
     dhi_wm2: ArrayLike,
@@ -719,7 +716,7 @@ def sun_disc_perez1993(
         ``lum_cdm2 = E_dn / Ω``, with E_dn the direct-normal illuminance from
         the Perez 1990 direct efficacy [lux].
     """
-    omega = _sun_solid_angle_sr(diameter_deg)
+    omega = disc_solid_angle_sr(diameter_deg)
     edn = np.where(params.sun_visible, params.direct_normal_lux, 0.0)
     alt = params.sun_altitude_deg if sun_altitude_deg is None else np.asarray(sun_altitude_deg)
     alt = np.asarray(alt, dtype=np.float64)
@@ -743,16 +740,10 @@ def _panorama_directions(width: int, height: int) -> NDArray[np.float64]:
     return directions_from_angles(el_g, az_g).reshape(-1, 3)
 
 
-def _pixel_solid_angle_sr(width: int, height: int) -> NDArray[np.float64]:
-    """Solid angle of each row's pixels (H,) [sr]."""
-    edges = np.radians(90.0 - np.arange(height + 1) * 180.0 / height)
-    return (np.sin(edges[:-1]) - np.sin(edges[1:])) * 2.0 * np.pi / width
-
-
 def _add_sun(maps: NDArray[np.float64], sun: SunDisc, dirs: NDArray[np.float64]) -> None:
     """Add each hour's sun flux to the pixels of its disc (energy conserving)."""
     _, height, width = maps.shape
-    omega_row = _pixel_solid_angle_sr(width, height)
+    omega_row = equirect_solid_angles(width)[:, 0]
     flux = sun.lum_cdm2 * sun.solid_angle_sr  # [lux at normal incidence] = cd/m² · sr
     cos_radius = np.cos(np.radians(sun.diameter_deg / 2.0))
     for i in np.flatnonzero(flux > 0):

@@ -30,7 +30,7 @@ Public objects
 --------------
 :class:`SunPatchRenderer`, :func:`sun_patch`, :func:`sun_patches`,
 :func:`direct_sun_reaches_room`, :func:`sun_patch_rtrace`,
-:func:`direct_normal_illuminance_lux`, :func:`sun_solid_angle_sr`,
+:func:`direct_normal_illuminance_lux`,
 :func:`sun_direction`, :data:`SUN_DIAMETER_DEG`.
 
 References
@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ndfield.geometry import disc_solid_angle_sr, equirect_solid_angles
 from ndfield.model.inputs.room import RadianceScene, RoomModel
 
 __all__ = [
@@ -64,24 +65,12 @@ __all__ = [
     "sun_patch",
     "sun_patch_rtrace",
     "sun_patches",
-    "sun_solid_angle_sr",
 ]
 
 #: Mean angular diameter of the solar disc [deg] (Radiance's ``gensky`` value).
 SUN_DIAMETER_DEG = 0.533
 
 _TINY = 1e-12
-
-
-def sun_solid_angle_sr(diameter_deg: float = SUN_DIAMETER_DEG) -> float:
-    """Solid angle of a disc of angular diameter ``diameter_deg`` [sr].
-
-    ``Ω = 2π (1 − cos(d / 2))``, the value Radiance uses for a distant source.
-
-    >>> round(sun_solid_angle_sr() * 1e5, 3)
-    6.797
-    """
-    return 2.0 * math.pi * (1.0 - math.cos(math.radians(diameter_deg) / 2.0))
 
 
 def direct_normal_illuminance_lux(
@@ -147,17 +136,10 @@ def _panorama_rays(
     return dirs, w
 
 
-def _pixel_solid_angle_sr(width: int, height: int) -> NDArray[np.float64]:
-    """Solid angle of the pixels of each panorama row [sr], shape (H,)."""
-    top = np.radians(90.0 - np.arange(height) / height * 180.0)
-    bottom = np.radians(90.0 - (np.arange(height) + 1) / height * 180.0)
-    return 2.0 * math.pi / width * (np.sin(top) - np.sin(bottom))
-
-
 def _default_disc_samples(width: int, height: int) -> int:
     """At least 64 disc samples and about 16 per horizon pixel the disc covers."""
     pixel_sr = (2.0 * math.pi / width) * (math.pi / height)
-    return int(max(64, math.ceil(16 * sun_solid_angle_sr() / pixel_sr)))
+    return int(max(64, math.ceil(16 * disc_solid_angle_sr() / pixel_sr)))
 
 
 def _disc_offsets(samples: int, diameter_deg: float) -> NDArray[np.float64]:
@@ -393,7 +375,7 @@ class SunPatchRenderer:
         dirs, self._weights = _panorama_rays(self.width, self.height, self.supersample)
         self._hits = _Hits(room, cam, room.to_room(dirs.reshape(-1, 3)))
         self._disc = _disc_offsets(int(disc_samples), SUN_DIAMETER_DEG)
-        self._pix_sr = _pixel_solid_angle_sr(self.width, self.height)
+        self._pix_sr = equirect_solid_angles(self.width)[:, 0]
 
     def render(
         self, sun_altitude_deg: float, sun_azimuth_deg: float, e_dn_lux: float
@@ -722,7 +704,7 @@ def sun_patch_rtrace(
         disc_samples = _default_disc_samples(width, height)
     cam = np.asarray(camera_world_m, dtype=np.float64).reshape(3)
     s = sun_direction(sun_altitude_deg, sun_azimuth_deg)
-    l_sun = e_dn_lux / sun_solid_angle_sr()
+    l_sun = e_dn_lux / disc_solid_angle_sr()
     r_sun = l_sun / 179.0
     weights = np.array([0.265, 0.670, 0.065]) * 179.0
     with tempfile.TemporaryDirectory(prefix="ndfield-sunpatch-") as tmp:
@@ -754,6 +736,6 @@ def sun_patch_rtrace(
         if np.any(seen):
             pix = _pixel_of(disc[seen], width, height)
             value = e_dn_lux * frac[seen] / disc_samples
-            value /= _pixel_solid_angle_sr(width, height)[pix // width]
+            value /= equirect_solid_angles(width)[pix // width, 0]
             np.add.at(out.reshape(-1), pix, value.astype(np.float32))
     return out

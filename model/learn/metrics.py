@@ -1,7 +1,8 @@
 """Accuracy metrics of predicted luminance panoramas (Liu 2019, §5.6).
 
 Per-pixel errors on log10 luminance, weighted by each pixel's solid angle so
-the stretched polar rows of an equirectangular panorama do not dominate:
+the stretched polar rows of an equirectangular panorama do not dominate
+(:func:`ndfield.geometry.equirect_solid_angles` gives the weights):
 
 * ``log10 MSE = Σ ω (log10 L̂ − log10 L)² / Σ ω``
 * ``log10 RER = sqrt(Σ ω (log10 L̂ − log10 L)² / Σ ω (log10 L)²)``
@@ -14,18 +15,11 @@ daylight metric and would otherwise dominate log errors.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-__all__ = ["equirect_solid_angle_sr", "log10_errors", "LOG_FLOOR_CDM2"]
+__all__ = ["log10_errors", "LOG_FLOOR_CDM2"]
 
 LOG_FLOOR_CDM2 = 1.0
-
-
-def equirect_solid_angle_sr(width: int, height: int) -> NDArray[np.float64]:
-    """Exact solid angle of every pixel of an equirectangular panorama (H, W) [sr]."""
-    edges = np.radians(90.0 - np.arange(height + 1) * 180.0 / height)
-    rows = (np.sin(edges[:-1]) - np.sin(edges[1:])) * 2.0 * np.pi / width
-    return np.repeat(rows[:, None], width, axis=1)
 
 
 def log10_errors(

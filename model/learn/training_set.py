@@ -15,13 +15,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from ndfield.geometry import equirect_solid_angles
 from ndfield.io.panorama_folder import PanoramaFolderError, PanoramaRecord, read_luminance
 from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.hour_inputs import ModelInputs
 from ndfield.model.inputs.site import Site
 from ndfield.model.inputs.weather import WeatherData
 from ndfield.model.learn.dataset import TrainingSet
-from ndfield.model.learn.metrics import equirect_solid_angle_sr
 
 __all__ = [
     "build_training_set",
@@ -44,7 +44,7 @@ def downsample_equirect(lum_cdm2: NDArray[np.floating], width: int) -> NDArray[n
     factor = source_width // width
     if factor < 1 or factor * width != source_width:
         raise ValueError(f"cannot reduce width {source_width} to {width} by an integer factor")
-    omega = equirect_solid_angle_sr(source_width, height)
+    omega = equirect_solid_angles(source_width)
     flux = (lum_cdm2 * omega).reshape(height // factor, factor, width, factor).sum(axis=(1, 3))
     area = omega.reshape(height // factor, factor, width, factor).sum(axis=(1, 3))
     return (flux / area).astype(np.float32)
@@ -92,9 +92,7 @@ def build_training_set(
     for record in records:  # a pixel is trained on only where every capture holds data
         if record.valid is not None:
             mask &= downsample_valid(read_valid_mask(record.valid), width)
-    return TrainingSet(
-        conditions, lum, skymap, sunpatch, mask, equirect_solid_angle_sr(width, height)
-    )
+    return TrainingSet(conditions, lum, skymap, sunpatch, mask, equirect_solid_angles(width))
 
 
 def hour_irradiance(

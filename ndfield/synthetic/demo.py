@@ -219,9 +219,10 @@ def run_demo(
 
 def _evaluate(project: Path, site, weather, settings: DemoSettings) -> dict[str, object]:
     """Predictions vs truth on every n-th predicted hour outside the captured period."""
+    from ndfield.geometry import equirect_solid_angles
     from ndfield.model.glare.dgp import dgp_panoramas
     from ndfield.model.inputs.hours import site_daylight_hours
-    from ndfield.model.learn.metrics import equirect_solid_angle_sr, log10_errors
+    from ndfield.model.learn.metrics import log10_errors
     from ndfield.model.learn.predict import PredictionStore
     from ndfield.synthetic.site import RoomRenderer
 
@@ -239,7 +240,7 @@ def _evaluate(project: Path, site, weather, settings: DemoSettings) -> dict[str,
     truth = renderer.render(year.sky.select(hour_index)).lum_cdm2
     pred = np.stack([store.read(i) for i in positions])
     valid = store.valid
-    errors = log10_errors(pred, truth, equirect_solid_angle_sr(width, width // 2), valid)
+    errors = log10_errors(pred, truth, equirect_solid_angles(width), valid)
     summary: dict[str, object] = {"hours_compared": len(positions), **errors}
     dgp_true = dgp_panoramas(truth, size_px=settings.glare_size_px, valid=valid).dgp
     dgp_pred = dgp_panoramas(pred, size_px=settings.glare_size_px, valid=valid).dgp

@@ -69,15 +69,15 @@ def test_inputs_shapes():
 
 
 def test_sun_disc_is_apart_from_the_sky_map_and_sun_patch():
+    from ndfield.geometry import equirect_solid_angles
     from ndfield.model.inputs.hours import conditions_sky
-    from ndfield.model.learn.metrics import equirect_solid_angle_sr
 
     inputs = ModelInputs(ROOM, CAMERA, 64)
     hours = _hours([12.0, 12.0], [180.0, 0.0], [700.0, 700.0], [100.0, 100.0])
     sky, sun = inputs(hours)
     disc = inputs.sun_disc(hours)
     edn = conditions_sky(hours, 0.2).direct_normal_lux[0]
-    omega = equirect_solid_angle_sr(64, 32)
+    omega = equirect_solid_angles(64)
     # a south sun 12 deg up is seen through the south window: tau E_dn in the disc pixels
     assert (disc[0] * omega).sum() == pytest.approx(0.6 * edn, rel=1e-4)
     assert np.count_nonzero(disc[0]) <= 4 and np.all(disc[1] == 0)  # north sun: hidden

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ndfield.geometry import equirect_solid_angles
 from ndfield.model.inputs.sky_perez1993 import (
     EPSILON_BIN_EDGES,
     _epsilon_bin,
     _panorama_directions,
-    _pixel_solid_angle_sr,
     _quadrature_exact,
     _quadrature_gendaylit,
     _relative_luminance,
@@ -30,7 +30,7 @@ from tests.conftest import radiance_env, radiance_tool, requires_radiance
 def _integrate_horizontal(lum: np.ndarray) -> np.ndarray:
     """∫ L cos ζ dω over the upper hemisphere of equirectangular maps (N, H, W) [lux]."""
     _, height, width = lum.shape
-    omega = _pixel_solid_angle_sr(width, height)
+    omega = equirect_solid_angles(width)[:, 0]
     el = np.radians(90.0 - (np.arange(height) + 0.5) * 180.0 / height)
     weight = np.where(el > 0, omega * np.sin(el), 0.0)
     return np.einsum("nhw,h->n", lum.astype(np.float64), weight)
@@ -94,7 +94,7 @@ def test_sun_disc_conserves_direct_illuminance(size):
     sun = sun_disc_perez1993(p)
     with_sun = sky_maps_perez1993(p, width, height, sun="disc").astype(np.float64)
     without = sky_maps_perez1993(p, width, height, sun="analytic").astype(np.float64)
-    omega = _pixel_solid_angle_sr(width, height)
+    omega = equirect_solid_angles(width)[:, 0]
     flux = np.einsum("nhw,h->n", with_sun - without, omega)
     np.testing.assert_allclose(flux, sun.direct_normal_lux, rtol=1e-4)
     assert sun.solid_angle_sr == pytest.approx(6.7967e-5, rel=1e-3)

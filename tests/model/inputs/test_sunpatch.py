@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from ndfield.geometry import disc_solid_angle_sr
 from ndfield.model.inputs.room import Box, RadianceScene, RoomModel, Window
 from ndfield.model.inputs.sunpatch import (
     SunPatchRenderer,
@@ -16,7 +17,6 @@ from ndfield.model.inputs.sunpatch import (
     sun_patch,
     sun_patch_rtrace,
     sun_patches,
-    sun_solid_angle_sr,
 )
 from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 from tests.conftest import requires_radiance
@@ -199,7 +199,7 @@ def test_sun_disc_carries_its_flux_at_any_resolution():
     u, v, width = 768, 378, 1536
     az, el = (u + 0.5) / width * 360.0, 90.0 - (v + 0.5) / (width // 2) * 180.0
     lum = sun_patch(room, CAM, el, az, E_DN, width=width, height=width // 2)
-    assert lum[v, u] == pytest.approx(E_DN * 0.6 / sun_solid_angle_sr(), rel=0.15)
+    assert lum[v, u] == pytest.approx(E_DN * 0.6 / disc_solid_angle_sr(), rel=0.15)
     assert 5 <= (lum > 0).sum() <= 12
 
 

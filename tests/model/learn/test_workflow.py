@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from ndfield.cli import main
+from ndfield.geometry import equirect_solid_angles
 from ndfield.io.panorama_folder import read_index, read_luminance
-from ndfield.model.learn.metrics import equirect_solid_angle_sr, log10_errors
+from ndfield.model.learn.metrics import log10_errors
 from ndfield.model.learn.model_file import TrainedModel
 from ndfield.model.learn.predict import PredictionStore
 from tests.conftest import DEMO_SITE
@@ -64,7 +65,7 @@ def test_train_and_predict_commands_beat_the_mean(tmp_path):
     truth = np.stack([read_luminance(r.file) for r in read_index(truth_dir)])
     pred = np.stack([store.read(i) for i in range(len(store))])
     assert pred.shape == truth.shape
-    omega = equirect_solid_angle_sr(32, 16)
+    omega = equirect_solid_angles(32)
     ours = log10_errors(pred, truth, omega)["log10_mse"]
     mean = log10_errors(np.broadcast_to(model.avg_cdm2, truth.shape), truth, omega)["log10_mse"]
     assert ours < 0.5 * mean, (ours, mean)
