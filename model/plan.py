@@ -59,6 +59,7 @@ from zoneinfo import ZoneInfo
 import numpy as np
 from numpy.typing import NDArray
 
+from ndfield.geometry import direction_from_angles
 from ndfield.io.atomic import atomic_path
 from ndfield.model.inputs.sun import daylight_hours, hourly_times, standard_offset, sun_position
 
@@ -102,8 +103,7 @@ class MonthCoverage:
 
 
 def _unit_vectors(alt_deg: NDArray[np.float64], az_deg: NDArray[np.float64]) -> NDArray:
-    alt, az = np.radians(alt_deg), np.radians(az_deg)
-    return np.stack([np.sin(az) * np.cos(alt), np.cos(az) * np.cos(alt), np.sin(alt)], axis=-1)
+    return direction_from_angles(az_deg, alt_deg)
 
 
 def _sampled_positions(

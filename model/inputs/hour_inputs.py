@@ -23,7 +23,7 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
-from ndfield.geometry import equirect_solid_angles
+from ndfield.geometry import equirect_directions, equirect_directions_at, equirect_solid_angles
 from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.hours import conditions_sky
 from ndfield.model.inputs.room import RoomModel
@@ -67,16 +67,9 @@ def window_view(
     camera = np.asarray(camera_m, dtype=np.float64)
     s = supersample
     sub = (np.arange(s) + 0.5) / s
-    az = np.radians(((np.arange(width)[:, None] + sub[None]).ravel() / width) * 360.0)
-    el = np.radians(90.0 - ((np.arange(height)[:, None] + sub[None]).ravel() / height) * 180.0)
-    world = np.stack(
-        np.broadcast_arrays(
-            np.cos(el)[:, None] * np.sin(az)[None],
-            np.cos(el)[:, None] * np.cos(az)[None],
-            np.sin(el)[:, None],
-        ),
-        axis=-1,
-    ).reshape(-1, 3)
+    x_px = (np.arange(width)[:, None] + sub[None]).ravel()
+    y_px = (np.arange(height)[:, None] + sub[None]).ravel()
+    world = equirect_directions_at(x_px[None, :], y_px[:, None], width).reshape(-1, 3)
     d = room.to_room(world)
     size = room.size_m
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -215,10 +208,4 @@ def _window_planes(room: RoomModel) -> tuple[NDArray[np.float64], NDArray[np.flo
 
 def _coarse_sphere(width: int = 64) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Pixel-centre directions (M, 3) and exact solid angles (M,) of a coarse panorama."""
-    height = width // 2
-    az = np.radians(panorama_azimuth_deg(width))[None, :]
-    el = np.radians(panorama_elevation_deg(height))[:, None]
-    dirs = np.stack(
-        np.broadcast_arrays(np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el)), axis=-1
-    ).reshape(-1, 3)
-    return dirs, equirect_solid_angles(width).ravel()
+    return equirect_directions(width).reshape(-1, 3), equirect_solid_angles(width).ravel()

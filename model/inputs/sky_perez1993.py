@@ -84,8 +84,12 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ndfield.geometry import disc_solid_angle_sr, equirect_solid_angles
-from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
+from ndfield.geometry import (
+    direction_from_angles,
+    disc_solid_angle_sr,
+    equirect_directions,
+    equirect_solid_angles,
+)
 
 __all__ = [
     "EPSILON_BIN_EDGES",
@@ -104,7 +108,6 @@ __all__ = [
     "sun_disc_perez1993",
     "sky_maps_perez1993",
     "iter_sky_maps_perez1993",
-    "directions_from_angles",
 ]
 
 #: Solar constant used for Δ [W/m²] (as gendaylit).
@@ -390,17 +393,6 @@ def _coefficients(
     return coef
 
 
-def directions_from_angles(altitude_deg: ArrayLike, azimuth_deg: ArrayLike) -> NDArray[np.float64]:
-    """Unit vectors (..., 3) in (east, north, up) from altitude and azimuth [deg].
-
-    >>> directions_from_angles(0.0, 90.0).round(6).tolist()
-    [1.0, 0.0, 0.0]
-    """
-    alt = np.radians(np.asarray(altitude_deg, dtype=np.float64))
-    az = np.radians(np.asarray(azimuth_deg, dtype=np.float64))
-    return np.stack([np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)], axis=-1)
-
-
 def _relative_luminance(
     coef: NDArray[np.float64], cos_zeta: NDArray[np.float64], cos_gamma: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -419,13 +411,11 @@ def _quadrature_exact() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     A plain reference grid (weights sum to π exactly), used to integrate maps
     and other tools' skies; the normalisation uses :func:`_normalisation_integral`.
     """
-    edges = np.radians(np.arange(0.0, 91.0, 1.0))
-    alt = 0.5 * (edges[:-1] + edges[1:])
-    az = np.radians(np.arange(1.0, 360.0, 2.0))
-    alt_g, az_g = np.meshgrid(alt, az, indexing="ij")
-    dirs = np.stack(
-        [np.cos(alt_g) * np.sin(az_g), np.cos(alt_g) * np.cos(az_g), np.sin(alt_g)], axis=-1
-    )
+    edges_deg = np.arange(0.0, 91.0, 1.0)
+    edges = np.radians(edges_deg)
+    alt_deg = 0.5 * (edges_deg[:-1] + edges_deg[1:])
+    az = np.arange(1.0, 360.0, 2.0)
+    dirs = direction_from_angles(az[None, :], alt_deg[:, None])
     # ∫ cos ζ dω over a band = ∫ sin(alt) cos(alt) dalt dφ = (sin² top − sin² bottom)/2 dφ
     weight = 0.5 * (np.sin(edges[1:]) ** 2 - np.sin(edges[:-1]) ** 2) * np.radians(2.0)
     return dirs.reshape(-1, 3), np.repeat(weight, az.size)
@@ -538,7 +528,7 @@ class PerezSkyParameters:
     @property
     def sun_direction(self) -> NDArray[np.float64]:
         """Unit vectors (N, 3) towards the sun used for the sky (east, north, up)."""
-        return directions_from_angles(self.sun_altitude_deg, self.sun_azimuth_deg)
+        return direction_from_angles(self.sun_azimuth_deg, self.sun_altitude_deg)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -721,7 +711,7 @@ def sun_disc_perez1993(
     alt = params.sun_altitude_deg if sun_altitude_deg is None else np.asarray(sun_altitude_deg)
     alt = np.asarray(alt, dtype=np.float64)
     return SunDisc(
-        direction=directions_from_angles(alt, params.sun_azimuth_deg),
+        direction=direction_from_angles(params.sun_azimuth_deg, alt),
         altitude_deg=alt,
         azimuth_deg=params.sun_azimuth_deg.copy(),
         lum_cdm2=edn / omega,
@@ -734,10 +724,7 @@ def sun_disc_perez1993(
 def _panorama_directions(width: int, height: int) -> NDArray[np.float64]:
     if width != 2 * height or height < 1:
         raise ValueError(f"an equirectangular map needs width = 2 × height, got {width}x{height}")
-    el = panorama_elevation_deg(height)
-    az = panorama_azimuth_deg(width)
-    el_g, az_g = np.meshgrid(el, az, indexing="ij")
-    return directions_from_angles(el_g, az_g).reshape(-1, 3)
+    return equirect_directions(width).reshape(-1, 3)
 
 
 def _add_sun(maps: NDArray[np.float64], sun: SunDisc, dirs: NDArray[np.float64]) -> None:

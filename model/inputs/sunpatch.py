@@ -31,7 +31,7 @@ Public objects
 :class:`SunPatchRenderer`, :func:`sun_patch`, :func:`sun_patches`,
 :func:`direct_sun_reaches_room`, :func:`sun_patch_rtrace`,
 :func:`direct_normal_illuminance_lux`,
-:func:`sun_direction`, :data:`SUN_DIAMETER_DEG`.
+:data:`SUN_DIAMETER_DEG`.
 
 References
 ----------
@@ -53,7 +53,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ndfield.geometry import disc_solid_angle_sr, equirect_solid_angles
+from ndfield.geometry import (
+    direction_from_angles,
+    disc_solid_angle_sr,
+    equirect_directions_at,
+    equirect_pixel_index,
+    equirect_solid_angles,
+)
 from ndfield.model.inputs.room import RadianceScene, RoomModel
 
 __all__ = [
@@ -61,7 +67,6 @@ __all__ = [
     "SunPatchRenderer",
     "direct_normal_illuminance_lux",
     "direct_sun_reaches_room",
-    "sun_direction",
     "sun_patch",
     "sun_patch_rtrace",
     "sun_patches",
@@ -90,30 +95,6 @@ def direct_normal_illuminance_lux(
     return dni * eff
 
 
-def sun_direction(altitude_deg: ArrayLike, azimuth_deg: ArrayLike) -> NDArray[np.float64]:
-    """Unit vectors toward the sun in world coordinates (X east, Y north, Z up).
-
-    Parameters
-    ----------
-    altitude_deg : array_like
-        Sun altitude above the horizon [deg].
-    azimuth_deg : array_like
-        Sun azimuth [degrees east of north].
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-
-    >>> np.round(sun_direction(0.0, 90.0), 12).tolist()
-    [1.0, 0.0, 0.0]
-    """
-    alt, az = np.broadcast_arrays(
-        np.radians(np.asarray(altitude_deg, dtype=np.float64)),
-        np.radians(np.asarray(azimuth_deg, dtype=np.float64)),
-    )
-    return np.stack([np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)], axis=-1)
-
-
 def _panorama_rays(
     width: int, height: int, supersample: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -122,9 +103,8 @@ def _panorama_rays(
     sub = (np.arange(k) + 0.5) / k
     u = (np.arange(width)[:, None] + sub[None, :]).reshape(-1)  # (W*k)
     v = (np.arange(height)[:, None] + sub[None, :]).reshape(-1)  # (H*k)
-    az = u / width * 360.0
     el = 90.0 - v / height * 180.0
-    dirs = sun_direction(el[:, None], az[None, :])  # (H*k, W*k, 3)
+    dirs = equirect_directions_at(u[None, :], v[:, None], width)  # (H*k, W*k, 3)
     dirs = (
         dirs.reshape(height, k, width, k, 3)
         .transpose(0, 2, 1, 3, 4)
@@ -163,15 +143,6 @@ def _disc_directions(s: NDArray[np.float64], offsets: NDArray[np.float64]) -> ND
         + e2[:, None, :] * np.sin(b)[None, :, None]
     )
     return d / np.linalg.norm(d, axis=2, keepdims=True)
-
-
-def _pixel_of(dirs_world: NDArray[np.float64], width: int, height: int) -> NDArray[np.int64]:
-    """Flat pixel index of world directions (..., 3)."""
-    az = np.degrees(np.arctan2(dirs_world[..., 0], dirs_world[..., 1])) % 360.0
-    el = np.degrees(np.arcsin(np.clip(dirs_world[..., 2], -1.0, 1.0)))
-    col = np.clip((az / 360.0 * width).astype(np.int64), 0, width - 1)
-    row = np.clip(((90.0 - el) / 180.0 * height).astype(np.int64), 0, height - 1)
-    return row * width + col
 
 
 def _safe(d: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -421,7 +392,7 @@ class SunPatchRenderer:
         active = np.nonzero((alt >= 0.0) & (e_dn > 0))[0]
         if len(active) == 0:
             return out
-        s_world = sun_direction(alt[active], az[active])
+        s_world = direction_from_angles(az[active], alt[active])
         s_room = self.room.to_room(s_world)
         step = chunk or max(1, 250_000 // max(int(np.count_nonzero(self._hits.hit)), 1))
         for start in range(0, len(active), step):
@@ -448,7 +419,7 @@ class SunPatchRenderer:
         out = np.zeros((len(alt), self.height, self.width), dtype=np.float32)
         active = np.nonzero((alt >= 0.0) & (e_dn > 0))[0]
         if len(active):
-            s_world = sun_direction(alt[active], az[active])
+            s_world = direction_from_angles(az[active], alt[active])
             self._splat_disc(out, active, s_world, self.room.to_room(s_world), e_dn[active])
         return out
 
@@ -468,7 +439,7 @@ class SunPatchRenderer:
             return
         seen_idx = np.nonzero(seen)[0]
         hour = active[seen_idx // m]
-        pix = _pixel_of(self.room.to_world(dirs[seen_idx]), self.width, self.height)
+        pix = equirect_pixel_index(self.room.to_world(dirs[seen_idx]), self.width)
         value = e_dn[seen_idx // m] * hits.tau_view[seen_idx] / m / self._pix_sr[pix // self.width]
         flat = out.reshape(len(out), -1)
         np.add.at(flat, (hour, pix), value.astype(np.float32))
@@ -581,7 +552,7 @@ def direct_sun_reaches_room(
         raise ValueError(f"altitude and azimuth need one shape (N,), got {alt.shape}, {az.shape}")
     if not (np.all(np.isfinite(alt)) and np.all(np.isfinite(az))):
         raise ValueError("sun positions must be finite [deg]")
-    s = room.to_room(sun_direction(alt, az))
+    s = room.to_room(direction_from_angles(az, alt))
     reaches = np.zeros(len(alt), dtype=bool)
     outward = {0: -1.0, 1: 1.0, 2: -1.0, 3: 1.0}
     up = alt >= 0.0
@@ -703,7 +674,7 @@ def sun_patch_rtrace(
     if disc_samples is None:
         disc_samples = _default_disc_samples(width, height)
     cam = np.asarray(camera_world_m, dtype=np.float64).reshape(3)
-    s = sun_direction(sun_altitude_deg, sun_azimuth_deg)
+    s = direction_from_angles(sun_azimuth_deg, sun_altitude_deg)
     l_sun = e_dn_lux / disc_solid_angle_sr()
     r_sun = l_sun / 179.0
     weights = np.array([0.265, 0.670, 0.065]) * 179.0
@@ -734,7 +705,7 @@ def sun_patch_rtrace(
         frac = (rgb @ weights) / 179.0 / r_sun
         seen = frac > 1e-3
         if np.any(seen):
-            pix = _pixel_of(disc[seen], width, height)
+            pix = equirect_pixel_index(disc[seen], width)
             value = e_dn_lux * frac[seen] / disc_samples
             value /= equirect_solid_angles(width)[pix // width, 0]
             np.add.at(out.reshape(-1), pix, value.astype(np.float32))

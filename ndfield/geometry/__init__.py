@@ -6,7 +6,7 @@ Contents
     :func:`direction_from_angles` ``(azimuth_deg, elevation_deg) -> (..., 3)`` and its
     inverse :func:`angles_from_direction`; :func:`camera_basis`;
     :func:`equirect_directions` ``(width) -> (H, W, 3)``, :func:`equirect_directions_at`,
-    :func:`equirect_pixels_from_directions`;
+    :func:`equirect_pixels_from_directions`, :func:`equirect_pixel_index`;
     :func:`fisheye_directions` ``(size_px, projection, fov_deg) -> (dirs (H, W, 3), valid)``,
     :func:`fisheye_off_axis_deg`, :func:`fisheye_pixels_from_directions`
 :mod:`ndfield.geometry.fisheye` — lens projections
@@ -65,6 +65,7 @@ from ndfield.geometry.directions import (
     direction_from_angles,
     equirect_directions,
     equirect_directions_at,
+    equirect_pixel_index,
     equirect_pixels_from_directions,
     fisheye_directions,
     fisheye_off_axis_deg,
@@ -105,6 +106,7 @@ __all__ = [
     "equirect_directions",
     "equirect_directions_at",
     "equirect_pixels_from_directions",
+    "equirect_pixel_index",
     "fisheye_directions",
     "fisheye_off_axis_deg",
     "fisheye_pixels_from_directions",

@@ -7,7 +7,8 @@ Contents
 :func:`camera_basis`
     World vectors (right, up, forward) of a camera at a yaw, pitch and roll.
 :func:`equirect_directions`, :func:`equirect_directions_at`, :func:`equirect_pixels_from_directions`
-    Panorama pixel centres (or any continuous coordinates) ↔ world directions.
+    Panorama pixel centres (or any continuous coordinates) ↔ world directions;
+    :func:`equirect_pixel_index` the flat index of the pixel a direction falls in.
 :func:`fisheye_directions`, :func:`fisheye_off_axis_deg`, :func:`fisheye_pixels_from_directions`
     Fisheye pixel centres ↔ world directions and off-axis angles.
 
@@ -38,6 +39,7 @@ __all__ = [
     "equirect_directions",
     "equirect_directions_at",
     "equirect_pixels_from_directions",
+    "equirect_pixel_index",
     "fisheye_directions",
     "fisheye_off_axis_deg",
     "fisheye_pixels_from_directions",
@@ -139,6 +141,33 @@ def equirect_pixels_from_directions(
     height = _pano_height(width)
     az, el = angles_from_direction(dirs)
     return az / 360.0 * width, (90.0 - el) / 180.0 * height
+
+
+def equirect_pixel_index(dirs: ArrayLike, width: int) -> NDArray[np.int64]:
+    """Flat index ``row * width + column`` of the panorama pixel each direction falls in.
+
+    Parameters
+    ----------
+    dirs : array_like, shape (..., 3)
+        Directions (east, north, up); need not be normalised.
+    width : int
+        Panorama width [px] (height = width / 2).
+
+    Returns
+    -------
+    ndarray of int64, shape (...)
+        Pixel index, rows from the zenith; directions on the last edge go to the last pixel.
+
+    Examples
+    --------
+    >>> equirect_pixel_index([[0.0, 0.0, 1.0], [1.0, 0.0, -1e-9]], 8).tolist()
+    [0, 18]
+    """
+    height = _pano_height(width)
+    x, y = equirect_pixels_from_directions(dirs, width)
+    col = np.clip(x.astype(np.int64), 0, width - 1)
+    row = np.clip(y.astype(np.int64), 0, height - 1)
+    return row * width + col
 
 
 def equirect_directions_at(x_px: ArrayLike, y_px: ArrayLike, width: int) -> NDArray[np.float64]:

@@ -60,6 +60,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ndfield.geometry import angles_from_direction, direction_from_angles, equirect_directions_at
 from ndfield.units import LUMINANCE_WEIGHTS, LUMINOUS_EFFICACY_LM_PER_W
 
 __all__ = [
@@ -218,13 +219,9 @@ def _equirect_directions(
     x_px: NDArray[np.floating], y_px: NDArray[np.floating], width: int, window_az_deg: float
 ) -> NDArray[np.float64]:
     """Room-frame directions (right, up, forward) of panorama pixel coordinates."""
-    height = width // 2
-    az = np.deg2rad((np.asarray(x_px, dtype=np.float64) + 0.5) / width * 360.0)
-    el = np.deg2rad(90.0 - (np.asarray(y_px, dtype=np.float64) + 0.5) / height * 180.0)
-    east = np.cos(el) * np.sin(az)
-    north = np.cos(el) * np.cos(az)
-    east, north, up = np.broadcast_arrays(east, north, np.sin(el))
-    return _world_to_room(np.stack([east, north, up], axis=-1), window_az_deg)
+    x = np.asarray(x_px, dtype=np.float64) + 0.5
+    y = np.asarray(y_px, dtype=np.float64) + 0.5
+    return _world_to_room(equirect_directions_at(x, y, width), window_az_deg)
 
 
 def _room_axes(window_az_deg: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -245,15 +242,12 @@ def _room_to_altaz(direction: NDArray[np.float64], window_az_deg: float) -> tupl
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
     world = d[0] * right + d[2] * forward + np.array([0.0, 0.0, d[1]])
-    altitude = float(np.rad2deg(np.arcsin(np.clip(world[2], -1.0, 1.0))))
-    azimuth = float(np.rad2deg(np.arctan2(world[0], world[1])) % 360.0)
-    return altitude, azimuth
+    azimuth, altitude = angles_from_direction(world)
+    return float(altitude), float(azimuth)
 
 
 def _altaz_to_room(alt_deg: float, az_deg: float, window_az_deg: float) -> NDArray[np.float64]:
-    alt, az = np.deg2rad(alt_deg), np.deg2rad(az_deg)
-    world = np.array([np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)])
-    return _world_to_room(world, window_az_deg)
+    return _world_to_room(direction_from_angles(az_deg, alt_deg), window_az_deg)
 
 
 # --------------------------------------------------------------------------- shading

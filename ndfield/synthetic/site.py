@@ -36,6 +36,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ndfield.geometry import equirect_directions, equirect_pixel_index
 from ndfield.model.inputs.room import RoomModel
 from ndfield.model.inputs.sky_perez1993 import (
     PerezSkyParameters,
@@ -43,7 +44,6 @@ from ndfield.model.inputs.sky_perez1993 import (
     sun_disc_perez1993,
 )
 from ndfield.model.inputs.sunpatch import SunPatchRenderer
-from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 
 __all__ = ["RoomRenderer", "RenderedHours", "SURFACES"]
 
@@ -276,10 +276,10 @@ class RoomRenderer:
             ok = (cos_r > 0) & (cos_w > 0) & (p.face[:, None, None] != surface)
             w = np.where(ok, tau * cos_r * cos_w * area / r2, 0.0) / receivers.shape[1]
             world = self.room.to_world(direction)
-            pix = _lookup_pixel(world, width, height)
+            pix = equirect_pixel_index(world, width)
             for patch in range(len(p.face)):
                 np.add.at(weights[patch], pix[patch].ravel(), w[patch].ravel())
-        lookup = _equirect_directions(width, height)
+        lookup = equirect_directions(width).reshape(-1, 3)
         return weights.astype(np.float32), lookup
 
     # -------------------------------------------------------------- camera rays
@@ -474,21 +474,3 @@ class RoomRenderer:
         )
         lum += disc
         sunpatch += disc
-
-
-def _equirect_directions(width: int, height: int) -> NDArray[np.float64]:
-    el = np.radians(panorama_elevation_deg(height))[:, None]
-    az = np.radians(panorama_azimuth_deg(width))[None, :]
-    dirs = np.stack(
-        [np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el) * np.ones_like(az)], -1
-    )
-    return dirs.reshape(-1, 3)
-
-
-def _lookup_pixel(world: NDArray, width: int, height: int) -> NDArray[np.int64]:
-    """Flat equirect pixel index of world directions (..., 3)."""
-    el = np.degrees(np.arcsin(np.clip(world[..., 2], -1, 1)))
-    az = np.degrees(np.arctan2(world[..., 0], world[..., 1])) % 360.0
-    row = np.clip(((90.0 - el) / 180.0 * height).astype(np.int64), 0, height - 1)
-    col = np.clip((az / 360.0 * width).astype(np.int64), 0, width - 1)
-    return row * width + col

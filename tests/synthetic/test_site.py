@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ndfield.geometry import equirect_directions_at
 from ndfield.model.inputs.room import Box, RoomModel, Window
 from ndfield.model.inputs.sky_perez1993 import sky_luminance_perez1993, sky_parameters_perez1993
 from ndfield.synthetic.site import RoomRenderer
@@ -37,9 +38,7 @@ def test_window_pixels_show_the_sky_times_transmittance(renderer):
     full = out.window_fraction > 0.999
     assert full.any()
     rows, cols = np.nonzero(full)
-    el = np.radians(90.0 - (rows + 0.5) / renderer.height * 180.0)
-    az = np.radians((cols + 0.5) / renderer.width * 360.0)
-    dirs = np.stack([np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el)], -1)
+    dirs = equirect_directions_at(cols + 0.5, rows + 0.5, renderer.width)
     expected = 0.7 * sky_luminance_perez1993(params, dirs)[0]
     np.testing.assert_allclose(out.lum_cdm2[0][full], expected, rtol=0.05)
 

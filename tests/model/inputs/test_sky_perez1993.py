@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ndfield.geometry import equirect_solid_angles
+from ndfield.geometry import direction_from_angles, equirect_solid_angles
 from ndfield.model.inputs.sky_perez1993 import (
     EPSILON_BIN_EDGES,
     _epsilon_bin,
@@ -17,7 +17,6 @@ from ndfield.model.inputs.sky_perez1993 import (
     _quadrature_exact,
     _quadrature_gendaylit,
     _relative_luminance,
-    directions_from_angles,
     sky_luminance_perez1993,
     sky_maps_perez1993,
     sky_parameters_perez1993,
@@ -67,7 +66,7 @@ def test_normalisation_integral_matches_dense_grid():
     dirs, weight = _quadrature_exact()
     ours = p.diffuse_horizontal_lux / p.scale_cdm2
     for i in range(n):
-        sun = directions_from_angles(p.sun_altitude_deg[i], 0.0)
+        sun = direction_from_angles(0.0, p.sun_altitude_deg[i])
         lv = _relative_luminance(p.coefficients[i : i + 1], dirs[None, :, 2], (dirs @ sun)[None])
         assert float(lv[0] @ weight) == pytest.approx(ours[i], rel=5e-4)
 
@@ -344,9 +343,9 @@ def test_diffuse_illuminance_matches_gendaylit(gendaylit_runs, tmp_path):
         p = _ours_at_gendaylit_sun(values, month, day, dni, dhi, "exact")
         # gendaylit's nominal E_dh: A1 · 179 · Σ lv cos θ · 2π/145 with its printed a..e
         sun = np.array(values[7:10])
-        pts = directions_from_angles(90.0 - np.degrees(theta), np.degrees(phi))
+        pts = direction_from_angles(np.degrees(phi), 90.0 - np.degrees(theta))
         zen = np.degrees(np.arccos(sun[2]))
-        tilt = directions_from_angles(90.0 - zen, 0.0)
+        tilt = direction_from_angles(0.0, 90.0 - zen)
         cos_gamma = pts @ tilt
         lv = _relative_luminance(np.array([values[2:7]]), pts[None, :, 2], cos_gamma[None])
         nominal = values[0] * 179.0 * float(lv[0] @ weight)

@@ -7,13 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from ndfield.geometry import disc_solid_angle_sr
+from ndfield.geometry import direction_from_angles, disc_solid_angle_sr
 from ndfield.model.inputs.room import Box, RadianceScene, RoomModel, Window
 from ndfield.model.inputs.sunpatch import (
     SunPatchRenderer,
     direct_normal_illuminance_lux,
     direct_sun_reaches_room,
-    sun_direction,
     sun_patch,
     sun_patch_rtrace,
     sun_patches,
@@ -42,7 +41,7 @@ def _room(wall="front", tau=0.6, boxes=(), front_azimuth=180.0, floor_height=0.0
 def _pixel_rays_room(room, width=W, height=H):
     az = panorama_azimuth_deg(width)
     el = panorama_elevation_deg(height)
-    return room.to_room(sun_direction(el[:, None], az[None, :]))
+    return room.to_room(direction_from_angles(az[None, :], el[:, None]))
 
 
 def _floor_hits(room, cam=CAM, width=W, height=H):
