@@ -35,6 +35,7 @@ from ndfield.calibrate.illuminance import ev_fisheye_lux
 from ndfield.calibrate.overflow import correct_overflow_jakubiec2016
 from ndfield.calibrate.vignetting import VignettingProfile, correct_vignetting
 from ndfield.io import ImageMeta, write_hdr
+from ndfield.units import LUMINOUS_EFFICACY_LM_PER_W, SUN_DIAMETER_DEG
 
 PANO_WIDTHS = (128, 256, 512)
 COEF = (1.0, 0.0, -2.0e-5, -4.0e-7, 1.5e-9)
@@ -47,7 +48,7 @@ def make_capture(side: int):
     elevation = np.degrees(np.arcsin(np.clip(dirs[..., 2], -1, 1)))
     lum = np.where(elevation > 0, 4000.0 + 3000.0 * np.sin(np.radians(elevation)), 1500.0)
     sun = geo.direction_from_angles(SUN_AZ, SUN_EL)
-    sun_px = np.degrees(np.arccos(np.clip(dirs @ sun, -1, 1))) < 0.265
+    sun_px = np.degrees(np.arccos(np.clip(dirs @ sun, -1, 1))) < SUN_DIAMETER_DEG / 2
     if not sun_px.any():
         x, y, _ = geo.fisheye_pixels_from_directions(sun, side)
         sun_px[int(y), int(x)] = True
@@ -94,7 +95,7 @@ def evalglare_seconds(img, ev_lux, repeats):
     env = {"RAYPATH": f".:{folder.parent / 'lib'}", "PATH": str(folder)}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "in.hdr"
-        rgb = np.repeat(img[..., None] / 179.0, 3, axis=-1)
+        rgb = np.repeat(img[..., None] / LUMINOUS_EFFICACY_LM_PER_W, 3, axis=-1)
         write_hdr(path, rgb, ImageMeta(primaries="radiance", view="-vta -vh 180 -vv 180"))
         args = [str(folder / "evalglare"), "-M", "5e4", f"{ev_lux:.2f}", "out.hdr", "in.hdr"]
         return median_seconds(

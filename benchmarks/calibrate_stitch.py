@@ -44,7 +44,7 @@ from ndfield.geometry import (
     fisheye_to_panorama,
 )
 from ndfield.io import ImageMeta, read_exr, write_exr
-from ndfield.units import luminance_cdm2, radiance_from_luminance
+from ndfield.units import SUN_DIAMETER_DEG, luminance_cdm2, radiance_from_luminance
 
 WIDTHS = (128, 256, 512)
 VIG = (1.0, 0.0, -0.35 / 90.0**2)
@@ -67,7 +67,7 @@ def _truth(shape: tuple[int, int]) -> np.ndarray:
     off = np.radians(35.0)  # the sun 35 deg off the lens axis, up and to the right
     sun_dir = np.array([np.sin(off) * 0.7071, np.cos(off), np.sin(off) * 0.7071])
     cos_sun = dirs @ sun_dir
-    lum[cos_sun > np.cos(np.radians(0.265))] = SUN_CDM2
+    lum[cos_sun > np.cos(np.radians(SUN_DIAMETER_DEG / 2))] = SUN_CDM2
     return np.where(inside, lum, 0.0)
 
 

@@ -90,12 +90,12 @@ from ndfield.geometry import (
     equirect_directions,
     equirect_solid_angles,
 )
+from ndfield.units import SUN_DIAMETER_DEG
 
 __all__ = [
     "EPSILON_BIN_EDGES",
     "PEREZ1993_COEFFICIENTS",
     "SOLAR_CONSTANT_WM2",
-    "SUN_DIAMETER_DEG",
     "PerezSkyParameters",
     "SunDisc",
     "air_mass_kasten1989",
@@ -112,9 +112,6 @@ __all__ = [
 
 #: Solar constant used for Δ [W/m²] (as gendaylit).
 SOLAR_CONSTANT_WM2 = 1367.0
-
-#: Apparent diameter of the sun disc [deg] (gendaylit's 2 × 0.2665°).
-SUN_DIAMETER_DEG = 0.533
 
 #: Lower edges of the eight sky-clearness bins, then the upper limit of bin 8.
 EPSILON_BIN_EDGES = np.array([1.0, 1.065, 1.230, 1.500, 1.950, 2.800, 4.500, 6.200, 12.01])

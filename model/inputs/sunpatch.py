@@ -30,8 +30,8 @@ Public objects
 --------------
 :class:`SunPatchRenderer`, :func:`sun_patch`, :func:`sun_patches`,
 :func:`direct_sun_reaches_room`, :func:`sun_patch_rtrace`,
-:func:`direct_normal_illuminance_lux`,
-:data:`SUN_DIAMETER_DEG`.
+:func:`direct_normal_illuminance_lux`; the sun's diameter is
+:data:`ndfield.units.SUN_DIAMETER_DEG`.
 
 References
 ----------
@@ -61,9 +61,9 @@ from ndfield.geometry import (
     equirect_solid_angles,
 )
 from ndfield.model.inputs.room import RadianceScene, RoomModel
+from ndfield.units import LUMINANCE_WEIGHTS, LUMINOUS_EFFICACY_LM_PER_W, SUN_DIAMETER_DEG
 
 __all__ = [
-    "SUN_DIAMETER_DEG",
     "SunPatchRenderer",
     "direct_normal_illuminance_lux",
     "direct_sun_reaches_room",
@@ -71,9 +71,6 @@ __all__ = [
     "sun_patch_rtrace",
     "sun_patches",
 ]
-
-#: Mean angular diameter of the solar disc [deg] (Radiance's ``gensky`` value).
-SUN_DIAMETER_DEG = 0.533
 
 _TINY = 1e-12
 
@@ -676,8 +673,8 @@ def sun_patch_rtrace(
     cam = np.asarray(camera_world_m, dtype=np.float64).reshape(3)
     s = direction_from_angles(sun_azimuth_deg, sun_altitude_deg)
     l_sun = e_dn_lux / disc_solid_angle_sr()
-    r_sun = l_sun / 179.0
-    weights = np.array([0.265, 0.670, 0.065]) * 179.0
+    r_sun = l_sun / LUMINOUS_EFFICACY_LM_PER_W
+    weights = np.array(LUMINANCE_WEIGHTS["radiance"]) * LUMINOUS_EFFICACY_LM_PER_W
     with tempfile.TemporaryDirectory(prefix="ndfield-sunpatch-") as tmp:
         sun_rad = Path(tmp) / "sun.rad"
         sun_rad.write_text(
@@ -702,7 +699,7 @@ def sun_patch_rtrace(
         out[:] = np.einsum("hwk,hk->hw", lum, w)
         disc = _disc_directions(s[None, :], _disc_offsets(disc_samples, SUN_DIAMETER_DEG))[0]
         rgb = _rtrace(octree, np.broadcast_to(cam, disc.shape), disc, ("-dv+",))
-        frac = (rgb @ weights) / 179.0 / r_sun
+        frac = (rgb @ weights) / LUMINOUS_EFFICACY_LM_PER_W / r_sun
         seen = frac > 1e-3
         if np.any(seen):
             pix = equirect_pixel_index(disc[seen], width)

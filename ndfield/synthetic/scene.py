@@ -60,8 +60,13 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ndfield.geometry import angles_from_direction, direction_from_angles, equirect_directions_at
-from ndfield.units import LUMINANCE_WEIGHTS, LUMINOUS_EFFICACY_LM_PER_W
+from ndfield.geometry import (
+    angles_from_direction,
+    direction_from_angles,
+    disc_solid_angle_sr,
+    equirect_directions_at,
+)
+from ndfield.units import LUMINANCE_WEIGHTS, LUMINOUS_EFFICACY_LM_PER_W, SUN_DIAMETER_DEG
 
 __all__ = [
     "SyntheticScene",
@@ -71,14 +76,11 @@ __all__ = [
     "fisheye_directions",
     "fisheye_pixel_from_direction",
     "SUN_LUMINANCE_CDM2",
-    "SUN_DIAMETER_DEG",
     "FISHEYE_VIEW",
 ]
 
 #: Luminance of the solar disc [cd/m²] (Karandikar 1955, as used by Liu 2019).
 SUN_LUMINANCE_CDM2 = 1.6e9
-#: Apparent diameter of the solar disc [deg].
-SUN_DIAMETER_DEG = 0.5
 #: Radiance view options of the 180° equidistant fisheye.
 FISHEYE_VIEW = "-vta -vh 180 -vv 180"
 
@@ -357,7 +359,7 @@ def _room_radiance(
         )
         reflectance = np.array([0.5, 0.5, 0.5, 0.5, 0.8, 0.2])
         cos_incidence = np.clip(normals[surface] @ sun_dir, 0.0, 1.0)
-        sun_solid_angle_sr = np.pi * np.deg2rad(sun_diameter_deg / 2.0) ** 2
+        sun_solid_angle_sr = disc_solid_angle_sr(sun_diameter_deg)
         normal_illuminance_lux = sun_lum_cdm2 * sun_solid_angle_sr
         patch = reflectance[surface] / np.pi * normal_illuminance_lux * cos_incidence
         lum = np.where(through, lum + patch, lum)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ndfield.geometry import disc_solid_angle_sr
 from ndfield.synthetic.scene import (
     FISHEYE_VIEW,
-    SUN_DIAMETER_DEG,
     SUN_LUMINANCE_CDM2,
     equirect_scene,
     fisheye_directions,
@@ -15,9 +15,14 @@ from ndfield.synthetic.scene import (
     fisheye_scene,
     uniform_scene,
 )
-from ndfield.units import luminance_cdm2, panorama_azimuth_deg, panorama_elevation_deg
+from ndfield.units import (
+    SUN_DIAMETER_DEG,
+    luminance_cdm2,
+    panorama_azimuth_deg,
+    panorama_elevation_deg,
+)
 
-SUN_SOLID_ANGLE_SR = np.pi * np.deg2rad(SUN_DIAMETER_DEG / 2) ** 2
+SUN_SOLID_ANGLE_SR = disc_solid_angle_sr(SUN_DIAMETER_DEG)
 
 
 def fisheye_pixel_solid_angle_sr(size_px: int) -> np.ndarray:
