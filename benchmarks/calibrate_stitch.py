@@ -36,6 +36,7 @@ from ndfield.calibrate.pipeline import calibrate_project
 from ndfield.calibrate.vignetting import VignettingProfile, save_profile
 from ndfield.capture.meter_log import MeterRecord, add_reading, open_readings_db
 from ndfield.geometry import (
+    FisheyeLens,
     equirect_directions,
     equirect_solid_angles,
     fisheye_directions,
@@ -56,7 +57,7 @@ SUN_CDM2, CLIP_CDM2, CARD_CDM2 = 1.6e9, 3.0e4, 150.0
 def _truth(shape: tuple[int, int]) -> np.ndarray:
     """True luminance [cd/m²] of the fisheye (directions in the camera frame, y forward)."""
     height, width = shape
-    dirs, inside = fisheye_directions(shape, "equidistant", 180.0)
+    dirs, inside = fisheye_directions(shape, FisheyeLens("equidistant", 180.0))
     up = dirs[..., 2]
     lum = np.where(up > 0, 3000.0 + 4000.0 * up, 900.0)
     radius = min(shape) / 2.0
@@ -74,7 +75,7 @@ def _truth(shape: tuple[int, int]) -> np.ndarray:
 def _build_project(root: Path, shape: tuple[int, int], n_captures: int) -> tuple[float, str]:
     (root / "captures").mkdir(parents=True)
     truth = _truth(shape)
-    dirs, _ = fisheye_directions(shape, "equidistant", 180.0)
+    dirs, _ = fisheye_directions(shape, FisheyeLens("equidistant", 180.0))
     theta = np.degrees(np.arccos(np.clip(dirs[..., 1], -1, 1)))
     seen = truth * np.polynomial.polynomial.polyval(theta, VIG) * 0.6
     overflow = seen > CLIP_CDM2
@@ -114,7 +115,7 @@ def _plain_remap(img: np.ndarray, width: int) -> np.ndarray:
     """Point-sampled fisheye -> panorama with cv2.remap (INTER_LINEAR), camera east."""
     dirs = equirect_directions(width)
     x, y, inside = fisheye_pixels_from_directions(
-        dirs, img.shape[:2], "equidistant", 180.0, yaw_deg=90.0
+        dirs, img.shape[:2], FisheyeLens("equidistant", 180.0), yaw_deg=90.0
     )
     map_x = np.where(inside, x - 0.5, -10).astype(np.float32)
     map_y = np.where(inside, y - 0.5, -10).astype(np.float32)
@@ -140,7 +141,7 @@ def _calibrate_seconds(
 
 def _peer_row(img: np.ndarray, shape, width: int, ev_true: float, repeats: int) -> list[str]:
     def ours():
-        return fisheye_to_panorama(img, width, "equidistant", 180.0, yaw_deg=90.0)
+        return fisheye_to_panorama(img, width, FisheyeLens("equidistant", 180.0), yaw_deg=90.0)
 
     def plain():
         return _plain_remap(img, width)

@@ -22,7 +22,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ndfield.geometry import (
-    Projection,
+    DEFAULT_LENS,
+    FisheyeLens,
     direction_from_angles,
     equirect_directions,
     equirect_solid_angles,
@@ -65,11 +66,8 @@ def _weighted_sum(lum: NDArray[np.float64], weights: NDArray[np.float64], valid)
 
 def ev_fisheye_lux(
     image: ArrayLike,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens = DEFAULT_LENS,
     *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
     valid: ArrayLike | None = None,
     primaries: str = "srgb",
 ) -> float:
@@ -79,12 +77,9 @@ def ev_fisheye_lux(
     ----------
     image : array_like, shape (H, W, 3) or (H, W)
         Linear RGB radiance [W sr⁻¹ m⁻²] or luminance [cd/m²].
-    projection : {"equidistant", "equisolid", "orthographic", "stereographic"}
-        Fisheye projection.
-    fov_deg : float
-        Field of view across the image circle [deg].
-    centre_px, radius_px
-        Image circle (see :func:`ndfield.geometry.fisheye_directions`) [px].
+    lens : FisheyeLens
+        Projection, field of view and image circle of the picture
+        (:class:`ndfield.geometry.FisheyeLens`; default equidistant 180° inscribed).
     valid : array_like of bool, shape (H, W), optional
         Pixels to use.
     primaries : {"srgb", "radiance"}
@@ -101,9 +96,7 @@ def ev_fisheye_lux(
     1000.0
     """
     lum = luminance_map(image, primaries)
-    weights = fisheye_projected_solid_angles(
-        lum.shape, projection, fov_deg, centre_px=centre_px, radius_px=radius_px
-    )
+    weights = fisheye_projected_solid_angles(lum.shape, lens)
     return _weighted_sum(lum, weights, valid)
 
 

@@ -47,8 +47,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from ndfield.calibrate.illuminance import luminance_map
 from ndfield.geometry import (
-    Projection,
+    DEFAULT_LENS,
+    FisheyeLens,
     fisheye_directions,
+    fisheye_directions_at,
     fisheye_off_axis_deg,
     fisheye_projected_solid_angles,
 )
@@ -130,11 +132,8 @@ def correct_overflow_jakubiec2016(
     image: ArrayLike,
     overflow_mask: ArrayLike | None,
     ev_meter_lux: float | None,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens = DEFAULT_LENS,
     *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
     valid: ArrayLike | None = None,
     primaries: str = "srgb",
     lum_cap_cdm2: float = LUM_CAP_CDM2,
@@ -151,8 +150,8 @@ def correct_overflow_jakubiec2016(
     ev_meter_lux : float or None
         Vertical illuminance measured at the lens during the capture [lux]; ``None`` or NaN
         when there is no reading.
-    projection, fov_deg, centre_px, radius_px
-        Lens geometry (see :func:`ndfield.geometry.fisheye_directions`).
+    lens
+        Lens geometry (:class:`ndfield.geometry.FisheyeLens`).
     valid : array_like of bool, optional
         Pixels that count in Ev.
     primaries : {"srgb", "radiance"}
@@ -182,9 +181,7 @@ def correct_overflow_jakubiec2016(
             meter,
         )
     lum = luminance_map(data, primaries)
-    weights = fisheye_projected_solid_angles(
-        lum.shape, projection, fov_deg, centre_px=centre_px, radius_px=radius_px
-    )
+    weights = fisheye_projected_solid_angles(lum.shape, lens)
     usable = np.isfinite(lum) & (lum >= 0)
     if valid is not None:
         usable &= np.asarray(valid, dtype=bool)
@@ -203,9 +200,7 @@ def correct_overflow_jakubiec2016(
     mask = np.asarray(overflow_mask, dtype=bool)
     if mask.shape != lum.shape:
         raise ValueError(f"overflow mask has shape {mask.shape}, picture {lum.shape}")
-    _, inside = fisheye_off_axis_deg(
-        lum.shape, projection, fov_deg, centre_px=centre_px, radius_px=radius_px
-    )
+    _, inside = fisheye_off_axis_deg(lum.shape, lens)
     sel = mask & inside & (weights > 0)
     if valid is not None:
         sel &= np.asarray(valid, dtype=bool)
@@ -274,18 +269,14 @@ def overflow_mask_disc(
     x_px: float,
     y_px: float,
     angle_deg: float,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
-    *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
+    lens: FisheyeLens = DEFAULT_LENS,
 ) -> NDArray[np.bool_]:
     """Pixels within a cone of full apex angle ``angle_deg`` around the ray through a point.
 
     Parameters
     ----------
-    size_px, projection, fov_deg, centre_px, radius_px
-        Picture geometry (see :func:`ndfield.geometry.fisheye_directions`).
+    size_px, lens
+        Picture geometry (:class:`ndfield.geometry.FisheyeLens`).
     x_px, y_px : float
         Cone axis: a point in continuous picture coordinates [px] (rows from the top; the
         centre of pixel ``[i, j]`` is ``(j + 0.5, i + 0.5)``).  evalglare's ``-N x y``
@@ -298,21 +289,13 @@ def overflow_mask_disc(
     -------
     ndarray of bool, shape (H, W)
     """
-    from ndfield.geometry.directions import _fisheye_px_to_camera
-    from ndfield.geometry.fisheye import _circle, _shape
-
-    height, width = _shape(size_px)
-    cx, cy, radius = _circle(height, width, centre_px, radius_px)
-    axis, ok = _fisheye_px_to_camera(
-        np.array([float(x_px)]), np.array([float(y_px)]), projection, fov_deg, cx, cy, radius
+    axis, on_circle = fisheye_directions_at(
+        np.array([float(x_px)]), np.array([float(y_px)]), size_px, lens
     )
-    if not ok[0]:
+    if not on_circle[0]:
         raise ValueError(f"disc centre ({x_px}, {y_px}) lies outside the image circle")
-    dirs, inside = fisheye_directions(
-        (height, width), projection, fov_deg, centre_px=(cx, cy), radius_px=radius
-    )
-    # camera frame of fisheye_directions' default orientation: right=E, up=Z, forward=N
-    axis_world = axis[0, [0, 2, 1]]
+    dirs, inside = fisheye_directions(size_px, lens)
+    axis_world = axis[0]
     cos_sep = np.clip(dirs @ axis_world, -1.0, 1.0)
     return inside & (2.0 * np.arccos(cos_sep) <= np.radians(angle_deg))
 
@@ -321,15 +304,14 @@ def correct_overflow_threshold(
     image: ArrayLike,
     lum_min_cdm2: float,
     ev_meter_lux: float | None,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens = DEFAULT_LENS,
     **kwargs,
 ) -> OverflowResult:
     """Overflow correction of the pixels at or above ``lum_min_cdm2`` (evalglare ``-M``).
 
     Parameters
     ----------
-    image, ev_meter_lux, projection, fov_deg, kwargs
+    image, ev_meter_lux, lens, kwargs
         As in :func:`correct_overflow_jakubiec2016`.
     lum_min_cdm2 : float
         Luminance threshold [cd/m²].
@@ -340,7 +322,7 @@ def correct_overflow_threshold(
     """
     mask = overflow_mask_threshold(image, lum_min_cdm2, primaries=kwargs.get("primaries", "srgb"))
     return correct_overflow_jakubiec2016(
-        image, mask, ev_meter_lux, projection, fov_deg, method="threshold", **kwargs
+        image, mask, ev_meter_lux, lens, method="threshold", **kwargs
     )
 
 
@@ -350,15 +332,14 @@ def correct_overflow_disc(
     y_px: float,
     angle_deg: float,
     ev_meter_lux: float | None,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens = DEFAULT_LENS,
     **kwargs,
 ) -> OverflowResult:
     """Overflow correction of a disc around a pixel (evalglare ``-N``).
 
     Parameters
     ----------
-    image, ev_meter_lux, projection, fov_deg, kwargs
+    image, ev_meter_lux, lens, kwargs
         As in :func:`correct_overflow_jakubiec2016`.
     x_px, y_px, angle_deg
         As in :func:`overflow_mask_disc`.
@@ -368,16 +349,5 @@ def correct_overflow_disc(
     OverflowResult
     """
     shape = np.shape(image)[:2]
-    mask = overflow_mask_disc(
-        shape,
-        x_px,
-        y_px,
-        angle_deg,
-        projection,
-        fov_deg,
-        centre_px=kwargs.get("centre_px"),
-        radius_px=kwargs.get("radius_px"),
-    )
-    return correct_overflow_jakubiec2016(
-        image, mask, ev_meter_lux, projection, fov_deg, method="disc", **kwargs
-    )
+    mask = overflow_mask_disc(shape, x_px, y_px, angle_deg, lens)
+    return correct_overflow_jakubiec2016(image, mask, ev_meter_lux, lens, method="disc", **kwargs)

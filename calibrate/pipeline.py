@@ -68,6 +68,7 @@ from numpy.typing import NDArray
 
 from ndfield.calibrate.setup import CameraSetup, setup_to_dict
 from ndfield.catalog import Catalog
+from ndfield.geometry import FisheyeLens
 from ndfield.io import (
     ExrFormatError,
     HdrFormatError,
@@ -463,7 +464,7 @@ def _calibrate_capture(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             image = correct_vignetting(
-                image, profile, projection, fov, centre_px=centre, radius_px=radius
+                image, profile, FisheyeLens(projection, fov, centre_px=centre, radius_px=radius)
             )
         notes += [str(w.message) for w in caught]
         coeffs = ",".join(f"{c:.6g}" for c in profile.coefficients)
@@ -531,10 +532,9 @@ def _overflow_step(cal: _Calibrated, setup: CameraSetup, readings: Any) -> None:
             cal.image,
             mask,
             ev,
-            cal.projection,  # type: ignore[arg-type]
-            cal.fov_deg,
-            centre_px=cal.centre_px,
-            radius_px=cal.radius_px,
+            FisheyeLens(
+                cal.projection, cal.fov_deg, centre_px=cal.centre_px, radius_px=cal.radius_px
+            ),
         )
     except ValueError as error:
         raise _CaptureError(f"overflow fix: {error}") from None
@@ -683,12 +683,9 @@ def _process_set(
         [c.image for c in cals],
         list(setup.yaw_deg),
         width,
-        projection,  # type: ignore[arg-type]
-        fov,
+        [FisheyeLens(projection, fov, c.centre_px, c.radius_px) for c in cals],
         heading_deg=setup.heading_deg,
         pitch_deg=setup.pitch_deg,
-        centre_px=[c.centre_px for c in cals],
-        radius_px=[c.radius_px for c in cals],
         refine=setup.refine,
         dof=setup.refine_dof,
         max_refine_deg=setup.max_refine_deg,

@@ -64,6 +64,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ndfield.geometry import (
+    DEFAULT_LENS,
+    FisheyeLens,
     Projection,
     camera_basis,
     direction_from_angles,
@@ -208,11 +210,16 @@ def _pair_frame(f_i: NDArray, f_j: NDArray) -> NDArray | None:
 
 @dataclasses.dataclass(frozen=True)
 class _Lens:
+    """One shot's picture size and lens, with its image circle resolved [px]."""
+
     shape: tuple[int, int]
-    projection: str
+    projection: Projection
     fov_deg: float
     centre_px: tuple[float, float]
     radius_px: float
+
+    def fisheye(self) -> FisheyeLens:
+        return FisheyeLens(self.projection, self.fov_deg, self.centre_px, self.radius_px)
 
 
 def _proxy_pair(
@@ -347,11 +354,8 @@ def _solve_corrections(
 def refine_rotations(
     images: Sequence[ArrayLike],
     rotations: Sequence[ArrayLike],
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens | Sequence[FisheyeLens] = DEFAULT_LENS,
     *,
-    centre_px: Sequence[tuple[float, float] | None] | None = None,
-    radius_px: Sequence[float | None] | None = None,
     valid: Sequence[ArrayLike | None] | None = None,
     dof: str = "yaw",
     max_refine_deg: float = 5.0,
@@ -366,10 +370,9 @@ def refine_rotations(
         Fisheye pictures, linear RGB radiance [W sr⁻¹ m⁻²].
     rotations : sequence of array_like, shape (3, 3)
         Nominal camera-to-world rotations (:func:`shot_rotation`); the first is kept.
-    projection, fov_deg
-        Lens projection and field of view [deg] (the same lens for every shot).
-    centre_px, radius_px : sequences, optional
-        Image circle of each shot [px] (``None`` entries: inscribed).
+    lens : FisheyeLens or sequence of FisheyeLens
+        Projection, field of view and image circle: one lens for every shot, or one per
+        shot (:class:`ndfield.geometry.FisheyeLens`; a circle left ``None`` is inscribed).
     valid : sequence of array_like of bool, optional
         Usable pixels of each shot.
     dof : {"yaw", "full"}
@@ -397,7 +400,7 @@ def refine_rotations(
     n = len(imgs)
     if n != len(rots):
         raise ValueError(f"{n} images but {len(rots)} rotations")
-    lenses = _lenses(imgs, projection, fov_deg, centre_px, radius_px)
+    lenses = _lenses(imgs, lens)
     valids = _valids(imgs, lenses, valid)
     notes: list[str] = []
     inliers: dict[str, int] = {}
@@ -491,39 +494,22 @@ def _camera_pixels(
     cam = world @ rotation  # components along (right, up, forward)
     # the same components as world directions of a camera looking north at the horizon,
     # whose (right, up, forward) are (east, up, north)
-    return fisheye_pixels_from_directions(
-        cam[..., [0, 2, 1]],
-        lens.shape,
-        lens.projection,  # type: ignore[arg-type]
-        lens.fov_deg,
-        centre_px=lens.centre_px,
-        radius_px=lens.radius_px,
-    )
+    return fisheye_pixels_from_directions(cam[..., [0, 2, 1]], lens.shape, lens.fisheye())
 
 
-def _lenses(
-    imgs: Sequence[NDArray],
-    projection: str,
-    fov_deg: float,
-    centre_px: Sequence[tuple[float, float] | None] | None,
-    radius_px: Sequence[float | None] | None,
-) -> list[_Lens]:
+def _lenses(imgs: Sequence[NDArray], lens: FisheyeLens | Sequence[FisheyeLens]) -> list[_Lens]:
+    per_shot = [lens] * len(imgs) if isinstance(lens, FisheyeLens) else list(lens)
+    if len(per_shot) != len(imgs):
+        raise ValueError(f"{len(imgs)} pictures but {len(per_shot)} lenses")
     out = []
-    for k, img in enumerate(imgs):
+    for k, (img, shot_lens) in enumerate(zip(imgs, per_shot, strict=True)):
         if img.ndim != 3 or img.shape[2] != 3:
             raise ValueError(f"shot {k}: expected an (H, W, 3) picture, got shape {img.shape}")
+        if not isinstance(shot_lens, FisheyeLens):
+            raise TypeError(f"shot {k}: expected a FisheyeLens, got {shot_lens!r}")
         h, w = img.shape[:2]
-        c = None if centre_px is None else centre_px[k]
-        r = None if radius_px is None else radius_px[k]
-        out.append(
-            _Lens(
-                (h, w),
-                projection,
-                float(fov_deg),
-                (w / 2.0, h / 2.0) if c is None else (float(c[0]), float(c[1])),
-                min(w, h) / 2.0 if r is None else float(r),
-            )
-        )
+        cx, cy, radius = shot_lens.circle(h, w)
+        out.append(_Lens((h, w), shot_lens.projection, shot_lens.fov_deg, (cx, cy), radius))
     return out
 
 
@@ -558,13 +544,10 @@ def _warp(
     return fisheye_to_panorama(
         img,
         width,
-        lens.projection,  # type: ignore[arg-type]
-        lens.fov_deg,
+        lens.fisheye(),
         yaw_deg=yaw,
         pitch_deg=pitch,
         roll_deg=roll,
-        centre_px=lens.centre_px,
-        radius_px=lens.radius_px,
         valid=ok,
         supersample=supersample,
     )
@@ -597,13 +580,10 @@ def stitch_fisheyes(
     images: Sequence[ArrayLike],
     yaw_deg: Sequence[float],
     width: int,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens | Sequence[FisheyeLens] = DEFAULT_LENS,
     *,
     heading_deg: float = 0.0,
     pitch_deg: float = 0.0,
-    centre_px: Sequence[tuple[float, float] | None] | None = None,
-    radius_px: Sequence[float | None] | None = None,
     valid: Sequence[ArrayLike | None] | None = None,
     refine: bool = True,
     dof: str = "yaw",
@@ -623,16 +603,14 @@ def stitch_fisheyes(
         above].
     width : int
         Panorama width [px] (even; height = width / 2).
-    projection : {"equidistant", "equisolid", "orthographic", "stereographic"}
-        Lens projection (the same lens for every shot).
-    fov_deg : float
-        Field of view across the image circle [deg] (above 180 allowed).
+    lens : FisheyeLens or sequence of FisheyeLens
+        Projection, field of view (above 180° allowed) and image circle: one lens for
+        every shot, or one per shot (:class:`ndfield.geometry.FisheyeLens`; a circle left
+        ``None`` is inscribed).
     heading_deg : float
         Azimuth the yaw-0 shot looks at [deg east of true north].
     pitch_deg : float
         Elevation of the lens axes [deg].
-    centre_px, radius_px : sequences, optional
-        Image circle of each shot [px]; ``None`` (or ``None`` entries) = inscribed.
     valid : sequence of array_like of bool, optional
         Usable pixels of each shot.
     refine : bool
@@ -668,7 +646,7 @@ def stitch_fisheyes(
     height = width // 2
     if width < 4 or width % 2:
         raise ValueError(f"panorama width must be an even number >= 4, got {width}")
-    lenses = _lenses(imgs, projection, fov_deg, centre_px, radius_px)
+    lenses = _lenses(imgs, lens)
     valids = _valids(imgs, lenses, valid)
     nominal = [shot_rotation((heading_deg + y) % 360.0, pitch_deg) for y in yaw_deg]
     rotations, inliers, notes = list(nominal), {}, []
@@ -676,10 +654,7 @@ def stitch_fisheyes(
         rotations, inliers, notes = refine_rotations(
             imgs,
             nominal,
-            projection,
-            fov_deg,
-            centre_px=[lens.centre_px for lens in lenses],
-            radius_px=[lens.radius_px for lens in lenses],
+            [shot.fisheye() for shot in lenses],
             valid=valids,
             dof=dof,
             max_refine_deg=max_refine_deg,

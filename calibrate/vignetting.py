@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ndfield.calibrate.illuminance import luminance_map
-from ndfield.geometry import Projection, fisheye_off_axis_deg
+from ndfield.geometry import DEFAULT_LENS, FisheyeLens, fisheye_off_axis_deg
 from ndfield.io import write_bytes_atomic
 
 __all__ = [
@@ -252,10 +252,7 @@ def characterise_vignetting_uniform(
     *,
     lens: str,
     f_number: float,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
+    fisheye: FisheyeLens = DEFAULT_LENS,
     degree: int = 4,
     bin_deg: float = 2.0,
     primaries: str = "srgb",
@@ -273,8 +270,9 @@ def characterise_vignetting_uniform(
         Linear RGB radiance [W sr⁻¹ m⁻²] or luminance [cd/m²], all with the same geometry.
     lens, f_number, degree, notes
         As in :func:`fit_vignetting_series`.
-    projection, fov_deg, centre_px, radius_px
-        Lens geometry (see :func:`ndfield.geometry.fisheye_directions`).
+    fisheye : FisheyeLens
+        Projection, field of view and image circle of the captures
+        (:class:`ndfield.geometry.FisheyeLens`; ``lens`` names the lens model).
     bin_deg : float
         Ring width [deg].
     primaries : {"srgb", "radiance"}
@@ -287,9 +285,7 @@ def characterise_vignetting_uniform(
     if len(images) == 0:
         raise ValueError("no uniform-field captures given")
     first = luminance_map(images[0], primaries)
-    theta, inside = fisheye_off_axis_deg(
-        first.shape, projection, fov_deg, centre_px=centre_px, radius_px=radius_px
-    )
+    theta, inside = fisheye_off_axis_deg(first.shape, fisheye)
     ring = np.floor(theta / bin_deg).astype(int)
     n_rings = int(ring[inside].max()) + 1
     rel_all, ring_all = [], []
@@ -315,7 +311,7 @@ def characterise_vignetting_uniform(
             theta_c.append((k + 0.5) * bin_deg)
             med.append(np.median(rel[starts[k] : stops[k]]))
             counts.append(stops[k] - starts[k])
-    theta_c = np.minimum(np.asarray(theta_c), fov_deg / 2.0)
+    theta_c = np.minimum(np.asarray(theta_c), fisheye.fov_deg / 2.0)
     weights = np.sqrt(np.asarray(counts, dtype=np.float64))
     return _fit(theta_c, np.asarray(med), degree, lens, f_number, "uniform field", notes, weights)
 
@@ -323,11 +319,7 @@ def characterise_vignetting_uniform(
 def vignetting_correction_map(
     profile: VignettingProfile,
     size_px: int | tuple[int, int],
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
-    *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
+    lens: FisheyeLens = DEFAULT_LENS,
 ) -> NDArray[np.float32]:
     """Per-pixel correction factor ``1 / V(θ)`` (1 outside the image circle).
 
@@ -335,8 +327,8 @@ def vignetting_correction_map(
     ----------
     profile : VignettingProfile
         Lens + aperture profile.
-    size_px, projection, fov_deg, centre_px, radius_px
-        Picture geometry (see :func:`ndfield.geometry.fisheye_directions`).
+    size_px, lens
+        Picture geometry (:class:`ndfield.geometry.FisheyeLens`).
 
     Returns
     -------
@@ -348,16 +340,14 @@ def vignetting_correction_map(
     UserWarning
         If the image circle reaches more than 1° past the profile's calibrated range.
     """
-    if fov_deg / 2.0 > profile.theta_max_deg + 1.0:
+    if lens.fov_deg / 2.0 > profile.theta_max_deg + 1.0:
         warnings.warn(
             f"vignetting profile {profile.key!r} was measured to {profile.theta_max_deg:.1f} deg "
-            f"off axis but the picture reaches {fov_deg / 2.0:.1f} deg; V is held constant "
+            f"off axis but the picture reaches {lens.fov_deg / 2.0:.1f} deg; V is held constant "
             "beyond the measured range",
             stacklevel=2,
         )
-    theta, inside = fisheye_off_axis_deg(
-        size_px, projection, fov_deg, centre_px=centre_px, radius_px=radius_px
-    )
+    theta, inside = fisheye_off_axis_deg(size_px, lens)
     corr = 1.0 / np.maximum(profile.relative_illumination(theta), _MIN_V)
     return np.where(inside, corr, 1.0).astype(np.float32)
 
@@ -365,11 +355,7 @@ def vignetting_correction_map(
 def correct_vignetting(
     image: ArrayLike,
     profile: VignettingProfile,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
-    *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
+    lens: FisheyeLens = DEFAULT_LENS,
 ) -> NDArray[np.float32]:
     """Divide a fisheye picture by the lens's relative illumination ``V(θ)``.
 
@@ -377,7 +363,7 @@ def correct_vignetting(
     ----------
     image : array_like, shape (H, W, 3) or (H, W)
         Linear RGB radiance [W sr⁻¹ m⁻²] or luminance [cd/m²].
-    profile, projection, fov_deg, centre_px, radius_px
+    profile, lens
         As in :func:`vignetting_correction_map`.
 
     Returns
@@ -386,9 +372,7 @@ def correct_vignetting(
         Corrected picture, same shape.
     """
     data = np.asarray(image, dtype=np.float32)
-    corr = vignetting_correction_map(
-        profile, data.shape[:2], projection, fov_deg, centre_px=centre_px, radius_px=radius_px
-    )
+    corr = vignetting_correction_map(profile, data.shape[:2], lens)
     return data * (corr[..., None] if data.ndim == 3 else corr)
 
 

@@ -7,9 +7,12 @@ Contents
     inverse :func:`angles_from_direction`; :func:`camera_basis`;
     :func:`equirect_directions` ``(width) -> (H, W, 3)``, :func:`equirect_directions_at`,
     :func:`equirect_pixels_from_directions`, :func:`equirect_pixel_index`;
-    :func:`fisheye_directions` ``(size_px, projection, fov_deg) -> (dirs (H, W, 3), valid)``,
-    :func:`fisheye_off_axis_deg`, :func:`fisheye_pixels_from_directions`
-:mod:`ndfield.geometry.fisheye` — lens projections
+    :func:`fisheye_directions` ``(size_px, lens) -> (dirs (H, W, 3), valid)``,
+    :func:`fisheye_directions_at`, :func:`fisheye_off_axis_deg`,
+    :func:`fisheye_pixels_from_directions`
+:mod:`ndfield.geometry.fisheye` — lenses and their projections
+    :class:`FisheyeLens` ``(projection, fov_deg, centre_px, radius_px)``, the lens
+    geometry every fisheye function takes, and :data:`DEFAULT_LENS`;
     :data:`PROJECTIONS`, :data:`Projection`, :func:`radius_from_angle_px`,
     :func:`angle_from_radius_deg`, :func:`radiance_view`
 :mod:`ndfield.geometry.solid_angles` — solid angles [sr]
@@ -20,7 +23,7 @@ Contents
     :func:`detect_image_circle`
 :mod:`ndfield.geometry.remap` — float32, flux-conserving remapping with a validity mask
     :func:`panorama_to_fisheye` ``(pano, yaw_deg, pitch_deg, size_px, ...) -> (img, valid)``,
-    :func:`fisheye_to_panorama` ``(img, width, ..., yaw_deg=, pitch_deg=) -> (pano, valid)``,
+    :func:`fisheye_to_panorama` ``(img, width, lens, yaw_deg=, pitch_deg=) -> (pano, valid)``,
     :func:`panorama_resize`, :func:`resample_conserving_flux` (the engine behind them),
     :data:`MAX_SIDE_PX`
 
@@ -68,11 +71,14 @@ from ndfield.geometry.directions import (
     equirect_pixel_index,
     equirect_pixels_from_directions,
     fisheye_directions,
+    fisheye_directions_at,
     fisheye_off_axis_deg,
     fisheye_pixels_from_directions,
 )
 from ndfield.geometry.fisheye import (
+    DEFAULT_LENS,
     PROJECTIONS,
+    FisheyeLens,
     Projection,
     angle_from_radius_deg,
     radiance_view,
@@ -95,6 +101,8 @@ from ndfield.geometry.solid_angles import (
 )
 
 __all__ = [
+    "FisheyeLens",
+    "DEFAULT_LENS",
     "PROJECTIONS",
     "Projection",
     "radius_from_angle_px",
@@ -108,6 +116,7 @@ __all__ = [
     "equirect_pixels_from_directions",
     "equirect_pixel_index",
     "fisheye_directions",
+    "fisheye_directions_at",
     "fisheye_off_axis_deg",
     "fisheye_pixels_from_directions",
     "equirect_solid_angles",

@@ -9,8 +9,10 @@ Contents
 :func:`equirect_directions`, :func:`equirect_directions_at`, :func:`equirect_pixels_from_directions`
     Panorama pixel centres (or any continuous coordinates) ↔ world directions;
     :func:`equirect_pixel_index` the flat index of the pixel a direction falls in.
-:func:`fisheye_directions`, :func:`fisheye_off_axis_deg`, :func:`fisheye_pixels_from_directions`
-    Fisheye pixel centres ↔ world directions and off-axis angles.
+:func:`fisheye_directions`, :func:`fisheye_directions_at`, :func:`fisheye_off_axis_deg`,
+:func:`fisheye_pixels_from_directions`
+    Fisheye pixel centres (or any continuous coordinates) ↔ world directions and
+    off-axis angles.
 
 The conventions (world frame, camera frame, picture coordinates) are those of
 :mod:`ndfield.geometry`.
@@ -22,10 +24,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ndfield.geometry.fisheye import (
+    DEFAULT_LENS,
     PROJECTIONS,
-    Projection,
-    _check_projection,
-    _circle,
+    FisheyeLens,
+    _as_lens,
     _r_of_t,
     _shape,
     _t_of_r,
@@ -41,6 +43,7 @@ __all__ = [
     "equirect_pixels_from_directions",
     "equirect_pixel_index",
     "fisheye_directions",
+    "fisheye_directions_at",
     "fisheye_off_axis_deg",
     "fisheye_pixels_from_directions",
 ]
@@ -220,11 +223,8 @@ def _fisheye_px_to_camera(
 
 def fisheye_directions(
     size_px: int | tuple[int, int],
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens = DEFAULT_LENS,
     *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
     yaw_deg: float = 0.0,
     pitch_deg: float = 0.0,
     roll_deg: float = 0.0,
@@ -235,15 +235,9 @@ def fisheye_directions(
     ----------
     size_px : int or (int, int)
         Picture size: one number for a square picture, or (height, width) [px].
-    projection : {"equidistant", "equisolid", "orthographic", "stereographic"}
-        Fisheye projection.
-    fov_deg : float
-        Full field of view across the image circle [deg]; above 180 is allowed.
-    centre_px : (float, float), optional
-        Image circle centre (x, y) in continuous pixel coordinates [px]; default the
-        picture centre.
-    radius_px : float, optional
-        Image circle radius [px]; default half the shorter side.
+    lens : FisheyeLens
+        Projection, field of view and image circle (default :data:`DEFAULT_LENS`,
+        equidistant 180° inscribed).
     yaw_deg, pitch_deg, roll_deg : float
         Camera orientation [deg] (see :func:`camera_basis`).  The defaults give the
         camera frame's directions expressed as a camera looking north at the horizon.
@@ -255,30 +249,66 @@ def fisheye_directions(
     valid : ndarray of bool, shape (H, W)
         Pixel centre inside the image circle.
     """
-    _check_projection(projection, fov_deg)
     height, width = _shape(size_px)
-    cx, cy, radius = _circle(height, width, centre_px, radius_px)
     x = np.arange(width, dtype=np.float64)[None, :] + 0.5
     y = np.arange(height, dtype=np.float64)[:, None] + 0.5
     x, y = np.broadcast_arrays(x, y)
-    cam, ok = _fisheye_px_to_camera(x, y, projection, fov_deg, cx, cy, radius)
+    orientation = dict(yaw_deg=yaw_deg, pitch_deg=pitch_deg, roll_deg=roll_deg)
+    return fisheye_directions_at(x, y, (height, width), lens, **orientation)
+
+
+def fisheye_directions_at(
+    x_px: ArrayLike,
+    y_px: ArrayLike,
+    size_px: int | tuple[int, int],
+    lens: FisheyeLens = DEFAULT_LENS,
+    *,
+    yaw_deg: float = 0.0,
+    pitch_deg: float = 0.0,
+    roll_deg: float = 0.0,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """World directions of continuous fisheye picture coordinates.
+
+    Parameters
+    ----------
+    x_px, y_px : array_like
+        Continuous picture coordinates [px] (pixel ``[i, j]`` centre is
+        ``(j + 0.5, i + 0.5)``).
+    size_px, lens, yaw_deg, pitch_deg, roll_deg
+        As in :func:`fisheye_directions`.
+
+    Returns
+    -------
+    dirs : ndarray, shape (..., 3)
+        Unit vectors (east, north, up), float64.
+    inside : ndarray of bool, shape (...)
+        Point inside the image circle.
+
+    Examples
+    --------
+    >>> dirs, inside = fisheye_directions_at([32.0], [32.0], 64)  # the centre looks north
+    >>> (dirs.round(12) + 0.0).tolist(), inside.tolist()
+    ([[0.0, 1.0, 0.0]], [True])
+    """
+    lens = _as_lens(lens)
+    height, width = _shape(size_px)
+    cx, cy, radius = lens.circle(height, width)
+    x = np.asarray(x_px, dtype=np.float64)
+    y = np.asarray(y_px, dtype=np.float64)
+    cam, ok = _fisheye_px_to_camera(x, y, lens.projection, lens.fov_deg, cx, cy, radius)
     basis = np.stack(camera_basis(yaw_deg, pitch_deg, roll_deg), axis=0)  # rows r, u, f
     return cam @ basis, ok
 
 
 def fisheye_off_axis_deg(
     size_px: int | tuple[int, int],
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
-    *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
+    lens: FisheyeLens = DEFAULT_LENS,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Off-axis angle of every fisheye pixel centre (cheaper than full directions).
 
     Parameters
     ----------
-    size_px, projection, fov_deg, centre_px, radius_px
+    size_px, lens
         As in :func:`fisheye_directions`.
 
     Returns
@@ -289,9 +319,10 @@ def fisheye_off_axis_deg(
     inside : ndarray of bool, shape (H, W)
         Pixel centre inside the image circle.
     """
-    _check_projection(projection, fov_deg)
+    lens = _as_lens(lens)
+    projection, fov_deg = lens.projection, lens.fov_deg
     height, width = _shape(size_px)
-    cx, cy, radius = _circle(height, width, centre_px, radius_px)
+    cx, cy, radius = lens.circle(height, width)
     rho = np.hypot(
         np.arange(width, dtype=np.float64)[None, :] + 0.5 - cx,
         np.arange(height, dtype=np.float64)[:, None] + 0.5 - cy,
@@ -304,11 +335,8 @@ def fisheye_off_axis_deg(
 def fisheye_pixels_from_directions(
     dirs: ArrayLike,
     size_px: int | tuple[int, int],
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens = DEFAULT_LENS,
     *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
     yaw_deg: float = 0.0,
     pitch_deg: float = 0.0,
     roll_deg: float = 0.0,
@@ -319,7 +347,7 @@ def fisheye_pixels_from_directions(
     ----------
     dirs : array_like, shape (..., 3)
         Directions (east, north, up); need not be normalised.
-    size_px, projection, fov_deg, centre_px, radius_px, yaw_deg, pitch_deg, roll_deg
+    size_px, lens, yaw_deg, pitch_deg, roll_deg
         As in :func:`fisheye_directions`.
 
     Returns
@@ -329,9 +357,10 @@ def fisheye_pixels_from_directions(
     inside : ndarray of bool, shape (...)
         Direction within the field of view.
     """
-    _check_projection(projection, fov_deg)
+    lens = _as_lens(lens)
+    projection, fov_deg = lens.projection, lens.fov_deg
     height, width = _shape(size_px)
-    cx, cy, radius = _circle(height, width, centre_px, radius_px)
+    cx, cy, radius = lens.circle(height, width)
     right, up, forward = camera_basis(yaw_deg, pitch_deg, roll_deg)
     d = np.asarray(dirs, dtype=np.float64)
     a, b, c = d @ right, d @ up, d @ forward

@@ -8,6 +8,9 @@ Contents
     Distance from the image centre of an off-axis angle, and its inverse.
 :func:`radiance_view`
     Radiance view options (``-vta -vh 180 -vv 180``) of a fisheye picture.
+:class:`FisheyeLens`, :data:`DEFAULT_LENS`
+    The lens geometry of a picture (projection, field of view, image circle) as one
+    validated object, which every function about fisheye pictures takes.
 
 Projections (``r`` = distance from the centre for unit focal length, ``t`` = off-axis angle)
 ---------------------------------------------------------------------------------------------
@@ -29,6 +32,7 @@ coordinates (default ``(W/2, H/2)``, Radiance's) and radius ``radius_px`` (defau
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Literal
 
 import numpy as np
@@ -37,6 +41,8 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "PROJECTIONS",
     "Projection",
+    "FisheyeLens",
+    "DEFAULT_LENS",
     "radius_from_angle_px",
     "angle_from_radius_deg",
     "radiance_view",
@@ -194,11 +200,80 @@ def _shape(size_px: int | tuple[int, int]) -> tuple[int, int]:
     return height, width
 
 
-def _circle(
-    height: int, width: int, centre_px: tuple[float, float] | None, radius_px: float | None
-) -> tuple[float, float, float]:
-    cx, cy = (width / 2.0, height / 2.0) if centre_px is None else map(float, centre_px)
-    radius = min(width, height) / 2.0 if radius_px is None else float(radius_px)
-    if not radius > 0:
-        raise ValueError(f"image circle radius must be positive, got {radius_px}")
-    return cx, cy, radius
+@dataclasses.dataclass(frozen=True)
+class FisheyeLens:
+    """A fisheye's projection, field of view and image circle: the lens geometry of a picture.
+
+    Parameters
+    ----------
+    projection : {"equidistant", "equisolid", "orthographic", "stereographic"}
+        Fisheye projection (see the table in :mod:`ndfield.geometry.fisheye`).
+    fov_deg : float
+        Full field of view across the image circle [deg]; above 180 is allowed up to the
+        projection's limit (:data:`PROJECTIONS`).
+    centre_px : (float, float), optional
+        Image circle centre (x, y) in continuous pixel coordinates [px]; default the
+        picture centre.
+    radius_px : float, optional
+        Image circle radius [px]; default half the picture's shorter side.
+
+    Raises
+    ------
+    ValueError
+        For an unknown projection, a field of view outside ``(0, largest]``, a centre that
+        is not two finite numbers or a radius that is not a finite positive number.
+
+    Examples
+    --------
+    >>> lens = FisheyeLens("equisolid", 180.0, radius_px=100.0)
+    >>> lens.circle(300, 400)
+    (200.0, 150.0, 100.0)
+    >>> FisheyeLens().radiance_view()
+    '-vta -vh 180 -vv 180'
+    """
+
+    projection: Projection = "equidistant"
+    fov_deg: float = 180.0
+    centre_px: tuple[float, float] | None = None
+    radius_px: float | None = None
+
+    def __post_init__(self) -> None:
+        _check_projection(self.projection, self.fov_deg)
+        object.__setattr__(self, "fov_deg", float(self.fov_deg))
+        if self.centre_px is not None:
+            centre = np.asarray(self.centre_px, dtype=np.float64).reshape(-1)
+            if centre.shape != (2,) or not np.all(np.isfinite(centre)):
+                raise ValueError(
+                    f"image circle centre must be two finite numbers (x, y) [px], "
+                    f"got {self.centre_px!r}"
+                )
+            object.__setattr__(self, "centre_px", (float(centre[0]), float(centre[1])))
+        if self.radius_px is not None:
+            radius = float(self.radius_px)
+            if not (np.isfinite(radius) and radius > 0):
+                raise ValueError(f"image circle radius must be positive, got {self.radius_px}")
+            object.__setattr__(self, "radius_px", radius)
+
+    def circle(self, height: int, width: int) -> tuple[float, float, float]:
+        """Centre (cx, cy) and radius of the image circle in a ``height × width`` picture [px]."""
+        cx, cy = (width / 2.0, height / 2.0) if self.centre_px is None else self.centre_px
+        radius = min(width, height) / 2.0 if self.radius_px is None else self.radius_px
+        return cx, cy, radius
+
+    def radiance_view(self) -> str | None:
+        """Radiance view options of the lens (see :func:`radiance_view`)."""
+        return radiance_view(self.projection, self.fov_deg)
+
+
+#: Equidistant 180° lens with the image circle inscribed: Radiance's ``-vta -vh 180 -vv 180``.
+DEFAULT_LENS = FisheyeLens()
+
+
+def _as_lens(lens: object) -> FisheyeLens:
+    """``lens`` itself, or a clear error when something else was passed."""
+    if not isinstance(lens, FisheyeLens):
+        raise TypeError(
+            f"expected a FisheyeLens for the lens geometry, got {lens!r}; "
+            "e.g. FisheyeLens('equisolid', 180.0, centre_px=(cx, cy), radius_px=r)"
+        )
+    return lens

@@ -49,7 +49,7 @@ from ndfield.geometry.directions import (
     fisheye_off_axis_deg,
     fisheye_pixels_from_directions,
 )
-from ndfield.geometry.fisheye import Projection, _check_projection, _circle, _shape
+from ndfield.geometry.fisheye import DEFAULT_LENS, FisheyeLens, _as_lens, _shape
 from ndfield.geometry.solid_angles import (
     _fisheye_density,
     equirect_density,
@@ -529,8 +529,7 @@ def panorama_to_fisheye(
     yaw_deg: float,
     pitch_deg: float,
     size_px: int | tuple[int, int],
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens = DEFAULT_LENS,
     *,
     roll_deg: float = 0.0,
     valid: ArrayLike | None = None,
@@ -547,11 +546,10 @@ def panorama_to_fisheye(
     pitch_deg : float
         Elevation of the view direction [deg].
     size_px : int or (int, int)
-        Output size [px]; the image circle is inscribed (Radiance's layout).
-    projection : {"equidistant", "equisolid", "orthographic", "stereographic"}
-        Output projection.
-    fov_deg : float
-        Output field of view [deg].
+        Output size [px].
+    lens : FisheyeLens
+        Output projection, field of view and image circle; by default the circle is
+        inscribed (Radiance's layout).
     roll_deg : float
         Camera roll [deg] (see :func:`ndfield.geometry.camera_basis`).
     valid : array_like of bool, shape (H, 2H), optional
@@ -568,30 +566,23 @@ def panorama_to_fisheye(
     """
     data = np.asarray(pano, dtype=np.float32)
     width = _pano_width_of(data)
-    _check_projection(projection, fov_deg)
+    lens = _as_lens(lens)
     out_h, out_w = _shape(size_px)
-    cx, cy, radius = _circle(out_h, out_w, None, None)
+    cx, cy, radius = lens.circle(out_h, out_w)
     basis = np.stack(camera_basis(yaw_deg, pitch_deg, roll_deg), axis=0)
+    orientation = dict(yaw_deg=yaw_deg, pitch_deg=pitch_deg, roll_deg=roll_deg)
 
     def mapping(x, y):
-        cam, ok = _fisheye_px_to_camera(x, y, projection, fov_deg, cx, cy, radius)
+        cam, ok = _fisheye_px_to_camera(x, y, lens.projection, lens.fov_deg, cx, cy, radius)
         sx, sy = equirect_pixels_from_directions(cam @ basis, width)
         return sx, sy, ok
 
     def density(x, y):
-        return _fisheye_density(x, y, projection, fov_deg, cx, cy, radius)
+        return _fisheye_density(x, y, lens.projection, lens.fov_deg, cx, cy, radius)
 
     def inverse(sx, sy):
         dirs = equirect_directions_at(sx, sy, width)
-        return fisheye_pixels_from_directions(
-            dirs,
-            (out_h, out_w),
-            projection,
-            fov_deg,
-            yaw_deg=yaw_deg,
-            pitch_deg=pitch_deg,
-            roll_deg=roll_deg,
-        )
+        return fisheye_pixels_from_directions(dirs, (out_h, out_w), lens, **orientation)
 
     return resample_conserving_flux(
         data,
@@ -601,7 +592,7 @@ def panorama_to_fisheye(
         src_solid_angles=equirect_solid_angles(width),
         dest_density=density,
         src_to_dest=inverse,
-        dest_solid_angles=fisheye_solid_angles((out_h, out_w), projection, fov_deg),
+        dest_solid_angles=fisheye_solid_angles((out_h, out_w), lens),
         wrap_x=True,
         pole_rows=True,
         supersample=supersample,
@@ -611,14 +602,11 @@ def panorama_to_fisheye(
 def fisheye_to_panorama(
     img: ArrayLike,
     width: int,
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
+    lens: FisheyeLens = DEFAULT_LENS,
     *,
     yaw_deg: float = 0.0,
     pitch_deg: float = 0.0,
     roll_deg: float = 0.0,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
     valid: ArrayLike | None = None,
     supersample: int | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
@@ -630,8 +618,8 @@ def fisheye_to_panorama(
         Fisheye picture (linear RGB radiance [W sr⁻¹ m⁻²] or luminance [cd/m²]).
     width : int
         Panorama width [px] (height = width / 2).
-    projection, fov_deg, centre_px, radius_px
-        The fisheye's lens geometry (see :func:`ndfield.geometry.fisheye_directions`).
+    lens : FisheyeLens
+        The fisheye's projection, field of view and image circle.
     yaw_deg : float
         Heading of the camera: azimuth of its view direction [deg east of north].
     pitch_deg : float
@@ -651,39 +639,22 @@ def fisheye_to_panorama(
         Panorama pixels covered by the fisheye (the hidden part is marked invalid).
     """
     data = np.asarray(img, dtype=np.float32)
-    _check_projection(projection, fov_deg)
+    lens = _as_lens(lens)
     src_h, src_w = data.shape[:2]
     height = _pano_height(width)
-    cx, cy, radius = _circle(src_h, src_w, centre_px, radius_px)
-    _, geom_ok = fisheye_off_axis_deg(
-        (src_h, src_w), projection, fov_deg, centre_px=(cx, cy), radius_px=radius
-    )
+    cx, cy, radius = lens.circle(src_h, src_w)
+    _, geom_ok = fisheye_off_axis_deg((src_h, src_w), lens)
     src_valid = geom_ok if valid is None else geom_ok & np.asarray(valid, dtype=bool)
-    kwargs = dict(
-        centre_px=(cx, cy),
-        radius_px=radius,
-        yaw_deg=yaw_deg,
-        pitch_deg=pitch_deg,
-        roll_deg=roll_deg,
-    )
+    orientation = dict(yaw_deg=yaw_deg, pitch_deg=pitch_deg, roll_deg=roll_deg)
 
     def mapping(x, y):
         dirs = equirect_directions_at(x, y, width)
-        return fisheye_pixels_from_directions(
-            dirs,
-            (src_h, src_w),
-            projection,
-            fov_deg,
-            **kwargs,  # type: ignore[arg-type]
-        )
+        return fisheye_pixels_from_directions(dirs, (src_h, src_w), lens, **orientation)
 
-    omega = fisheye_solid_angles(
-        (src_h, src_w), projection, fov_deg, centre_px=(cx, cy), radius_px=radius
-    )
     basis = np.stack(camera_basis(yaw_deg, pitch_deg, roll_deg), axis=0)
 
     def inverse(sx, sy):
-        cam, ok = _fisheye_px_to_camera(sx, sy, projection, fov_deg, cx, cy, radius)
+        cam, ok = _fisheye_px_to_camera(sx, sy, lens.projection, lens.fov_deg, cx, cy, radius)
         x, y = equirect_pixels_from_directions(cam @ basis, width)
         return x, y, ok
 
@@ -692,7 +663,7 @@ def fisheye_to_panorama(
         mapping,
         (height, width),
         src_valid=src_valid,
-        src_solid_angles=omega,
+        src_solid_angles=fisheye_solid_angles((src_h, src_w), lens),
         dest_density=equirect_density(width),
         src_to_dest=inverse,
         dest_solid_angles=equirect_solid_angles(width),

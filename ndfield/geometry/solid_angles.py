@@ -39,9 +39,9 @@ from numpy.typing import NDArray
 
 from ndfield.geometry.directions import _pano_height
 from ndfield.geometry.fisheye import (
-    Projection,
-    _check_projection,
-    _circle,
+    DEFAULT_LENS,
+    FisheyeLens,
+    _as_lens,
     _dr_dt,
     _r_of_t,
     _shape,
@@ -191,17 +191,13 @@ def _cached_integral_map(*key: object) -> NDArray[np.float64]:
 
 def fisheye_solid_angles(
     size_px: int | tuple[int, int],
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
-    *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
+    lens: FisheyeLens = DEFAULT_LENS,
 ) -> NDArray[np.float64]:
     """Solid angle of every fisheye pixel's footprint inside the image circle.
 
     Parameters
     ----------
-    size_px, projection, fov_deg, centre_px, radius_px
+    size_px, lens
         As in :func:`ndfield.geometry.fisheye_directions`.
 
     Returns
@@ -213,23 +209,20 @@ def fisheye_solid_angles(
 
     Examples
     --------
-    >>> omega = fisheye_solid_angles(64, "equidistant", 180.0)
+    >>> omega = fisheye_solid_angles(64)
     >>> bool(abs(omega.sum() / (2 * np.pi) - 1) < 1e-9)
     True
     """
-    _check_projection(projection, fov_deg)
+    lens = _as_lens(lens)
+    projection, fov_deg = lens.projection, lens.fov_deg
     height, width = _shape(size_px)
-    cx, cy, radius = _circle(height, width, centre_px, radius_px)
+    cx, cy, radius = lens.circle(height, width)
     return _cached_integral_map(height, width, projection, float(fov_deg), cx, cy, radius, "solid")
 
 
 def fisheye_projected_solid_angles(
     size_px: int | tuple[int, int],
-    projection: Projection = "equidistant",
-    fov_deg: float = 180.0,
-    *,
-    centre_px: tuple[float, float] | None = None,
-    radius_px: float | None = None,
+    lens: FisheyeLens = DEFAULT_LENS,
 ) -> NDArray[np.float64]:
     """Cosine-weighted solid angle ``∫ max(cos t, 0) dω`` of every fisheye pixel.
 
@@ -239,7 +232,7 @@ def fisheye_projected_solid_angles(
 
     Parameters
     ----------
-    size_px, projection, fov_deg, centre_px, radius_px
+    size_px, lens
         As in :func:`ndfield.geometry.fisheye_directions`.
 
     Returns
@@ -247,9 +240,10 @@ def fisheye_projected_solid_angles(
     ndarray, shape (H, W)
         Projected solid angle [sr], float64, read-only (cached).
     """
-    _check_projection(projection, fov_deg)
+    lens = _as_lens(lens)
+    projection, fov_deg = lens.projection, lens.fov_deg
     height, width = _shape(size_px)
-    cx, cy, radius = _circle(height, width, centre_px, radius_px)
+    cx, cy, radius = lens.circle(height, width)
     return _cached_integral_map(
         height, width, projection, float(fov_deg), cx, cy, radius, "projected"
     )

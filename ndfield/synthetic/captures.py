@@ -71,7 +71,7 @@ class CampaignFiles:
 def grey_target_for(size_px: int, down_deg: float = 35.0, radius_deg: float = 3.0) -> GreyTarget:
     """A floor patch ``down_deg`` below the optical axis of an equidistant 180° fisheye."""
     direction = np.array([0.0, np.cos(np.radians(down_deg)), -np.sin(np.radians(down_deg))])
-    x, y = fisheye_pixels_from_directions(direction[None], size_px, "equidistant", 180.0)[:2]
+    x, y = fisheye_pixels_from_directions(direction[None], size_px)[:2]
     radius = radius_deg / 180.0 * size_px
     return GreyTarget((float(np.ravel(x)[0]), float(np.ravel(y)[0])), float(radius))
 

@@ -12,20 +12,25 @@ from ndfield.calibrate.illuminance import (
     luminance_map,
     panorama_ev_weights,
 )
+from ndfield.geometry import FisheyeLens
 from ndfield.units import radiance_from_luminance
 
 
 @pytest.mark.parametrize("projection", list(geo.PROJECTIONS))
 def test_uniform_sky_gives_pi_l(projection):
     lum = np.full((90, 90), 2500.0)
-    assert ev_fisheye_lux(lum, projection, 180.0) == pytest.approx(np.pi * 2500.0, rel=1e-9)
+    assert ev_fisheye_lux(lum, FisheyeLens(projection, 180.0)) == pytest.approx(
+        np.pi * 2500.0, rel=1e-9
+    )
 
 
 @pytest.mark.parametrize("projection", ["equidistant", "equisolid", "stereographic"])
 def test_uniform_sky_wider_than_180_still_pi_l(projection):
     """Pixels behind the view plane (fov 190 deg) add nothing to Ev."""
     lum = np.full((80, 80), 1000.0)
-    assert ev_fisheye_lux(lum, projection, 190.0) == pytest.approx(np.pi * 1000.0, rel=1e-9)
+    assert ev_fisheye_lux(lum, FisheyeLens(projection, 190.0)) == pytest.approx(
+        np.pi * 1000.0, rel=1e-9
+    )
 
 
 def test_uniform_sky_rgb_input():

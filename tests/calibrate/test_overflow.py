@@ -17,6 +17,7 @@ from ndfield.calibrate.overflow import (
     overflow_mask_disc,
     overflow_mask_threshold,
 )
+from ndfield.geometry import FisheyeLens
 from ndfield.io import ImageMeta, read_hdr, write_hdr
 from ndfield.units import luminance_cdm2, radiance_from_luminance
 from tests.conftest import radiance_env, radiance_tool, requires_radiance
@@ -107,9 +108,9 @@ def test_correction_luminance_map_input_and_other_projection():
     img, _ = sun_scene()
     lum = luminance_cdm2(img)
     mask = lum > 5e4
-    result = correct_overflow_jakubiec2016(lum, mask, 2e4, "equisolid", 180.0)
+    result = correct_overflow_jakubiec2016(lum, mask, 2e4, FisheyeLens("equisolid", 180.0))
     assert result.image.shape == lum.shape
-    assert ev_fisheye_lux(result.image, "equisolid") == pytest.approx(2e4, rel=1e-5)
+    assert ev_fisheye_lux(result.image, FisheyeLens("equisolid")) == pytest.approx(2e4, rel=1e-5)
 
 
 def test_correction_capped():

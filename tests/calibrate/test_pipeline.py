@@ -20,7 +20,7 @@ from ndfield.capture.meter_log import (
 )
 from ndfield.catalog import Catalog
 from ndfield.cli import main
-from ndfield.geometry import fisheye_directions
+from ndfield.geometry import FisheyeLens, fisheye_directions
 from ndfield.io import ImageMeta, read_exr, read_hdr, write_exr
 from ndfield.io.panorama_folder import read_index
 from ndfield.units import luminance_cdm2, radiance_from_luminance
@@ -39,7 +39,7 @@ EXPOSURES = (0.001, 0.01, 0.1)  # [s]
 
 def _truth() -> tuple[np.ndarray, np.ndarray]:
     """True luminance [cd/m2] of a horizontal 180 deg fisheye view and its sun pixels."""
-    dirs, inside = fisheye_directions(SIZE, "equidistant", 180.0)
+    dirs, inside = fisheye_directions(SIZE, FisheyeLens("equidistant", 180.0))
     up = dirs[..., 2]
     lum = np.where(up > 0, 3000.0 + 4000.0 * up, 900.0)
     yy, xx = np.mgrid[0:SIZE, 0:SIZE]
@@ -52,7 +52,7 @@ def _truth() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _theta_deg() -> np.ndarray:
-    dirs, _ = fisheye_directions(SIZE, "equidistant", 180.0)
+    dirs, _ = fisheye_directions(SIZE, FisheyeLens("equidistant", 180.0))
     return np.degrees(np.arccos(np.clip(dirs[..., 1], -1, 1)))  # camera looks north
 
 
@@ -139,7 +139,7 @@ def test_calibrate_recovers_luminance_and_ev(project, tmp_path):
     assert summary.failed == [] and summary.exit_code == 0
     assert sorted(summary.calibrated) == ["A", "B", "C"]
     ev_true = ev_fisheye_lux(truth)
-    _, inside = fisheye_directions(SIZE, "equidistant", 180.0)
+    _, inside = fisheye_directions(SIZE, FisheyeLens("equidistant", 180.0))
     for stem, scale in (("A", 0.6), ("B", 1.4)):
         rgb, meta = read_hdr(project / "calibrated" / f"{stem}.hdr")
         assert meta.view == "-vta -vh 180 -vv 180"

@@ -12,6 +12,7 @@ from ndfield.calibrate.stitch import (
     stitch_fisheyes,
 )
 from ndfield.geometry import (
+    FisheyeLens,
     direction_from_angles,
     equirect_directions,
     equirect_solid_angles,
@@ -23,6 +24,7 @@ from ndfield.geometry import (
 WIDTH = 256  # output panorama width [px]
 SIZE = 256  # fisheye size [px]
 FOV = 190.0  # [deg]
+LENS = FisheyeLens("equidistant", FOV)
 HEADING = 30.0  # [deg east of north]
 
 
@@ -57,7 +59,7 @@ def reference(truth) -> np.ndarray:
 def _shots(pano, yaws, errors=None, heading=HEADING, size=SIZE):
     errors = errors or [0.0] * len(yaws)
     return [
-        panorama_to_fisheye(pano, heading + y + e, 0.0, size, "equidistant", FOV, supersample=4)[0]
+        panorama_to_fisheye(pano, heading + y + e, 0.0, size, LENS, supersample=4)[0]
         for y, e in zip(yaws, errors, strict=True)
     ]
 
@@ -86,7 +88,7 @@ def _far_from_seams(yaws, heading=HEADING, feather_deg=10.0):
 
 @pytest.mark.parametrize("yaws", [[0.0, 180.0], [0.0, 120.0, 240.0]], ids=["2x180", "3x120"])
 def test_stitch_matches_true_panorama(truth, reference, yaws):
-    result = stitch_fisheyes(_shots(truth, yaws), yaws, WIDTH, fov_deg=FOV, heading_deg=HEADING)
+    result = stitch_fisheyes(_shots(truth, yaws), yaws, WIDTH, lens=LENS, heading_deg=HEADING)
     assert result.valid.all()
     assert result.pano.dtype == np.float32 and np.all(result.pano >= 0)
     err = _rel_error(result, reference)
@@ -109,7 +111,11 @@ def test_seam_is_continuous_across_the_overlap(truth):
     """A uniform scene stitched from two shots is uniform (no step at the seams)."""
     flat = np.full((256, 512, 3), 10.0, dtype=np.float32)
     result = stitch_fisheyes(
-        _shots(flat, [0.0, 180.0]), [0.0, 180.0], WIDTH, fov_deg=FOV, refine=False
+        _shots(flat, [0.0, 180.0]),
+        [0.0, 180.0],
+        WIDTH,
+        lens=LENS,
+        refine=False,
     )
     assert np.allclose(result.pano[result.valid], 10.0, rtol=1e-4)
 
@@ -123,7 +129,7 @@ def test_north_alignment_and_flux_of_the_sun():
     yaws = [0.0, 180.0]
     heading = 75.0  # the sun is 25 deg right of the first shot's axis
     shots = _shots(pano, yaws, heading=heading, size=384)
-    result = stitch_fisheyes(shots, yaws, WIDTH, fov_deg=FOV, heading_deg=heading, refine=False)
+    result = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=heading, refine=False)
     row, col = np.unravel_index(np.argmax(result.pano[..., 1]), result.valid.shape)
     az = (col + 0.5) / WIDTH * 360.0
     el = 90.0 - (row + 0.5) / (WIDTH // 2) * 180.0
@@ -132,7 +138,7 @@ def test_north_alignment_and_flux_of_the_sun():
         ev_true = ev_panorama_lux(pano, yaw, 20.0)
         assert ev_panorama_lux(result.pano, yaw, 20.0) == pytest.approx(ev_true, rel=0.02)
     # the same shots with the heading forgotten put the sun 75 deg too far west
-    wrong = stitch_fisheyes(shots, yaws, WIDTH, fov_deg=FOV, heading_deg=0.0, refine=False)
+    wrong = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=0.0, refine=False)
     col_wrong = np.argmax(wrong.pano[..., 1].max(axis=0))
     assert abs((col - col_wrong) - 75.0 / 360.0 * WIDTH) <= 1.0
 
@@ -140,9 +146,9 @@ def test_north_alignment_and_flux_of_the_sun():
 def test_small_yaw_error_refined_by_feature_matching(truth, reference):
     yaws, errors = [0.0, 120.0, 240.0], [0.0, 2.0, -1.5]
     shots = _shots(truth, yaws, errors)
-    plain = stitch_fisheyes(shots, yaws, WIDTH, fov_deg=FOV, heading_deg=HEADING, refine=False)
+    plain = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=HEADING, refine=False)
     assert not plain.refined and plain.corrections_deg == (0.0, 0.0, 0.0)
-    refined = stitch_fisheyes(shots, yaws, WIDTH, fov_deg=FOV, heading_deg=HEADING)
+    refined = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=HEADING)
     assert refined.refined
     for got, y, e in zip(refined.yaw_deg, yaws, errors, strict=True):
         assert abs((got - (HEADING + y + e) + 180) % 360 - 180) < 0.2
@@ -159,12 +165,11 @@ def test_full_refinement_recovers_pitch_and_roll(truth, reference):
     errors = [(0.0, 0.0, 0.0), (2.0, 1.0, 0.0), (-1.5, 0.0, 1.0)]  # yaw, pitch, roll [deg]
     shots = [
         panorama_to_fisheye(
-            truth, HEADING + y + e[0], e[1], SIZE, "equidistant", FOV, roll_deg=e[2],
-            supersample=4,
+            truth, HEADING + y + e[0], e[1], SIZE, LENS, roll_deg=e[2], supersample=4
         )[0]
         for y, e in zip(yaws, errors, strict=True)
-    ]  # fmt: skip
-    result = stitch_fisheyes(shots, yaws, WIDTH, fov_deg=FOV, heading_deg=HEADING, dof="full")
+    ]
+    result = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=HEADING, dof="full")
     for k, (y, e) in enumerate(zip(yaws, errors, strict=True)):
         assert abs((result.yaw_deg[k] - (HEADING + y + e[0]) + 180) % 360 - 180) < 0.2
         assert result.pitch_deg[k] == pytest.approx(e[1], abs=0.2)
@@ -176,7 +181,12 @@ def test_refinement_beyond_the_limit_is_refused(truth):
     yaws = [0.0, 120.0, 240.0]
     shots = _shots(truth, yaws, [0.0, 3.0, 0.0])
     result = stitch_fisheyes(
-        shots, yaws, WIDTH, fov_deg=FOV, heading_deg=HEADING, max_refine_deg=1.0
+        shots,
+        yaws,
+        WIDTH,
+        lens=LENS,
+        heading_deg=HEADING,
+        max_refine_deg=1.0,
     )
     assert any("allowed" in note for note in result.notes)
     assert result.corrections_deg[1] == 0.0
@@ -185,7 +195,7 @@ def test_refinement_beyond_the_limit_is_refused(truth):
 
 def test_single_fisheye_marks_hidden_half_invalid(truth, reference):
     shot = _shots(truth, [0.0])
-    result = stitch_fisheyes(shot, [0.0], WIDTH, fov_deg=FOV, heading_deg=HEADING)
+    result = stitch_fisheyes(shot, [0.0], WIDTH, lens=LENS, heading_deg=HEADING)
     omega = equirect_solid_angles(WIDTH)
     seen = omega[result.valid].sum() / omega.sum()
     assert seen == pytest.approx((1 - np.cos(np.radians(FOV / 2))) / 2, abs=0.01)
@@ -198,8 +208,8 @@ def test_single_fisheye_marks_hidden_half_invalid(truth, reference):
 
 def test_single_shot_warp_equals_fisheye_to_panorama(truth):
     shot = _shots(truth, [0.0], heading=60.0)[0]
-    result = stitch_fisheyes([shot], [0.0], WIDTH, fov_deg=FOV, heading_deg=60.0)
-    pano, valid = fisheye_to_panorama(shot, WIDTH, "equidistant", FOV, yaw_deg=60.0)
+    result = stitch_fisheyes([shot], [0.0], WIDTH, lens=LENS, heading_deg=60.0)
+    pano, valid = fisheye_to_panorama(shot, WIDTH, LENS, yaw_deg=60.0)
     assert np.array_equal(valid, result.valid)
     assert np.allclose(pano[valid], result.pano[valid], rtol=1e-5)
 
@@ -213,8 +223,8 @@ def test_rotation_angles_round_trip():
 def test_stitch_rejects_mismatched_yaws(truth):
     shots = _shots(truth, [0.0])
     with pytest.raises(ValueError, match="yaw"):
-        stitch_fisheyes(shots, [0.0, 180.0], WIDTH, fov_deg=FOV)
+        stitch_fisheyes(shots, [0.0, 180.0], WIDTH, lens=LENS)
     with pytest.raises(ValueError, match="no fisheye"):
-        stitch_fisheyes([], [], WIDTH, fov_deg=FOV)
+        stitch_fisheyes([], [], WIDTH, lens=LENS)
     with pytest.raises(ValueError, match="even"):
-        stitch_fisheyes(shots, [0.0], 255, fov_deg=FOV)
+        stitch_fisheyes(shots, [0.0], 255, lens=LENS)

@@ -20,6 +20,7 @@ from ndfield.calibrate.vignetting import (
     save_profile,
     vignetting_correction_map,
 )
+from ndfield.geometry import FisheyeLens
 
 TRUE_COEF = (1.0, 0.0, -2.0e-5, -4.0e-7, 1.5e-9)  # V(90) = 1 - 0.162 - 0.2916 + 0.0984 = 0.645
 
@@ -78,7 +79,7 @@ def test_fit_series_length_mismatch():
 @pytest.mark.parametrize("projection", ["equidistant", "equisolid"])
 def test_uniform_field_recovers_profile_and_correction_flattens(projection):
     n = 200
-    dirs, valid = geo.fisheye_directions(n, projection)
+    dirs, valid = geo.fisheye_directions(n, geo.FisheyeLens(projection))
     theta = np.degrees(np.arccos(np.clip(dirs[..., 1], -1, 1)))
     rng = np.random.default_rng(5)
     captures = []
@@ -86,11 +87,11 @@ def test_uniform_field_recovers_profile_and_correction_flattens(projection):
         lum = level * true_v(theta) * (1 + 0.02 * rng.standard_normal((n, n)))
         captures.append(np.where(valid, lum, 0.0))
     profile = characterise_vignetting_uniform(
-        captures, lens="Test 8mm", f_number=11, projection=projection, degree=4
+        captures, fisheye=FisheyeLens(projection), lens="Test 8mm", f_number=11, degree=4
     )
     grid = np.linspace(0, 88, 45)
     np.testing.assert_allclose(profile.relative_illumination(grid), true_v(grid), atol=0.01)
-    corrected = correct_vignetting(captures[0], profile, projection)
+    corrected = correct_vignetting(captures[0], profile, FisheyeLens(projection))
     ratio = corrected[valid] / 900.0
     assert abs(np.median(ratio) - 1) < 0.01
     assert corrected.dtype == np.float32
@@ -111,7 +112,7 @@ def test_correct_vignetting_rgb_and_map():
 def test_correction_map_warns_beyond_measured_range():
     profile = VignettingProfile("L", 8.0, (1.0, -1e-3), 60.0, 0.0, 10, "target series")
     with pytest.warns(UserWarning, match="measured to 60.0 deg"):
-        corr = vignetting_correction_map(profile, 32, fov_deg=180.0)
+        corr = vignetting_correction_map(profile, 32, lens=FisheyeLens("equidistant", 180.0))
     # held at V(60) beyond 60 deg
     assert corr.max() == pytest.approx(1 / 0.94, rel=1e-5)
 

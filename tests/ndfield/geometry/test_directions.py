@@ -13,10 +13,11 @@ ALL_180 = [(name, 180.0) for name in geo.PROJECTIONS]
 
 @pytest.mark.parametrize("projection,fov_deg", ALL_180 + WIDE)
 def test_pixel_direction_round_trip(projection, fov_deg):
-    kw = dict(centre_px=(40.3, 38.9), radius_px=36.5, yaw_deg=123.0, pitch_deg=35.0, roll_deg=7.0)
-    dirs, valid = geo.fisheye_directions((80, 84), projection, fov_deg, **kw)
+    lens = geo.FisheyeLens(projection, fov_deg, centre_px=(40.3, 38.9), radius_px=36.5)
+    kw = dict(yaw_deg=123.0, pitch_deg=35.0, roll_deg=7.0)
+    dirs, valid = geo.fisheye_directions((80, 84), lens, **kw)
     np.testing.assert_allclose(np.linalg.norm(dirs, axis=-1), 1.0, atol=1e-12)
-    x, y, inside = geo.fisheye_pixels_from_directions(dirs, (80, 84), projection, fov_deg, **kw)
+    x, y, inside = geo.fisheye_pixels_from_directions(dirs, (80, 84), lens, **kw)
     jj, ii = np.meshgrid(np.arange(84) + 0.5, np.arange(80) + 0.5)
     assert np.all(inside[valid])
     np.testing.assert_allclose(x[valid], jj[valid], atol=1e-7)
@@ -24,7 +25,9 @@ def test_pixel_direction_round_trip(projection, fov_deg):
 
 
 def test_image_convention_row0_is_up_col0_is_left():
-    dirs, _ = geo.fisheye_directions(101, "equidistant", 180.0, yaw_deg=0.0, pitch_deg=0.0)
+    dirs, _ = geo.fisheye_directions(
+        101, geo.FisheyeLens("equidistant", 180.0), yaw_deg=0.0, pitch_deg=0.0
+    )
     np.testing.assert_allclose(dirs[50, 50], [0, 1, 0], atol=0.02)  # centre looks north
     assert dirs[0, 50, 2] > 0.99  # top row looks up
     assert dirs[50, 0, 0] < -0.99  # left column looks west (camera faces north)

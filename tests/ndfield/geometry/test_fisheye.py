@@ -35,9 +35,9 @@ def test_projection_formulas_known_values():
 
 def test_bad_projection_and_fov():
     with pytest.raises(ValueError, match="unknown fisheye projection"):
-        geo.fisheye_directions(8, "fisheye")
+        geo.fisheye_directions(8, geo.FisheyeLens("fisheye"))
     with pytest.raises(ValueError, match="orthographic"):
-        geo.fisheye_directions(8, "orthographic", 190.0)
+        geo.fisheye_directions(8, geo.FisheyeLens("orthographic", 190.0))
 
 
 def test_radiance_view_strings():

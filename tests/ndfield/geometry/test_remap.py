@@ -16,7 +16,12 @@ def pano_ev(pano, yaw_deg, pitch_deg):
 
 
 def fisheye_ev(img, projection="equidistant", fov_deg=180.0):
-    return float(np.sum(img * geo.fisheye_projected_solid_angles(img.shape, projection, fov_deg)))
+    return float(
+        np.sum(
+            img
+            * geo.fisheye_projected_solid_angles(img.shape, geo.FisheyeLens(projection, fov_deg))
+        )
+    )
 
 
 def _pano_with_marker(width, az_deg, el_deg, value=1e6, background=10.0):
@@ -53,7 +58,9 @@ def pano_flux(pano):
 
 
 def fisheye_flux(img, projection="equidistant", fov_deg=180.0):
-    return float(np.sum(img * geo.fisheye_solid_angles(img.shape, projection, fov_deg)))
+    return float(
+        np.sum(img * geo.fisheye_solid_angles(img.shape, geo.FisheyeLens(projection, fov_deg)))
+    )
 
 
 @pytest.mark.parametrize("sun_az,sun_el", [(100.0, 35.0), (7.0, 62.0), (250.0, -5.0)])
@@ -79,20 +86,28 @@ def test_fisheye_to_panorama_shrink_conserves_flux(projection):
     img[70, 150] = 1e9
     ref = fisheye_flux(img, projection)
     for width in (64, 128):
-        pano, valid = geo.fisheye_to_panorama(img, width, projection, yaw_deg=30.0, pitch_deg=10.0)
+        pano, valid = geo.fisheye_to_panorama(
+            img, width, geo.FisheyeLens(projection), yaw_deg=30.0, pitch_deg=10.0
+        )
         assert pano_flux(pano) == pytest.approx(ref, rel=0.01)
         assert pano.min() >= 0
     # Ev for the camera's own view (sun 40 deg off axis) and for a view at the sun
     for width in (64, 128):
-        pano, _ = geo.fisheye_to_panorama(img, width, projection, yaw_deg=30.0, pitch_deg=10.0)
+        pano, _ = geo.fisheye_to_panorama(
+            img, width, geo.FisheyeLens(projection), yaw_deg=30.0, pitch_deg=10.0
+        )
         own = fisheye_ev(img, projection)
         assert pano_ev(pano, 30.0, 10.0) == pytest.approx(own, rel=0.01)
-    sun_dir = geo.fisheye_directions(n, projection, yaw_deg=30.0, pitch_deg=10.0)[0][70, 150]
+    sun_dir = geo.fisheye_directions(n, geo.FisheyeLens(projection), yaw_deg=30.0, pitch_deg=10.0)[
+        0
+    ][70, 150]
     az, el = (float(a) for a in geo.angles_from_direction(sun_dir))
-    pano, _ = geo.fisheye_to_panorama(img, 128, projection, yaw_deg=30.0, pitch_deg=10.0)
+    pano, _ = geo.fisheye_to_panorama(
+        img, 128, geo.FisheyeLens(projection), yaw_deg=30.0, pitch_deg=10.0
+    )
     right, up, forward = geo.camera_basis(30.0, 10.0)
-    dirs = geo.fisheye_directions(n, projection, yaw_deg=30.0, pitch_deg=10.0)[0]
-    omega = geo.fisheye_solid_angles(n, projection)
+    dirs = geo.fisheye_directions(n, geo.FisheyeLens(projection), yaw_deg=30.0, pitch_deg=10.0)[0]
+    omega = geo.fisheye_solid_angles(n, geo.FisheyeLens(projection))
     ref_ev = float(np.sum(img * omega * np.maximum(dirs @ sun_dir, 0.0)))
     assert pano_ev(pano, az, el) == pytest.approx(ref_ev, rel=0.01)
 
@@ -148,8 +163,10 @@ def test_fisheye_panorama_round_trip_uniform_and_gradient():
     # pano -> fisheye -> pano keeps a smooth field where the fisheye sees
     dirs = geo.equirect_directions(128)
     pano = (100.0 + 50.0 * dirs[..., 2] + 20.0 * dirs[..., 0]).astype(np.float32)
-    img, _ = geo.panorama_to_fisheye(pano, 0.0, 90.0, 200, "equisolid", 180.0)
-    back, valid = geo.fisheye_to_panorama(img, 128, "equisolid", 180.0, pitch_deg=90.0)
+    img, _ = geo.panorama_to_fisheye(pano, 0.0, 90.0, 200, geo.FisheyeLens("equisolid", 180.0))
+    back, valid = geo.fisheye_to_panorama(
+        img, 128, geo.FisheyeLens("equisolid", 180.0), pitch_deg=90.0
+    )
     assert valid[:28].all() and not valid[36:].any()
     np.testing.assert_allclose(back[valid], pano[valid], rtol=0.01)
 
@@ -172,7 +189,9 @@ def test_panorama_shape_checked():
 def test_fisheye_wider_than_180_to_panorama(projection):
     """A 200-degree lens sees (1 - cos 100°)/2 of the sphere; its pixels land there."""
     img = np.full((120, 120), 10.0, dtype=np.float32)
-    pano, valid = geo.fisheye_to_panorama(img, 256, projection, 200.0, yaw_deg=90.0)
+    pano, valid = geo.fisheye_to_panorama(
+        img, 256, geo.FisheyeLens(projection, 200.0), yaw_deg=90.0
+    )
     omega = geo.equirect_solid_angles(256)
     seen = float(omega[valid].sum()) / (4 * np.pi)
     assert seen == pytest.approx((1 - np.cos(np.radians(100.0))) / 2, abs=0.01)

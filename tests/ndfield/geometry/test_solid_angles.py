@@ -13,7 +13,7 @@ ALL_180 = [(name, 180.0) for name in geo.PROJECTIONS]
 
 @pytest.mark.parametrize("projection,fov_deg", ALL_180 + WIDE + [("equidistant", 120.0)])
 def test_fisheye_solid_angles_sum(projection, fov_deg):
-    omega = geo.fisheye_solid_angles(97, projection, fov_deg)
+    omega = geo.fisheye_solid_angles(97, geo.FisheyeLens(projection, fov_deg))
     expected = 2 * np.pi * (1 - np.cos(np.radians(fov_deg / 2)))
     assert omega.sum() == pytest.approx(expected, rel=1e-6)
     assert omega.min() >= 0
@@ -23,7 +23,7 @@ def test_fisheye_solid_angles_sum(projection, fov_deg):
 
 def test_fisheye_solid_angles_off_centre_circle():
     omega = geo.fisheye_solid_angles(
-        (90, 120), "equisolid", 180.0, centre_px=(61.7, 44.2), radius_px=40.1
+        (90, 120), geo.FisheyeLens("equisolid", 180.0, centre_px=(61.7, 44.2), radius_px=40.1)
     )
     assert omega.sum() == pytest.approx(2 * np.pi, rel=1e-9)
 
@@ -31,7 +31,7 @@ def test_fisheye_solid_angles_off_centre_circle():
 def test_fisheye_solid_angles_match_density():
     """Interior pixels: ω ≈ (sin t / ρ)(dt/dρ) · 1 px², to second order."""
     n = 200
-    omega = geo.fisheye_solid_angles(n, "equidistant", 180.0)
+    omega = geo.fisheye_solid_angles(n, geo.FisheyeLens("equidistant", 180.0))
     k = (np.pi / 2) / (n / 2)
     c = np.arange(n) + 0.5 - n / 2
     rho = np.hypot(c[None, :], c[:, None])
@@ -42,7 +42,7 @@ def test_fisheye_solid_angles_match_density():
 
 @pytest.mark.parametrize("projection,fov_deg", ALL_180 + WIDE)
 def test_projected_solid_angles_sum_to_pi(projection, fov_deg):
-    weights = geo.fisheye_projected_solid_angles(64, projection, fov_deg)
+    weights = geo.fisheye_projected_solid_angles(64, geo.FisheyeLens(projection, fov_deg))
     assert weights.sum() == pytest.approx(np.pi, rel=1e-9)
 
 
