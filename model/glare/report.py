@@ -654,19 +654,40 @@ def write_report(
     write_glare_csv(table, out / "dgp.csv")
     write_summary_csv(summaries, out / "glare_summary.csv")
 
-    sections: list[str] = []
-    # Summary table.
-    rows = []
-    for s in summaries:
-        rows.append(
-            [f"{s.view} ({s.yaw_deg:g}°)", s.daylight_hours, s.occupied_hours]
-            + [_fmt(100 * x, 1) for x in s.occupied_shares]
-            + [_fmt(100 * s.glare_autonomy, 1), _fmt(s.dgp_5pct), s.rating, _fmt(s.max_dgp)]
-        )
+    capture_root = Path(captures) if captures is not None else project / "panoramas"
+    sections = [
+        _summary_section(summaries, schedule),
+        _view_figures_section(summaries, table, out),
+        _extrapolation_section(store, out),
+    ]
+    if captures is not None or (capture_root / "index.csv").exists():
+        sections.append(_captures_section(capture_root, store, table, out, size_px, options))
+    chosen = match_hours(list(hours), store.times) if hours else []
+    worst_rows = np.argsort(-table.dgp.max(axis=1), kind="stable")[: max(0, n_worst)]
+    position = {int(row["hour"]): i for i, row in enumerate(store.index)}
+    worst = [position[int(table.hour[t])] for t in worst_rows]
+    for title, picks in (("Chosen hours", chosen), ("Worst hours", worst)):
+        if picks:
+            sections.append(_falsecolor_section(title, picks, store, table, out, fisheye_px))
+    intro = _intro(project, pred_root, store, table, table_note)
+    index = out / "index.html"
+    with atomic_path(index) as tmp:
+        tmp.write_text(_page(intro, sections), encoding="utf-8")
+    return index
+
+
+def _summary_section(summaries: list[ViewSummary], schedule: OccupancySchedule) -> str:
+    """The annual summary table of every view, as HTML."""
+    rows = [
+        [f"{s.view} ({s.yaw_deg:g}°)", s.daylight_hours, s.occupied_hours]
+        + [_fmt(100 * x, 1) for x in s.occupied_shares]
+        + [_fmt(100 * s.glare_autonomy, 1), _fmt(s.dgp_5pct), s.rating, _fmt(s.max_dgp)]
+        for s in summaries
+    ]
     header = ["view (yaw)", "daylight h", "occupied h"]
     header += [f"{c} %" for c in CLASS_NAMES]
     header += ["glare autonomy %", "DGP exceeded 5 %", "EN 17037-style", "max DGP"]
-    sections.append(
+    return (
         "<h2>Annual summary</h2>"
         f"<p>Occupancy: {html.escape(schedule.describe())}. Shares are of occupied "
         "<em>daylight</em> hours (night hours are not predicted). Glare autonomy: share of "
@@ -677,21 +698,27 @@ def write_report(
         + '<p class="note">Tables: <a href="glare_summary.csv">glare_summary.csv</a>, '
         '<a href="dgp.csv">dgp.csv</a> (DGP per hour and view).</p>'
     )
+
+
+def _view_figures_section(summaries: list[ViewSummary], table: GlareTable, out: Path) -> str:
+    """Class shares, the polar plot and the annual heatmaps: PNGs and their HTML."""
     _class_shares_figure(summaries, out / "class_shares.png")
     _polar_figure(summaries, out / "glare_polar.png")
-    sections.append(
+    _heatmap_figure(table, out / "dgp_heatmaps.png")
+    return (
         "<h2>DGP classes by view direction</h2>"
         + _img("class_shares.png", "share of daylight hours in each DGP class per view")
         + _img("glare_polar.png", "polar plot of glare by view direction")
-    )
-    _heatmap_figure(table, out / "dgp_heatmaps.png")
-    sections.append(
-        "<h2>Annual DGP by day and hour</h2>"
+        + "<h2>Annual DGP by day and hour</h2>"
         + _img("dgp_heatmaps.png", "annual DGP heatmaps per view")
     )
+
+
+def _extrapolation_section(store: PredictionStore, out: Path) -> str:
+    """How many predicted hours are extrapolated, with the flag figure."""
     _extrapolation_figure(store, out / "extrapolation.png")
     n_flag = int(store.extrapolated.sum())
-    sections.append(
+    return (
         "<h2>Extrapolation</h2>"
         f"<p>{n_flag} of {len(store)} predicted hours lie outside the conditions the "
         "training captures covered (distance in scaled sun altitude, azimuth, DNI and DHI "
@@ -699,58 +726,70 @@ def write_report(
         + _img("extrapolation.png", "extrapolation flags and distance by day and hour")
     )
 
-    # Captures against predictions.
-    capture_root = Path(captures) if captures is not None else project / "panoramas"
-    if captures is not None or (capture_root / "index.csv").exists():
-        cmp = compare_captures(capture_root, store, table.yaw_deg, size_px=size_px, **options)
-        if cmp.times:
-            _comparison_figure(cmp, out / "captures_vs_predictions.png")
-            _write_comparison_csv(cmp, out / "captures_dgp.csv")
-            sections.append(
-                "<h2>Captures against predictions</h2>"
-                f"<p>{len(cmp.times)} captured hours × {cmp.yaw_deg.size} views "
-                f"({cmp.unmatched} captures without a predicted hour): r² = {_fmt(cmp.r2)}, "
-                f"MSE = {cmp.mse:.2e}. "
-                '<a href="captures_dgp.csv">captures_dgp.csv</a></p>'
-                + _img("captures_vs_predictions.png", "DGP from captures against predictions")
-            )
-        else:
-            sections.append(
-                "<h2>Captures against predictions</h2>"
-                f"<p>No capture in {html.escape(str(capture_root))} matches a predicted hour "
-                f"({cmp.unmatched} captures).</p>"
-            )
 
-    # Falsecolor figures.
-    times = store.times
-    position = {int(row["hour"]): i for i, row in enumerate(store.index)}
-    chosen = match_hours(list(hours), times) if hours else []
-    worst_rows = np.argsort(-table.dgp.max(axis=1), kind="stable")[: max(0, n_worst)]
-    worst = [position[int(table.hour[t])] for t in worst_rows]
+def _captures_section(
+    capture_root: Path,
+    store: PredictionStore,
+    table: GlareTable,
+    out: Path,
+    size_px: int,
+    options: dict,
+) -> str:
+    """DGP of the calibrated captures against the predictions of the same hours."""
+    cmp = compare_captures(capture_root, store, table.yaw_deg, size_px=size_px, **options)
+    if not cmp.times:
+        return (
+            "<h2>Captures against predictions</h2>"
+            f"<p>No capture in {html.escape(str(capture_root))} matches a predicted hour "
+            f"({cmp.unmatched} captures).</p>"
+        )
+    _comparison_figure(cmp, out / "captures_vs_predictions.png")
+    _write_comparison_csv(cmp, out / "captures_dgp.csv")
+    return (
+        "<h2>Captures against predictions</h2>"
+        f"<p>{len(cmp.times)} captured hours × {cmp.yaw_deg.size} views "
+        f"({cmp.unmatched} captures without a predicted hour): r² = {_fmt(cmp.r2)}, "
+        f"MSE = {cmp.mse:.2e}. "
+        '<a href="captures_dgp.csv">captures_dgp.csv</a></p>'
+        + _img("captures_vs_predictions.png", "DGP from captures against predictions")
+    )
+
+
+def _falsecolor_section(
+    title: str,
+    picks: list[int],
+    store: PredictionStore,
+    table: GlareTable,
+    out: Path,
+    fisheye_px: int,
+) -> str:
+    """Falsecolor figures of the store's hours at positions ``picks``."""
     row_of = {int(h): t for t, h in enumerate(table.hour)}
-    for title, picks in (("Chosen hours", chosen), ("Worst hours", worst)):
-        if not picks:
-            continue
-        parts = [f"<h2>{title}</h2>"]
-        for i in picks:
-            hour = int(store.index[i]["hour"])
-            dgp = table.dgp[row_of[hour]]
-            name = f"falsecolor_{hour:05d}.png"
-            when = times[i].isoformat(timespec="minutes")
-            falsecolor_figure(
-                store.read(i),
-                table.yaw_deg,
-                out / name,
-                dgp=dgp,
-                fisheye_px=fisheye_px,
-                title=f"{when}: max DGP {dgp.max():.2f}"
-                + (" (extrapolated)" if store.extrapolated[i] else ""),
-            )
-            parts.append(f"<h3>{html.escape(when)}</h3>" + _img(name, f"falsecolor {when}"))
-        sections.append("".join(parts))
+    parts = [f"<h2>{title}</h2>"]
+    for i in picks:
+        hour = int(store.index[i]["hour"])
+        dgp = table.dgp[row_of[hour]]
+        name = f"falsecolor_{hour:05d}.png"
+        when = store.times[i].isoformat(timespec="minutes")
+        falsecolor_figure(
+            store.read(i),
+            table.yaw_deg,
+            out / name,
+            dgp=dgp,
+            fisheye_px=fisheye_px,
+            title=f"{when}: max DGP {dgp.max():.2f}"
+            + (" (extrapolated)" if store.extrapolated[i] else ""),
+        )
+        parts.append(f"<h3>{html.escape(when)}</h3>" + _img(name, f"falsecolor {when}"))
+    return "".join(parts)
 
-    first, last = times[0], times[-1]
-    intro = (
+
+def _intro(
+    project: Path, pred_root: Path, store: PredictionStore, table: GlareTable, table_note: str
+) -> str:
+    """The report's first paragraph: what was predicted and how DGP was computed."""
+    first, last = store.times[0], store.times[-1]
+    return (
         f"<p>Project <code>{html.escape(str(project))}</code>; predictions "
         f"<code>{html.escape(str(pred_root))}</code>: {len(store)} daylight hours from "
         f"{html.escape(first.isoformat(timespec='minutes'))} to "
@@ -758,13 +797,13 @@ def write_report(
         f"(yaw {', '.join(f'{y:g}' for y in table.yaw_deg)}°). DGP (Wienold &amp; "
         f"Christoffersen 2006, as evalglare 3.06) {html.escape(table_note)}.</p>"
     )
-    page = (
+
+
+def _page(intro: str, sections: list[str]) -> str:
+    """The whole HTML page."""
+    return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         "<title>Annual glare report</title>"
         f"<style>{_STYLE}</style></head><body>"
         "<h1>Annual glare report</h1>" + intro + "".join(sections) + "</body></html>\n"
     )
-    index = out / "index.html"
-    with atomic_path(index) as tmp:
-        tmp.write_text(page, encoding="utf-8")
-    return index
