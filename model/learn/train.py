@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from numpy.typing import NDArray
 
 from ndfield.io.atomic import atomic_path
 from ndfield.model.learn.dataset import FeatureTable
@@ -227,31 +228,15 @@ def train_network(
         torch.set_rng_state(saved["torch_rng"])
     train_t = _to_tensors(train_table, device)
     val_t = _to_tensors(val_table, device)
-    n_hours, n_pixels = train_table.skymap.shape
     began = time.perf_counter() - log.seconds
     epochs_without_gain = 0 if not log.val_loss else len(log.val_loss) - 1 - log.best_epoch
     for epoch in range(start_epoch, preset.max_epochs):
         batch = max(preset.batch_min, preset.batch_start >> (epoch // preset.halve_every))
-        hours = rng.integers(0, n_hours, size=preset.pixels_per_epoch)
-        pixels = rng.integers(0, n_pixels, size=preset.pixels_per_epoch)
-        if train_table.learn is not None:  # samples physics gives are never drawn
-            keep = train_table.learn[hours, pixels]
-            hours, pixels = hours[keep], pixels[keep]
-        hours_t = torch.from_numpy(hours).to(device)
-        pixels_t = torch.from_numpy(pixels).to(device)
-        total, count = 0.0, 0
-        for begin in range(0, hours.size, batch):
-            h, p = hours_t[begin : begin + batch], pixels_t[begin : begin + batch]
-            room, sun = _batch(train_t, h, p)
-            loss = mse_plus_rer(net(room, sun), train_t["target"][h, p], train_t["weight"][p])
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-            total += float(loss.item()) * h.numel()
-            count += h.numel()
+        hours, pixels = _epoch_samples(rng, train_table, preset.pixels_per_epoch)
+        train_loss = _train_epoch(net, optimizer, train_t, hours, pixels, batch, device)
         val_loss = _evaluate(net, val_t)
         scheduler.step(val_loss)
-        log.train_loss.append(total / count)
+        log.train_loss.append(train_loss)
         log.val_loss.append(val_loss)
         log.learning_rate.append(optimizer.param_groups[0]["lr"])
         log.batch_size.append(batch)
@@ -270,20 +255,70 @@ def train_network(
             _save_checkpoint(
                 checkpoint_path, net, optimizer, scheduler, best_state, best_val, log, epoch, rng
             )
-        if epochs_without_gain >= preset.patience:
-            log.stopped_because = f"no validation improvement for {preset.patience} epochs"
-            break
-        if budget_s is not None and log.seconds >= budget_s:
-            log.stopped_because = f"time budget of {budget_s:.0f} s reached"
-            break
-        if optimizer.param_groups[0]["lr"] < 1e-10:
-            log.stopped_because = "learning rate below 1e-10"
+        reason = _stop_reason(epochs_without_gain, log.seconds, optimizer, preset, budget_s)
+        if reason:
+            log.stopped_because = reason
             break
     else:
         log.stopped_because = f"{preset.max_epochs} epochs done"
     net.load_state_dict(best_state)
     net.eval()
     return net, log
+
+
+def _epoch_samples(
+    rng: np.random.Generator, table: FeatureTable, n_samples: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Random (hour, pixel) pairs of one epoch; samples physics gives are never drawn."""
+    n_hours, n_pixels = table.skymap.shape
+    hours = rng.integers(0, n_hours, size=n_samples)
+    pixels = rng.integers(0, n_pixels, size=n_samples)
+    if table.learn is not None:
+        keep = table.learn[hours, pixels]
+        hours, pixels = hours[keep], pixels[keep]
+    return hours, pixels
+
+
+def _train_epoch(
+    net: TwoBranchDense,
+    optimizer: torch.optim.Optimizer,
+    tensors: dict[str, torch.Tensor],
+    hours: NDArray[np.int64],
+    pixels: NDArray[np.int64],
+    batch: int,
+    device: torch.device,
+) -> float:
+    """One pass of mini-batches over the epoch's samples; return the mean loss."""
+    hours_t = torch.from_numpy(hours).to(device)
+    pixels_t = torch.from_numpy(pixels).to(device)
+    total, count = 0.0, 0
+    for begin in range(0, hours.size, batch):
+        h, p = hours_t[begin : begin + batch], pixels_t[begin : begin + batch]
+        room, sun = _batch(tensors, h, p)
+        loss = mse_plus_rer(net(room, sun), tensors["target"][h, p], tensors["weight"][p])
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        total += float(loss.item()) * h.numel()
+        count += h.numel()
+    return total / count
+
+
+def _stop_reason(
+    epochs_without_gain: int,
+    seconds: float,
+    optimizer: torch.optim.Optimizer,
+    preset: Preset,
+    budget_s: float | None,
+) -> str:
+    """Why training stops after this epoch ("" to go on)."""
+    if epochs_without_gain >= preset.patience:
+        return f"no validation improvement for {preset.patience} epochs"
+    if budget_s is not None and seconds >= budget_s:
+        return f"time budget of {budget_s:.0f} s reached"
+    if optimizer.param_groups[0]["lr"] < 1e-10:
+        return "learning rate below 1e-10"
+    return ""
 
 
 def _save_checkpoint(path, net, optimizer, scheduler, best_state, best_val, log, epoch, rng):
