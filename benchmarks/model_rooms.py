@@ -1,0 +1,190 @@
+"""The model on rooms it has never seen: Radiance truth, crude models written two ways.
+
+    python -m benchmarks.model_rooms                  # every packed room, both crude models
+    python -m benchmarks.model_rooms --room south36 --variant by_eye
+
+For each room of :mod:`benchmarks.validation_rooms` whose renders are packed in
+``benchmarks/data/rooms/ROOM/renders.npz``, the network is trained on the
+rendered March month (the truth panoramas, as calibrated captures would be)
+with the physical inputs of a crude model — the **exact** one (everything a
+site file can express, measured right) or the one written **by eye** — and the
+150 rendered test hours of the other months are predicted and scored:
+
+* solid-angle-weighted log10 MSE over the panorama (:mod:`ndfield.model.learn.metrics`);
+* DGP (:func:`ndfield.model.glare.dgp.dgp_panoramas`, evalglare's algorithm) of
+  10 horizontal views at 36° steps: r² against the truth's DGP and the share of
+  (hour, view) pairs in the same DGP class (imperceptible < 0.35 ≤ perceptible
+  < 0.40 ≤ disturbing < 0.45 ≤ intolerable);
+* the error of hours flagged as extrapolated against the others.
+
+The truth is Radiance's (``rcontrib``/``rtrace``), not the project's renderer,
+and the crude models differ from it as a hand-written model differs from a
+real room, so these numbers are what a user of ``ndfield train`` can expect.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.report import machine_line, markdown_table, update_section
+from benchmarks.validation_rooms import DATA, ROOMS, crude_site_text, room_hours
+
+ROOT = Path(__file__).resolve().parents[1]
+N_VIEWS = 10
+DGP_SIZE_PX = 128
+
+
+def load_renders(room: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weather records, roles ("train"/"test") and luminance [cd/m²] (N, H, W) of a room."""
+    with np.load(DATA / room / "renders.npz") as data:
+        lum = np.power(10.0, data["log10_cdm2"].astype(np.float32))
+        return data["record"], data["role"], lum
+
+
+def _site(room: str, variant: str, folder: Path):
+    from ndfield.model.inputs.site import read_site
+
+    path = folder / f"{room}_{variant}.toml"
+    path.write_text(crude_site_text(ROOMS[room], variant))
+    return read_site(path)
+
+
+def _dgp(lum: np.ndarray) -> np.ndarray:
+    from ndfield.model.glare.dgp import dgp_panoramas
+
+    yaw = np.arange(N_VIEWS) * 360.0 / N_VIEWS
+    return dgp_panoramas(lum, yaw, size_px=DGP_SIZE_PX).dgp.reshape(len(lum), -1)
+
+
+def _dgp_class(dgp: np.ndarray) -> np.ndarray:
+    from ndfield.model.glare.dgp import DGP_CLASS_LIMITS
+
+    return np.searchsorted(np.asarray(DGP_CLASS_LIMITS), dgp, "left")
+
+
+def score(pred: np.ndarray, truth: np.ndarray, flagged: np.ndarray) -> dict[str, float]:
+    """log10 MSE, DGP r² and same-class share, flagged and unflagged errors."""
+    from ndfield.model.learn.metrics import equirect_solid_angle_sr, log10_errors
+
+    width = truth.shape[2]
+    omega = equirect_solid_angle_sr(width, width // 2)
+    errors = log10_errors(pred, truth, omega)
+    per_hour = np.array(
+        [
+            log10_errors(p[None], t[None], omega)["log10_mse"]
+            for p, t in zip(pred, truth, strict=True)
+        ]
+    )
+    dgp_true, dgp_pred = _dgp(truth).ravel(), _dgp(pred).ravel()
+    ss_res = float(((dgp_pred - dgp_true) ** 2).sum())
+    ss_tot = float(((dgp_true - dgp_true.mean()) ** 2).sum())
+    return {
+        **errors,
+        "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
+        "dgp_same_class": float(np.mean(_dgp_class(dgp_pred) == _dgp_class(dgp_true))),
+        "flagged_share": float(flagged.mean()),
+        "flagged_mse": float(per_hour[flagged].mean()) if flagged.any() else float("nan"),
+        "unflagged_mse": float(per_hour[~flagged].mean()) if (~flagged).any() else float("nan"),
+    }
+
+
+def run(room: str, variant: str, preset: str, budget_s: float, folder: Path) -> dict:
+    """Train on the room's March renders with a crude model; score the test hours."""
+    from ndfield.model.inputs.hour_inputs import ModelInputs
+    from ndfield.model.learn.dataset import TrainingSet
+    from ndfield.model.learn.metrics import equirect_solid_angle_sr
+    from ndfield.model.learn.predict import predict_arrays
+    from ndfield.model.learn.workflow import TrainOptions, train_model
+
+    records, roles, lum = load_renders(room)
+    site = _site(room, variant, folder)
+    hours, _, _ = room_hours(site)
+    position = {int(r): i for i, r in enumerate(hours.record)}
+    index = np.array([position[int(r)] for r in records])
+    train, test = index[roles == "train"], index[roles == "test"]
+    width = lum.shape[2]
+    inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
+    conditions = inputs.annotate(hours.conditions)
+    omega = equirect_solid_angle_sr(width, width // 2)
+    sky, sun = inputs(conditions.subset(train))
+    data = TrainingSet(
+        conditions.subset(train), lum[roles == "train"], sky, sun,
+        np.ones(omega.shape, dtype=bool), omega, None,
+    )  # fmt: skip
+    options = TrainOptions(width=width, preset=preset, budget_s=budget_s)
+    began = time.perf_counter()
+    model, log = train_model(data, inputs, options, year_conditions=hours.conditions)
+    train_s = time.perf_counter() - began
+    sub = conditions.subset(test)
+    skymap, sunpatch = inputs(sub)
+    began = time.perf_counter()
+    pred = predict_arrays(model, sub, skymap, sunpatch, sun_disc_cdm2=inputs.sun_disc(sub))
+    predict_s = (time.perf_counter() - began) / len(test)
+    _, flagged = model.coverage.assess(sub)
+    return {
+        "room": room,
+        "variant": variant,
+        "preset": preset,
+        "train_hours": int(len(train)),
+        "test_hours": int(len(test)),
+        "epochs": len(log.val_loss),
+        "train_s": train_s,
+        "predict_s_per_hour": predict_s,
+        **score(pred, lum[roles == "test"], np.asarray(flagged)),
+    }
+
+
+def _table(rows: list[dict]) -> str:
+    header = [
+        "room", "crude model", "log10 MSE", "DGP r²", "same DGP class",
+        "flagged hours", "flagged / unflagged MSE", "train [s]",
+    ]  # fmt: skip
+    body = [
+        [
+            r["room"], r["variant"].replace("_", " "), f"{r['log10_mse']:.2e}",
+            f"{r['dgp_r2']:.3f}", f"{100 * r['dgp_same_class']:.1f} %",
+            f"{100 * r['flagged_share']:.0f} %",
+            f"{r['flagged_mse'] / r['unflagged_mse']:.2f}" if r["unflagged_mse"] > 0 else "-",
+            f"{r['train_s']:.0f}",
+        ]
+        for r in rows
+    ]  # fmt: skip
+    return markdown_table(header, body)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--room", choices=sorted(ROOMS), action="append")
+    parser.add_argument("--variant", choices=("exact", "by_eye"), action="append")
+    parser.add_argument("--preset", default="fast")
+    parser.add_argument("--budget-s", type=float, default=600.0)
+    parser.add_argument("--no-write", action="store_true", help="print only, do not update docs")
+    args = parser.parse_args(argv)
+    rooms = [r for r in (args.room or ROOMS) if (DATA / r / "renders.npz").exists()]
+    folder = ROOT / "bench-out" / "model_rooms"
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for room in rooms:
+        for variant in args.variant or ("exact", "by_eye"):
+            rows.append(run(room, variant, args.preset, args.budget_s, folder))
+            print(json.dumps(rows[-1]), flush=True)
+    print(_table(rows))
+    if not args.no_write and rows:
+        update_section(
+            "The model on Radiance-rendered rooms",
+            "## The model on Radiance-rendered rooms (benchmarks/model_rooms.py)\n\n"
+            "`python -m benchmarks.model_rooms` on " + machine_line() + ". March renders "
+            "(every hour with the sun above 5°) train the network with the crude model "
+            "named; 150 stratified test hours of the other months are scored against the "
+            "Radiance truth of `benchmarks/validation_rooms.py`.\n\n" + _table(rows),
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
