@@ -69,10 +69,11 @@ def _dgp_class(dgp: np.ndarray) -> np.ndarray:
 
 def score(pred: np.ndarray, truth: np.ndarray, flagged: np.ndarray) -> dict[str, float]:
     """log10 MSE, DGP r² and same-class share, flagged and unflagged errors."""
-    from ndfield.model.learn.metrics import equirect_solid_angle_sr, log10_errors
+    from ndfield.geometry import equirect_solid_angles
+    from ndfield.model.learn.metrics import log10_errors
 
     width = truth.shape[2]
-    omega = equirect_solid_angle_sr(width, width // 2)
+    omega = equirect_solid_angles(width)
     errors = log10_errors(pred, truth, omega)
     per_hour = np.array(
         [
@@ -95,9 +96,9 @@ def score(pred: np.ndarray, truth: np.ndarray, flagged: np.ndarray) -> dict[str,
 
 def run(room: str, variant: str, preset: str, budget_s: float, folder: Path) -> dict:
     """Train on the room's March renders with a crude model; score the test hours."""
+    from ndfield.geometry import equirect_solid_angles
     from ndfield.model.inputs.hour_inputs import ModelInputs
     from ndfield.model.learn.dataset import TrainingSet
-    from ndfield.model.learn.metrics import equirect_solid_angle_sr
     from ndfield.model.learn.predict import predict_arrays
     from ndfield.model.learn.workflow import TrainOptions, train_model
 
@@ -110,7 +111,7 @@ def run(room: str, variant: str, preset: str, budget_s: float, folder: Path) -> 
     width = lum.shape[2]
     inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
     conditions = inputs.annotate(hours.conditions)
-    omega = equirect_solid_angle_sr(width, width // 2)
+    omega = equirect_solid_angles(width)
     sky, sun = inputs(conditions.subset(train))
     data = TrainingSet(
         conditions.subset(train), lum[roles == "train"], sky, sun,
