@@ -61,11 +61,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ndfield.geometry import equirect_directions
 from ndfield.model.inputs.hours import SiteHours, site_daylight_hours
 from ndfield.model.inputs.room import Box, RoomModel, room_to_radiance
 from ndfield.model.inputs.site import Site, read_site
 from ndfield.model.inputs.sky_perez1993 import eccentricity_spencer1971
-from ndfield.units import luminance_cdm2, panorama_azimuth_deg, panorama_elevation_deg
+from ndfield.units import luminance_cdm2
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "benchmarks" / "data" / "rooms"
@@ -398,16 +399,6 @@ def _radiance():
     return radiance_env(), radiance_tool
 
 
-def pixel_directions(width: int) -> np.ndarray:
-    """World unit vectors (H*W, 3) of the panorama's pixel centres."""
-    el = np.radians(panorama_elevation_deg(width // 2))[:, None]
-    az = np.radians(panorama_azimuth_deg(width))[None, :]
-    dirs = np.stack(
-        np.broadcast_arrays(np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el)), -1
-    )
-    return dirs.reshape(-1, 3)
-
-
 def _sun_pixels(altitude_deg: float, azimuth_deg: float, width: int) -> list[tuple[int, int]]:
     """(row, column) of the pixels the sun disc may overlap."""
     height = width // 2
@@ -480,7 +471,7 @@ class TruthRenderer:
         self.scene, self.origin_m, self.folder, self.width = scene, origin_m, folder, width
         self.ground_reflectance = ground_reflectance
         self.env, self.tool = _radiance()
-        self.dirs = pixel_directions(width)
+        self.dirs = equirect_directions(width).reshape(-1, 3)
 
     def sky(self, conditions, i: int) -> tuple[str, float]:
         """gendaylit's sky and sun for hour ``i``, and the E0 factor k."""
