@@ -65,6 +65,8 @@ from ndfield.geometry import (
     direction_from_angles,
     disc_solid_angle_sr,
     equirect_directions_at,
+    fisheye_directions_at,
+    fisheye_pixels_from_directions,
 )
 from ndfield.units import LUMINANCE_WEIGHTS, LUMINOUS_EFFICACY_LM_PER_W, SUN_DIAMETER_DEG
 
@@ -177,16 +179,10 @@ def fisheye_directions(
     >>> d.round(6).tolist(), ok.tolist()
     ([[0.0, 0.0, 1.0]], [True])
     """
-    centre = (size_px - 1) / 2.0
-    radius = size_px / 2.0
-    dx = (np.asarray(x_px, dtype=np.float64) - centre) / radius
-    dy = (centre - np.asarray(y_px, dtype=np.float64)) / radius
-    rho = np.hypot(dx, dy)
-    theta = rho * (np.pi / 2.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(rho > 0, np.sin(theta) / np.where(rho > 0, rho, 1.0), 0.0)
-    directions = np.stack([dx * scale, dy * scale, np.cos(theta)], axis=-1)
-    return directions, rho <= 1.0
+    x = np.asarray(x_px, dtype=np.float64) + 0.5  # the geometry's pixel centres are at +0.5
+    y = np.asarray(y_px, dtype=np.float64) + 0.5
+    world, valid = fisheye_directions_at(x, y, size_px)  # a camera looking north, level
+    return world[..., [0, 2, 1]], valid
 
 
 def fisheye_pixel_from_direction(direction: NDArray[np.floating], size_px: int) -> NDArray:
@@ -205,16 +201,8 @@ def fisheye_pixel_from_direction(direction: NDArray[np.floating], size_px: int) 
         ``(x, y)`` [px]; integers are pixel centres.
     """
     d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
-    theta = np.arccos(np.clip(d[..., 2], -1.0, 1.0))
-    lateral = np.hypot(d[..., 0], d[..., 1])
-    rho = theta / (np.pi / 2.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ux = np.where(lateral > 0, d[..., 0] / np.where(lateral > 0, lateral, 1.0), 0.0)
-        uy = np.where(lateral > 0, d[..., 1] / np.where(lateral > 0, lateral, 1.0), 0.0)
-    centre = (size_px - 1) / 2.0
-    radius = size_px / 2.0
-    return np.stack([centre + rho * ux * radius, centre - rho * uy * radius], axis=-1)
+    x, y, _ = fisheye_pixels_from_directions(d[..., [0, 2, 1]], size_px)
+    return np.stack([x - 0.5, y - 0.5], axis=-1)
 
 
 def _equirect_directions(
