@@ -9,7 +9,7 @@ grey card, overflow fix and panorama for every capture (timed from a fresh copy 
 project each repeat, so nothing is skipped as up to date).
 
 Side by side, the fisheye -> panorama step alone: ndfield's flux-conserving warp
-(:func:`ndfield.projections.fisheye_to_panorama`) against ``cv2.remap`` with
+(:func:`ndfield.geometry.fisheye_to_panorama`) against ``cv2.remap`` with
 ``INTER_LINEAR`` point sampling of the same calibrated fisheye, with the error of the
 vertical illuminance toward the camera's heading computed from each panorama against the
 true Ev (the calibrated fisheye's Ev equals the meter after the overflow fix).
@@ -35,8 +35,8 @@ from ndfield.calibrate.illuminance import ev_fisheye_lux, ev_panorama_lux
 from ndfield.calibrate.pipeline import calibrate_project
 from ndfield.calibrate.vignetting import VignettingProfile, save_profile
 from ndfield.capture.meter_log import MeterRecord, add_reading, open_readings_db
-from ndfield.io import ImageMeta, read_exr, write_exr
-from ndfield.projections import (
+from ndfield.geometry import (
+    FisheyeLens,
     equirect_directions,
     equirect_solid_angles,
     fisheye_directions,
@@ -44,7 +44,8 @@ from ndfield.projections import (
     fisheye_solid_angles,
     fisheye_to_panorama,
 )
-from ndfield.units import luminance_cdm2, radiance_from_luminance
+from ndfield.io import ImageMeta, read_exr, write_exr
+from ndfield.units import SUN_DIAMETER_DEG, luminance_cdm2, radiance_from_luminance
 
 WIDTHS = (128, 256, 512)
 VIG = (1.0, 0.0, -0.35 / 90.0**2)
@@ -56,7 +57,7 @@ SUN_CDM2, CLIP_CDM2, CARD_CDM2 = 1.6e9, 3.0e4, 150.0
 def _truth(shape: tuple[int, int]) -> np.ndarray:
     """True luminance [cd/m²] of the fisheye (directions in the camera frame, y forward)."""
     height, width = shape
-    dirs, inside = fisheye_directions(shape, "equidistant", 180.0)
+    dirs, inside = fisheye_directions(shape, FisheyeLens("equidistant", 180.0))
     up = dirs[..., 2]
     lum = np.where(up > 0, 3000.0 + 4000.0 * up, 900.0)
     radius = min(shape) / 2.0
@@ -67,14 +68,14 @@ def _truth(shape: tuple[int, int]) -> np.ndarray:
     off = np.radians(35.0)  # the sun 35 deg off the lens axis, up and to the right
     sun_dir = np.array([np.sin(off) * 0.7071, np.cos(off), np.sin(off) * 0.7071])
     cos_sun = dirs @ sun_dir
-    lum[cos_sun > np.cos(np.radians(0.265))] = SUN_CDM2
+    lum[cos_sun > np.cos(np.radians(SUN_DIAMETER_DEG / 2))] = SUN_CDM2
     return np.where(inside, lum, 0.0)
 
 
 def _build_project(root: Path, shape: tuple[int, int], n_captures: int) -> tuple[float, str]:
     (root / "captures").mkdir(parents=True)
     truth = _truth(shape)
-    dirs, _ = fisheye_directions(shape, "equidistant", 180.0)
+    dirs, _ = fisheye_directions(shape, FisheyeLens("equidistant", 180.0))
     theta = np.degrees(np.arccos(np.clip(dirs[..., 1], -1, 1)))
     seen = truth * np.polynomial.polynomial.polyval(theta, VIG) * 0.6
     overflow = seen > CLIP_CDM2
@@ -114,7 +115,7 @@ def _plain_remap(img: np.ndarray, width: int) -> np.ndarray:
     """Point-sampled fisheye -> panorama with cv2.remap (INTER_LINEAR), camera east."""
     dirs = equirect_directions(width)
     x, y, inside = fisheye_pixels_from_directions(
-        dirs, img.shape[:2], "equidistant", 180.0, yaw_deg=90.0
+        dirs, img.shape[:2], FisheyeLens("equidistant", 180.0), yaw_deg=90.0
     )
     map_x = np.where(inside, x - 0.5, -10).astype(np.float32)
     map_y = np.where(inside, y - 0.5, -10).astype(np.float32)
@@ -140,7 +141,7 @@ def _calibrate_seconds(
 
 def _peer_row(img: np.ndarray, shape, width: int, ev_true: float, repeats: int) -> list[str]:
     def ours():
-        return fisheye_to_panorama(img, width, "equidistant", 180.0, yaw_deg=90.0)
+        return fisheye_to_panorama(img, width, FisheyeLens("equidistant", 180.0), yaw_deg=90.0)
 
     def plain():
         return _plain_remap(img, width)

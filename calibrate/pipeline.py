@@ -68,6 +68,7 @@ from numpy.typing import NDArray
 
 from ndfield.calibrate.setup import CameraSetup, setup_to_dict
 from ndfield.catalog import Catalog
+from ndfield.geometry import FisheyeLens
 from ndfield.io import (
     ExrFormatError,
     HdrFormatError,
@@ -413,7 +414,7 @@ def _calibrate_capture(
 ) -> _Calibrated:
     from ndfield.calibrate.grey_card import GreyCardWarning, apply_grey_card, grey_card_factor
     from ndfield.calibrate.vignetting import correct_vignetting, load_profile
-    from ndfield.projections import detect_image_circle
+    from ndfield.geometry import detect_image_circle
 
     image, meta, overflow = _read_capture(info)
     notes: list[str] = []
@@ -463,7 +464,7 @@ def _calibrate_capture(
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             image = correct_vignetting(
-                image, profile, projection, fov, centre_px=centre, radius_px=radius
+                image, profile, FisheyeLens(projection, fov, centre_px=centre, radius_px=radius)
             )
         notes += [str(w.message) for w in caught]
         coeffs = ",".join(f"{c:.6g}" for c in profile.coefficients)
@@ -531,10 +532,9 @@ def _overflow_step(cal: _Calibrated, setup: CameraSetup, readings: Any) -> None:
             cal.image,
             mask,
             ev,
-            cal.projection,  # type: ignore[arg-type]
-            cal.fov_deg,
-            centre_px=cal.centre_px,
-            radius_px=cal.radius_px,
+            FisheyeLens(
+                cal.projection, cal.fov_deg, centre_px=cal.centre_px, radius_px=cal.radius_px
+            ),
         )
     except ValueError as error:
         raise _CaptureError(f"overflow fix: {error}") from None
@@ -577,7 +577,7 @@ def _header_extra(prov: dict[str, Any]) -> dict[str, str]:
 
 
 def _write_fisheye(project: Path, cal: _Calibrated) -> list[Path]:
-    from ndfield.projections import radiance_view
+    from ndfield.geometry import radiance_view
 
     extra = {**cal.meta.extra, **_header_extra(cal.provenance)}
     extra["NDFIELD_SOURCE_CAPTURE"] = _ascii(cal.capture.path.name)
@@ -683,12 +683,9 @@ def _process_set(
         [c.image for c in cals],
         list(setup.yaw_deg),
         width,
-        projection,  # type: ignore[arg-type]
-        fov,
+        [FisheyeLens(projection, fov, c.centre_px, c.radius_px) for c in cals],
         heading_deg=setup.heading_deg,
         pitch_deg=setup.pitch_deg,
-        centre_px=[c.centre_px for c in cals],
-        radius_px=[c.radius_px for c in cals],
         refine=setup.refine,
         dof=setup.refine_dof,
         max_refine_deg=setup.max_refine_deg,

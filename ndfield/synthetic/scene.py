@@ -60,7 +60,15 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from ndfield.units import LUMINANCE_WEIGHTS, LUMINOUS_EFFICACY_LM_PER_W
+from ndfield.geometry import (
+    angles_from_direction,
+    direction_from_angles,
+    disc_solid_angle_sr,
+    equirect_directions_at,
+    fisheye_directions_at,
+    fisheye_pixels_from_directions,
+)
+from ndfield.units import LUMINANCE_WEIGHTS, LUMINOUS_EFFICACY_LM_PER_W, SUN_DIAMETER_DEG
 
 __all__ = [
     "SyntheticScene",
@@ -70,14 +78,11 @@ __all__ = [
     "fisheye_directions",
     "fisheye_pixel_from_direction",
     "SUN_LUMINANCE_CDM2",
-    "SUN_DIAMETER_DEG",
     "FISHEYE_VIEW",
 ]
 
 #: Luminance of the solar disc [cd/m²] (Karandikar 1955, as used by Liu 2019).
 SUN_LUMINANCE_CDM2 = 1.6e9
-#: Apparent diameter of the solar disc [deg].
-SUN_DIAMETER_DEG = 0.5
 #: Radiance view options of the 180° equidistant fisheye.
 FISHEYE_VIEW = "-vta -vh 180 -vv 180"
 
@@ -174,16 +179,10 @@ def fisheye_directions(
     >>> d.round(6).tolist(), ok.tolist()
     ([[0.0, 0.0, 1.0]], [True])
     """
-    centre = (size_px - 1) / 2.0
-    radius = size_px / 2.0
-    dx = (np.asarray(x_px, dtype=np.float64) - centre) / radius
-    dy = (centre - np.asarray(y_px, dtype=np.float64)) / radius
-    rho = np.hypot(dx, dy)
-    theta = rho * (np.pi / 2.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(rho > 0, np.sin(theta) / np.where(rho > 0, rho, 1.0), 0.0)
-    directions = np.stack([dx * scale, dy * scale, np.cos(theta)], axis=-1)
-    return directions, rho <= 1.0
+    x = np.asarray(x_px, dtype=np.float64) + 0.5  # the geometry's pixel centres are at +0.5
+    y = np.asarray(y_px, dtype=np.float64) + 0.5
+    world, valid = fisheye_directions_at(x, y, size_px)  # a camera looking north, level
+    return world[..., [0, 2, 1]], valid
 
 
 def fisheye_pixel_from_direction(direction: NDArray[np.floating], size_px: int) -> NDArray:
@@ -202,29 +201,17 @@ def fisheye_pixel_from_direction(direction: NDArray[np.floating], size_px: int) 
         ``(x, y)`` [px]; integers are pixel centres.
     """
     d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
-    theta = np.arccos(np.clip(d[..., 2], -1.0, 1.0))
-    lateral = np.hypot(d[..., 0], d[..., 1])
-    rho = theta / (np.pi / 2.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ux = np.where(lateral > 0, d[..., 0] / np.where(lateral > 0, lateral, 1.0), 0.0)
-        uy = np.where(lateral > 0, d[..., 1] / np.where(lateral > 0, lateral, 1.0), 0.0)
-    centre = (size_px - 1) / 2.0
-    radius = size_px / 2.0
-    return np.stack([centre + rho * ux * radius, centre - rho * uy * radius], axis=-1)
+    x, y, _ = fisheye_pixels_from_directions(d[..., [0, 2, 1]], size_px)
+    return np.stack([x - 0.5, y - 0.5], axis=-1)
 
 
 def _equirect_directions(
     x_px: NDArray[np.floating], y_px: NDArray[np.floating], width: int, window_az_deg: float
 ) -> NDArray[np.float64]:
     """Room-frame directions (right, up, forward) of panorama pixel coordinates."""
-    height = width // 2
-    az = np.deg2rad((np.asarray(x_px, dtype=np.float64) + 0.5) / width * 360.0)
-    el = np.deg2rad(90.0 - (np.asarray(y_px, dtype=np.float64) + 0.5) / height * 180.0)
-    east = np.cos(el) * np.sin(az)
-    north = np.cos(el) * np.cos(az)
-    east, north, up = np.broadcast_arrays(east, north, np.sin(el))
-    return _world_to_room(np.stack([east, north, up], axis=-1), window_az_deg)
+    x = np.asarray(x_px, dtype=np.float64) + 0.5
+    y = np.asarray(y_px, dtype=np.float64) + 0.5
+    return _world_to_room(equirect_directions_at(x, y, width), window_az_deg)
 
 
 def _room_axes(window_az_deg: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -245,15 +232,12 @@ def _room_to_altaz(direction: NDArray[np.float64], window_az_deg: float) -> tupl
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
     world = d[0] * right + d[2] * forward + np.array([0.0, 0.0, d[1]])
-    altitude = float(np.rad2deg(np.arcsin(np.clip(world[2], -1.0, 1.0))))
-    azimuth = float(np.rad2deg(np.arctan2(world[0], world[1])) % 360.0)
-    return altitude, azimuth
+    azimuth, altitude = angles_from_direction(world)
+    return float(altitude), float(azimuth)
 
 
 def _altaz_to_room(alt_deg: float, az_deg: float, window_az_deg: float) -> NDArray[np.float64]:
-    alt, az = np.deg2rad(alt_deg), np.deg2rad(az_deg)
-    world = np.array([np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)])
-    return _world_to_room(world, window_az_deg)
+    return _world_to_room(direction_from_angles(az_deg, alt_deg), window_az_deg)
 
 
 # --------------------------------------------------------------------------- shading
@@ -363,7 +347,7 @@ def _room_radiance(
         )
         reflectance = np.array([0.5, 0.5, 0.5, 0.5, 0.8, 0.2])
         cos_incidence = np.clip(normals[surface] @ sun_dir, 0.0, 1.0)
-        sun_solid_angle_sr = np.pi * np.deg2rad(sun_diameter_deg / 2.0) ** 2
+        sun_solid_angle_sr = disc_solid_angle_sr(sun_diameter_deg)
         normal_illuminance_lux = sun_lum_cdm2 * sun_solid_angle_sr
         patch = reflectance[surface] / np.pi * normal_illuminance_lux * cos_incidence
         lum = np.where(through, lum + patch, lum)

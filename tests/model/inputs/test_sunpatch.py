@@ -7,16 +7,15 @@ import math
 import numpy as np
 import pytest
 
+from ndfield.geometry import direction_from_angles, disc_solid_angle_sr
 from ndfield.model.inputs.room import Box, RadianceScene, RoomModel, Window
 from ndfield.model.inputs.sunpatch import (
     SunPatchRenderer,
     direct_normal_illuminance_lux,
     direct_sun_reaches_room,
-    sun_direction,
     sun_patch,
     sun_patch_rtrace,
     sun_patches,
-    sun_solid_angle_sr,
 )
 from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 from tests.conftest import requires_radiance
@@ -42,7 +41,7 @@ def _room(wall="front", tau=0.6, boxes=(), front_azimuth=180.0, floor_height=0.0
 def _pixel_rays_room(room, width=W, height=H):
     az = panorama_azimuth_deg(width)
     el = panorama_elevation_deg(height)
-    return room.to_room(sun_direction(el[:, None], az[None, :]))
+    return room.to_room(direction_from_angles(az[None, :], el[:, None]))
 
 
 def _floor_hits(room, cam=CAM, width=W, height=H):
@@ -199,7 +198,7 @@ def test_sun_disc_carries_its_flux_at_any_resolution():
     u, v, width = 768, 378, 1536
     az, el = (u + 0.5) / width * 360.0, 90.0 - (v + 0.5) / (width // 2) * 180.0
     lum = sun_patch(room, CAM, el, az, E_DN, width=width, height=width // 2)
-    assert lum[v, u] == pytest.approx(E_DN * 0.6 / sun_solid_angle_sr(), rel=0.15)
+    assert lum[v, u] == pytest.approx(E_DN * 0.6 / disc_solid_angle_sr(), rel=0.15)
     assert 5 <= (lum > 0).sum() <= 12
 
 
