@@ -175,10 +175,11 @@ Reproduce: `{command}`.
 {machine_line()}
 {args.note}
 
-{args.rooms} synthetic rooms (`ndfield synth-campaign`: orientation, window, size and
-latitude differ), {args.days} captured days each at {args.size}, fast preset,
-{args.epochs} epochs; each room predicts every daylight hour of the weather year, 10
-views at 64 px for the glare table, then its report.  Generating the rooms took
+Rooms: {args.rooms} synthetic rooms (`ndfield synth-campaign`: orientation, window,
+size and latitude differ), each captured from March 1 for {args.days} day(s) at
+{args.size}, trained with the fast preset for {args.epochs} epoch(s); each room
+predicts every daylight hour of the weather year, its glare table has 10 views at
+64 px, then its report.  Generating the rooms took
 {generate_s:.0f} s (not in the table).  Step seconds are the mean over rooms, as the
 tasks measured them; "room, all steps" is their sum; peak RSS is each worker process's.
 
