@@ -1,8 +1,26 @@
 """Group camera shots into exposure brackets.
 
-A bracket is a run of shots of the same scene: same camera body and lens,
-same aperture and ISO speed, consecutive capture times, differing exposure
-times.  Frames inside a bracket are ordered by their photographic exposure
+A bracket is what a photographer shoots as one: a run of frames from one camera
+body (make, model and serial) and lens, with one aperture and ISO speed, whose
+exposure times sweep one way (or in a camera's auto-bracketing order 0, −, +, −2,
++2 …), each frame following the end of the one before within a pause of
+``max_gap_s``.  The field protocols vary only the shutter time, often dialled by
+hand or from a phone app seconds apart: a hand-shot iPhone bracket has frames 7 to
+10 s apart with pauses of 19 and 27 s.  The default pause, :data:`DEFAULT_MAX_GAP_S`
+(60 s), is twice the longest of those and a sixtieth of an hourly schedule.  Runs
+split
+
+* at a pause longer than ``max_gap_s``;
+* where the aperture or ISO changes for two frames or more (a single odd frame is
+  named and left out of its bracket instead);
+* where the sweep restarts: a frame repeats an exposure time already in the run, or
+  a monotonic sweep turns back (a second bracket shot right after the first, up or
+  down).  A frame with the exposure time of the one just before it is a repeated
+  frame (named and left out), unless the sweep goes on back down from it.
+
+Whether neighbouring frames show the same scene is checked on the decoded pixels
+(:mod:`ndfield.capture.frame_checks`): a frame that does not is left out of its
+bracket there.  Frames inside a bracket are ordered by their photographic exposure
 ``t·(S/100)/N²`` (darkest first), never by file name or capture order.
 
 Every shot that does not end up in a bracket is named in a :class:`Problem`
@@ -29,8 +47,9 @@ from ndfield.capture.exif import ExifError, ShotInfo
 
 __all__ = ["Bracket", "Problem", "group_brackets", "DEFAULT_MAX_GAP_S", "format_exposure"]
 
-#: Largest pause between the end of one frame and the start of the next [s].
-DEFAULT_MAX_GAP_S = 10.0
+#: Largest pause between the end of one frame and the start of the next [s]: twice the
+#: longest pause of a hand-shot phone bracket (27 s), a sixtieth of an hourly schedule.
+DEFAULT_MAX_GAP_S = 60.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,7 +164,7 @@ def group_brackets(
         an ``ExifError`` stands for an unreadable file.
     max_gap_s : float
         Largest pause between the end of one frame (capture time + exposure
-        time) and the start of the next inside a bracket [s].
+        time) and the start of the next inside a bracket [s]; must be positive.
     min_frames : int
         Fewest distinct exposures that make a bracket.
     prefer_raw : bool
@@ -159,6 +178,8 @@ def group_brackets(
     problems : list of Problem
         Every shot left out, with its file and reason.
     """
+    if not (math.isfinite(max_gap_s) and max_gap_s > 0):
+        raise ValueError(f"bracket gap must be a positive number of seconds, got {max_gap_s}")
     problems: list[Problem] = []
     valid: list[ShotInfo] = []
     for item in shots:
@@ -211,28 +232,114 @@ def _drop_jpeg_twins(
     return kept, notes
 
 
-def _split_runs(members: list[ShotInfo], max_gap_s: float) -> list[list[ShotInfo]]:
-    """Split time-sorted shots at pauses and at a restarted exposure sequence."""
-    runs: list[list[ShotInfo]] = []
-    current: list[ShotInfo] = []
+def _end_to_start_s(prev: ShotInfo, shot: ShotInfo) -> float:
+    """Pause from the end of ``prev`` (time + exposure time) to the start of ``shot`` [s]."""
+    pause = (shot.capture_time - prev.capture_time).total_seconds()
+    return pause - float(prev.exposure_s or 0.0)
+
+
+def _sessions(members: list[ShotInfo], max_gap_s: float) -> list[list[ShotInfo]]:
+    """Split time-sorted shots of one body at pauses longer than ``max_gap_s``."""
+    sessions: list[list[ShotInfo]] = []
     for shot in members:
-        if current:
-            prev = current[-1]
-            gap = (shot.capture_time - prev.capture_time).total_seconds() - float(
-                prev.exposure_s or 0.0
-            )
-            distinct = {round(math.log2(s.relative_exposure or 1.0), 4) for s in current}
-            restarted = (
-                len(distinct) >= 2
-                and _same_exposure(shot, current[0])
-                and _setting_key(shot) == _setting_key(current[0])
-            )
-            if gap > max_gap_s or restarted:
-                runs.append(current)
-                current = []
-        current.append(shot)
-    if current:
-        runs.append(current)
+        if sessions and _end_to_start_s(sessions[-1][-1], shot) <= max_gap_s:
+            sessions[-1].append(shot)
+        else:
+            sessions.append([shot])
+    return sessions
+
+
+def _setting_runs(session: list[ShotInfo]) -> list[list[ShotInfo]]:
+    """Split a session where the aperture or ISO changes for two frames or more.
+
+    A single frame whose setting differs from the frames beside it (auto-ISO on one
+    frame, an aperture ring knocked) joins the nearest run of two frames or more, to be
+    named and left out by :func:`_check_run`; a setting kept for two frames or more
+    starts a bracket of its own.
+    """
+    runs: list[list[ShotInfo]] = []
+    for shot in session:
+        if runs and _setting_key(runs[-1][-1]) == _setting_key(shot):
+            runs[-1].append(shot)
+        else:
+            runs.append([shot])
+    long = [i for i, run in enumerate(runs) if len(run) >= 2]
+    if not long:
+        return [list(session)] if len(runs) > 1 else runs
+    # long runs of one setting with only odd frames between them are one run
+    for a, b in zip(long[::-1][1:], long[::-1][:-1], strict=True):
+        if _setting_key(runs[a][0]) == _setting_key(runs[b][0]):
+            runs[a] = [s for run in runs[a : b + 1] for s in run]
+            runs[a + 1 : b + 1] = [[] for _ in range(b - a)]
+            long.remove(b)
+    home = {i: min(long, key=lambda j: (abs(j - i), j)) for i in range(len(runs))}
+    grouped: dict[int, list[ShotInfo]] = {j: [] for j in long}
+    for i, run in enumerate(runs):
+        grouped[home[i]].extend(run)
+    return [sorted(grouped[j], key=lambda s: s.capture_time) for j in long]
+
+
+def _same_time(a: ShotInfo, b: ShotInfo) -> bool:
+    """Exposure times within 1 % (the sweep varies the shutter time only)."""
+    return math.isclose(float(a.exposure_s or 0.0), float(b.exposure_s or 0.0), rel_tol=0.01)
+
+
+def _step(a: ShotInfo, b: ShotInfo) -> int:
+    """+1 if ``b`` has the longer exposure time, -1 if the shorter, 0 within 1 % (a repeat)."""
+    if _same_time(a, b):
+        return 0
+    return 1 if float(b.exposure_s or 0.0) > float(a.exposure_s or 0.0) else -1
+
+
+def _in_run(shot: ShotInfo, run: list[ShotInfo]) -> bool:
+    return any(_same_time(shot, other) for other in run)
+
+
+def _restarts(run: list[ShotInfo], shot: ShotInfo, after: ShotInfo | None) -> bool:
+    """Whether ``shot`` starts a new sweep instead of continuing ``run``.
+
+    A sweep restarts when the frame repeats an exposure already in the run (other than
+    the one just before it), or when a monotonic sweep (two steps or more the same way)
+    turns back.  A frame with the exposure of the one just before it is a repeated
+    frame, unless the frame ``after`` it goes on the way back (a sweep shot down right
+    after one shot up).  Cameras' auto-bracketing order (0, −, +, −2, +2 …) never
+    repeats an exposure and never runs two steps the same way, so it stays one run.
+    """
+    steps = [_step(a, b) for a, b in zip(run, run[1:], strict=False)]
+    step = _step(run[-1], shot)
+    if step == 0:
+        if after is None or not steps or _same_time(after, shot):
+            return False
+        return _step(shot, after) == -steps[-1] and _in_run(after, run[:-1])
+    if _in_run(shot, run[:-1]):
+        return True
+    turns = [s for s in steps if s != 0]
+    monotonic = len(turns) >= 2 and len(set(turns)) == 1
+    return monotonic and step != turns[-1]
+
+
+def _split_sweeps(run: list[ShotInfo]) -> list[list[ShotInfo]]:
+    """Split a run of one setting where the exposure sweep restarts."""
+    sweeps: list[list[ShotInfo]] = []
+    for i, shot in enumerate(run):
+        after = run[i + 1] if i + 1 < len(run) else None
+        if sweeps and not _restarts(sweeps[-1], shot, after):
+            sweeps[-1].append(shot)
+        else:
+            sweeps.append([shot])
+    return sweeps
+
+
+def _split_runs(members: list[ShotInfo], max_gap_s: float) -> list[list[ShotInfo]]:
+    """Split time-sorted shots of one body into candidate brackets.
+
+    At pauses longer than ``max_gap_s``, where the aperture or ISO changes (for two
+    frames or more), and where the exposure sweep restarts.
+    """
+    runs: list[list[ShotInfo]] = []
+    for session in _sessions(members, max_gap_s):
+        for setting_run in _setting_runs(session):
+            runs.extend(_split_sweeps(setting_run))
     return runs
 
 
@@ -273,7 +380,10 @@ def _check_run(
 
     if len(kept) < min_frames:
         if len(run) == 1:
-            reason = f"lone shot: no other exposure within {max_gap_s:g} s to bracket with"
+            reason = (
+                f"lone shot: no other exposure of this camera within {max_gap_s:g} s "
+                "to bracket with (see --bracket-gap)"
+            )
         else:
             reason = f"only {len(kept)} usable exposure(s) in this group; not a bracket"
         problems.extend(Problem(str(s.path), reason) for s in kept)

@@ -97,6 +97,7 @@ __all__ = [
     "EXR_COMPRESSION",
     "decode_workers",
     "openmp_threads_per_frame",
+    "view_problem",
 ]
 
 #: Radiance view of an equidistant 180° fisheye capture.
@@ -164,8 +165,28 @@ class IngestSummary:
         return not any(p.fatal for p in self.problems)
 
     @property
+    def nothing_done(self) -> bool:
+        """True if the card gave no capture at all: no images, or every bracket failed."""
+        if self.files_seen == 0:
+            return True
+        done = self.brackets_merged + self.brackets_skipped
+        return self.brackets_found > 0 and done == 0
+
+    @property
     def exit_code(self) -> int:
-        return 0 if self.ok else 1
+        """:data:`~ndfield.exit_status.OK`, ``PROBLEMS`` (some files) or ``FAILED`` (all)."""
+        from ndfield import exit_status
+
+        if self.ok:
+            return exit_status.OK
+        return exit_status.FAILED if self.nothing_done else exit_status.PROBLEMS
+
+    @property
+    def status(self) -> str:
+        """``ok``, ``problems`` or ``failed``: the run's status in the catalog."""
+        if self.ok:
+            return "ok"
+        return "failed" if self.nothing_done else "problems"
 
     def report(self) -> str:
         """Human-readable summary naming every problem with file and reason."""
@@ -188,7 +209,14 @@ class IngestSummary:
         if warn:
             lines.append(f"  warnings ({len(warn)}):")
             lines.extend(f"    {self._show(p)}" for p in warn)
-        lines.append("  status: " + ("ok" if self.ok else "FAILED (see problems above)"))
+        lines.append(
+            "  status: "
+            + {
+                "ok": "ok",
+                "problems": "done, with PROBLEMS in some files (named above)",
+                "failed": "FAILED: nothing ingested (see problems above)",
+            }[self.status]
+        )
         return "\n".join(lines)
 
     def _show(self, problem: Problem) -> str:
@@ -305,6 +333,7 @@ def ingest(
     if project == card or card in project.parents:
         raise IngestError(f"{project_dir}: the project must not be inside the card {card_dir}")
     zone = _zone(tz)
+    _check_options(clock_offset_s, max_gap_s, view)
     show = progress and not quiet
     if color != "srgb":
         raise IngestError(f"color {color!r}: captures are written with sRGB primaries only")
@@ -370,7 +399,7 @@ def ingest(
                     bracket_id=problem.bracket_id,
                     fatal=problem.fatal,
                 )
-        cat.finish_run(run_id, "ok" if summary.ok else "failed", summary.to_json())
+        cat.finish_run(run_id, summary.status, summary.to_json())
     return summary
 
 
@@ -382,6 +411,64 @@ def _library_errors() -> tuple[type[BaseException], ...]:
     import cv2
 
     return (OSError, MemoryError, RuntimeError, ArithmeticError, cv2.error)
+
+
+def _check_options(clock_offset_s: float, max_gap_s: float, view: str) -> None:
+    """Refuse a non-finite clock offset, a bad bracket gap or a malformed view."""
+    if not math.isfinite(clock_offset_s):
+        raise IngestError(f"clock offset {clock_offset_s!r} s: give a finite number of seconds")
+    if not (math.isfinite(max_gap_s) and max_gap_s > 0):
+        raise IngestError(f"bracket gap {max_gap_s!r} s: give a positive number of seconds")
+    problem = view_problem(view)
+    if problem:
+        raise IngestError(f"view {view!r}: {problem}")
+
+
+#: Radiance view options and the count of numbers each takes.
+_VIEW_OPTIONS = {
+    "-vp": 3, "-vd": 3, "-vu": 3, "-vh": 1, "-vv": 1, "-vo": 1, "-va": 1, "-vs": 1, "-vl": 1,
+}  # fmt: skip
+_VIEW_TYPES = ("-vtv", "-vtl", "-vta", "-vth", "-vts", "-vtc", "-vtp")
+
+
+def view_problem(view: str) -> str | None:
+    """What is wrong with a Radiance view string, or ``None`` if it is well formed.
+
+    Checks the words only: view types (``-vta`` …), the options ``-vp -vd -vu`` (three
+    numbers) and ``-vh -vv -vo -va -vs -vl`` (one), finite numbers, and fields of view
+    in (0, 360] degrees.  An optional leading ``VIEW=`` or ``rvu`` is allowed.
+
+    >>> view_problem("-vta -vh 180 -vv 180") is None
+    True
+    >>> view_problem("-vta -vh abc")
+    "-vh needs 1 number, got 'abc'"
+    """
+    words = view.replace("VIEW=", " ").split()
+    if words[:1] == ["rvu"]:
+        words = words[1:]
+    if not words:
+        return "empty view"
+    i = 0
+    while i < len(words):
+        word = words[i]
+        if word in _VIEW_TYPES:
+            i += 1
+            continue
+        count = _VIEW_OPTIONS.get(word)
+        if count is None:
+            return f"unknown view option {word!r} (expected -vt?, -vp, -vd, -vu, -vh, -vv ...)"
+        values = words[i + 1 : i + 1 + count]
+        try:
+            numbers = [float(v) for v in values]
+        except ValueError:
+            numbers = []
+        if len(numbers) != count or not all(math.isfinite(v) for v in numbers):
+            plural = "s" if count > 1 else ""
+            return f"{word} needs {count} number{plural}, got {' '.join(values)!r}"
+        if word in ("-vh", "-vv") and not 0 < numbers[0] <= 360:
+            return f"{word} {numbers[0]:g}: a field of view is in (0, 360] degrees"
+        i += 1 + count
+    return None
 
 
 def _zone(tz: str) -> Any:

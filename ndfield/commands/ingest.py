@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -13,8 +14,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "Walk a camera card (read-only), group its shots into exposure brackets, merge "
             "each into PROJECT/captures/<local time>.hdr and .exr plus an overflow mask, "
             "and record everything in PROJECT/catalog.sqlite.  Re-running is idempotent; "
-            "an interrupted run is completed by the next one.  Exit status 1 if any file "
-            "or bracket failed (everything valid is still ingested)."
+            "an interrupted run is completed by the next one.  Exit status 3 if some file "
+            "or bracket had a problem (everything valid is still ingested), 1 if nothing "
+            "could be ingested."
         ),
     )
     parser.add_argument("card", help="card folder (or a copy of it); only read")
@@ -29,14 +31,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--tz", default=None, help="IANA time zone of the site, e.g. Europe/Zurich (camera "
-        "clocks have none; default: the --site file's time_zone, else UTC)",
+        "clocks have none; default: the --site file's time_zone; one of the two is needed)",
     )  # fmt: skip
     parser.add_argument(
         "--site", metavar="FILE", default=None, help="site file (TOML) giving the time zone"
     )
     parser.add_argument(
         "--clock-offset",
-        type=float,
+        type=_finite_seconds,
         default=0.0,
         metavar="SECONDS",
         help="seconds to add to the camera clock to get true local time [s]",
@@ -54,11 +56,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "1/125 s to their exact 2^(k/3) s values)",
     )
     parser.add_argument(
+        "--bracket-gap",
         "--max-gap",
-        type=float,
+        dest="bracket_gap",
+        type=_positive_seconds,
         default=None,
         metavar="SECONDS",
-        help="largest pause between frames of one bracket [s] (default 10)",
+        help="largest pause between the end of one frame and the start of the next in "
+        "one bracket [s] (default 60: hand-shot brackets pause up to half a minute)",
     )
     parser.add_argument(
         "--view",
@@ -72,6 +77,44 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+def _finite_seconds(text: str) -> float:
+    """A finite number of seconds, for argparse [s]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a finite number of seconds")
+    return value
+
+
+def _positive_seconds(text: str) -> float:
+    """A finite, positive number of seconds, for argparse [s]."""
+    value = _finite_seconds(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a positive number of seconds")
+    return value
+
+
+def _time_zone(args: argparse.Namespace) -> str:
+    """``--tz``, else the ``--site`` file's time zone; never a guess."""
+    from ndfield.cli import CliError
+
+    if args.tz is not None:
+        return args.tz
+    if args.site:
+        from ndfield.model.inputs.site import SiteError, read_site
+
+        try:
+            return read_site(args.site).time_zone
+        except (OSError, SiteError) as error:
+            raise CliError(f"{args.site}: {error}") from None
+    raise CliError(
+        "camera clocks carry no time zone: give the site's with --tz (an IANA name such as "
+        "Europe/Zurich) or a --site file with a time_zone; nothing was ingested"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     import sys
 
@@ -79,25 +122,18 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.capture.ingest import DEFAULT_VIEW, IngestError, ingest
     from ndfield.cli import CliError
 
-    tz = args.tz
-    if tz is None and args.site:
-        from ndfield.model.inputs.site import SiteError, read_site
-
-        try:
-            tz = read_site(args.site).time_zone
-        except (OSError, SiteError) as error:
-            raise CliError(f"{args.site}: {error}") from None
+    tz = _time_zone(args)
     try:
         summary = ingest(
             args.card,
             args.out,
             response_path=args.response,
-            tz=tz or "UTC",
+            tz=tz,
             clock_offset_s=args.clock_offset,
             quiet=args.quiet,
             exact_times=not args.nominal_times,
             f_number=args.f_number,
-            max_gap_s=DEFAULT_MAX_GAP_S if args.max_gap is None else args.max_gap,
+            max_gap_s=DEFAULT_MAX_GAP_S if args.bracket_gap is None else args.bracket_gap,
             view=args.view or DEFAULT_VIEW,
             align=args.align,
         )

@@ -5,6 +5,8 @@ from __future__ import annotations
 from datetime import datetime, timedelta
 from pathlib import Path
 
+import pytest
+
 from ndfield.capture.brackets import group_brackets
 from ndfield.capture.exif import ExifError, ShotInfo
 
@@ -139,3 +141,97 @@ def test_long_exposures_do_not_split():
     times = [1.0, 4.0, 16.0, 30.0]
     brackets, problems = group_brackets(_bracket(T0, times=times), max_gap_s=5.0)
     assert problems == [] and len(brackets[0].shots) == 4
+
+
+# -- grouping that follows the photographer ------------------------------------------
+
+#: A hand-shot phone bracket: 1/250 s to 1 s doubling, ISO 1000, f/1.8.
+PHONE_TIMES = [2.0**-k for k in range(8, -1, -1)]
+#: Pauses between its frames [s] (7 to 10 s, with 19 s and 27 s).
+PHONE_PAUSES_S = [7.0, 9.0, 19.0, 8.0, 10.0, 27.0, 7.0, 9.0]
+
+
+def _phone_bracket(start, first_index=1, times=PHONE_TIMES, pauses=PHONE_PAUSES_S, **kw):
+    kw.setdefault("f", 1.8)
+    kw.setdefault("iso", 1000.0)
+    shots, when = [], start
+    for i, t in enumerate(times):
+        shots.append(_shot(f"IMG_{first_index + i:04d}.JPG", t, when, **kw))
+        if i < len(pauses):
+            when = when + timedelta(seconds=t + pauses[i])
+    return shots
+
+
+def test_slow_hand_shot_bracket_is_one_bracket():
+    brackets, problems = group_brackets(_phone_bracket(T0))
+    assert problems == []
+    assert len(brackets) == 1 and brackets[0].exposures_s == PHONE_TIMES
+    assert (brackets[0].f_number, brackets[0].iso) == (1.8, 1000.0)
+
+
+def test_slow_bracket_split_by_a_short_gap():
+    pauses = [7.0, 9.0, 19.0, 8.0, 10.0, 8.0, 7.0, 27.0]
+    brackets, problems = group_brackets(_phone_bracket(T0, pauses=pauses), max_gap_s=10.0)
+    assert [len(b.shots) for b in brackets] == [3, 5]  # the old rule: 2 brackets, a lone shot
+    assert any("lone shot" in p.reason and "--bracket-gap" in p.reason for p in problems)
+
+
+def test_two_brackets_a_minute_apart_are_two():
+    first = _phone_bracket(T0, pauses=[2.0] * 8)
+    second = _phone_bracket(T0 + timedelta(minutes=1), first_index=10, pauses=[2.0] * 8)
+    assert (second[0].capture_time - first[-1].capture_time).total_seconds() < 60
+    brackets, problems = group_brackets(first + second)
+    assert problems == []
+    assert [len(b.shots) for b in brackets] == [9, 9]
+    assert [b.start_time for b in brackets] == [T0, T0 + timedelta(minutes=1)]
+
+
+def test_sweep_that_goes_down():
+    shots = _phone_bracket(T0, times=PHONE_TIMES[::-1])
+    brackets, problems = group_brackets(shots)
+    assert problems == [] and len(brackets) == 1
+    assert brackets[0].exposures_s == PHONE_TIMES  # darkest first, whatever the order shot
+
+
+def test_sweep_up_then_straight_back_down_is_two_brackets():
+    up = _phone_bracket(T0, pauses=[3.0] * 8)
+    start = up[-1].capture_time + timedelta(seconds=4)
+    down = _phone_bracket(start, first_index=10, times=PHONE_TIMES[::-1], pauses=[3.0] * 8)
+    brackets, problems = group_brackets(up + down)
+    assert problems == []
+    assert [len(b.shots) for b in brackets] == [9, 9]
+    assert brackets[1].shots[-1].path.name == "IMG_0010.JPG"
+
+
+def test_interleaved_bodies():
+    a = _phone_bracket(T0, serial="A")
+    b = _phone_bracket(T0 + timedelta(seconds=3), first_index=20, serial="B")
+    mixed = sorted(a + b, key=lambda s: s.capture_time)
+    brackets, problems = group_brackets(mixed)
+    assert problems == []
+    assert sorted((b.shots[0].body_serial, len(b.shots)) for b in brackets) == [("A", 9), ("B", 9)]
+    assert all(len({s.body_serial for s in b.shots}) == 1 for b in brackets)
+
+
+def test_repeated_frame_left_out_and_named():
+    times = PHONE_TIMES[:5] + [PHONE_TIMES[4]] + PHONE_TIMES[5:]
+    shots = _phone_bracket(T0, times=times, pauses=[8.0] * 9)
+    brackets, problems = group_brackets(shots)
+    assert len(brackets) == 1 and brackets[0].exposures_s == PHONE_TIMES
+    assert len(problems) == 1 and "duplicate exposure time" in problems[0].reason
+    assert Path(problems[0].path).name == "IMG_0006.JPG"
+
+
+def test_settings_changed_for_a_whole_bracket_split_it():
+    low = _phone_bracket(T0, times=PHONE_TIMES[:4], pauses=[3.0] * 3)
+    start = low[-1].capture_time + timedelta(seconds=3)
+    high = _phone_bracket(start, first_index=5, times=PHONE_TIMES[4:], pauses=[3.0] * 4, iso=200.0)
+    brackets, problems = group_brackets(low + high)
+    assert problems == []
+    assert sorted(b.iso for b in brackets) == [200.0, 1000.0]
+
+
+def test_bad_bracket_gap_refused():
+    for gap in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="bracket gap"):
+            group_brackets(_phone_bracket(T0), max_gap_s=gap)

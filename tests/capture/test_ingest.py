@@ -166,7 +166,7 @@ def test_ingest_faulty_card_names_every_problem(tmp_path, rsp):
     write_tagged_image(d / "IMG_0900.JPG", when="2026:03:01 12:00:00")
     (d / "IMG_0901.JPG").write_bytes(b"\xff\xd8garbage")
     summary = ingest(card, project, response_path=rsp, quiet=True)
-    assert summary.exit_code == 1
+    assert summary.exit_code == 3  # done, with problems in some files
     assert (summary.brackets_found, summary.brackets_merged) == (4, 4)
     report = summary.report()
     expected = {
@@ -191,14 +191,16 @@ def test_ingest_faulty_card_names_every_problem(tmp_path, rsp):
 def test_cli_ingest_exit_codes(tmp_path, capsys, rsp):
     card = tmp_path / "card"
     write_jpeg_card(card, brackets=1)
-    args = ["--out", str(tmp_path / "p"), "--response", str(rsp), "--quiet"]
+    args = ["--out", str(tmp_path / "p"), "--response", str(rsp), "--quiet", "--tz", "UTC"]
     assert main(["ingest", str(card), *args]) == 0
     out = capsys.readouterr().out
     assert "1 found, 1 merged" in out and "status: ok" in out
     write_tagged_image(card / "DCIM" / "100NDCAM" / "IMG_0500.JPG", when="2026:03:02 10:00:00")
-    assert main(["ingest", str(card), *args]) == 1
-    assert "IMG_0500.JPG: lone shot" in capsys.readouterr().out
-    assert main(["ingest", str(tmp_path / "missing"), "--out", str(tmp_path / "q")]) == 1
+    assert main(["ingest", str(card), *args]) == 3  # a lone shot is a problem, not a failure
+    out = capsys.readouterr().out
+    assert "IMG_0500.JPG: lone shot" in out and "PROBLEMS" in out
+    missing = ["ingest", str(tmp_path / "missing"), "--out", str(tmp_path / "q"), "--tz", "UTC"]
+    assert main(missing) == 1
     err = capsys.readouterr().err
     assert "does not exist" in err and "Traceback" not in err
 
@@ -248,6 +250,7 @@ def test_nominal_scale_mid_grey():
 def _run_cli(card: Path, project: Path, rsp: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     args = ["ingest", str(card), "--out", str(project), "--response", str(rsp), "--quiet"]
+    args += ["--tz", "UTC"]
     return subprocess.Popen(
         [sys.executable, "-m", "ndfield", *args],
         env=env,
@@ -367,7 +370,7 @@ def test_ingest_synthetic_faulty_card(tmp_path, raw):
 
     manifest = write_faulty_card(tmp_path / "card", raw=raw, size_px=64)
     summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
-    assert summary.exit_code == 1
+    assert summary.exit_code == 3
     # sound, truncated (6 frames left), missing time, mixed f, mixed ISO, unordered, sound
     assert summary.brackets_merged == 7 and summary.brackets_failed == 0
     fatal = {Path(p.path).name: p.reason for p in summary.problems if p.fatal}
@@ -422,7 +425,7 @@ def _run_on_terminal(args: list[str]) -> str:
 def test_progress_bar_on_a_terminal_and_quiet(tmp_path, rsp):
     card = tmp_path / "card"
     write_jpeg_card(card, brackets=2)
-    common = ["ingest", str(card), "--response", str(rsp)]
+    common = ["ingest", str(card), "--response", str(rsp), "--tz", "UTC"]
     shown = _run_on_terminal([*common, "--out", str(tmp_path / "a")])
     assert "merging" in shown and "2/2" in shown and "reading" in shown and "14/14" in shown
     quiet = _run_on_terminal([*common, "--out", str(tmp_path / "b"), "--quiet"])
@@ -434,7 +437,7 @@ def test_unwritable_output_fails_one_bracket_only(tmp_path, rsp):
     write_jpeg_card(card, brackets=2)
     (project / "captures" / "2026-03-01T08-00-00.hdr").mkdir(parents=True)  # blocks the rename
     summary = ingest(card, project, response_path=rsp, quiet=True)
-    assert summary.exit_code == 1
+    assert summary.exit_code == 3
     assert (summary.brackets_merged, summary.brackets_failed) == (1, 1)
     failed = [p for p in summary.problems if p.fatal]
     assert len(failed) == 1 and "IMG_0001.JPG" in failed[0].path
@@ -470,3 +473,41 @@ def test_two_cameras_same_second_get_distinct_names(tmp_path, rsp):
     assert summary.ok and summary.brackets_merged == 2
     names = sorted(p.name for p in summary.outputs if p.suffix == ".hdr")
     assert names[0] == "2026-03-01T08-00-00.hdr" and names[1].startswith("2026-03-01T08-00-00_")
+
+
+def test_cli_ingest_refuses_to_guess_the_time_zone(tmp_path, capsys, rsp):
+    card = tmp_path / "card"
+    write_jpeg_card(card, brackets=1)
+    project = tmp_path / "p"
+    assert main(["ingest", str(card), "--out", str(project), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "--tz" in err and "time zone" in err and "Traceback" not in err
+    assert not (project / "captures").exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "code"),
+    [
+        ("--clock-offset", "nan", 2),
+        ("--clock-offset", "inf", 2),
+        ("--bracket-gap", "0", 2),
+        ("--bracket-gap", "-5", 2),
+        ("--view", "garbage", 1),
+        ("--view", "-vta -vh abc -vv 180", 1),
+        ("--view", "-vta -vh 400", 1),
+    ],
+)
+def test_cli_ingest_bad_option_values_are_clear_errors(tmp_path, capsys, rsp, option, value, code):
+    card = tmp_path / "card"
+    write_jpeg_card(card, brackets=1)
+    project = tmp_path / "p"
+    args = ["ingest", str(card), "--out", str(project), "--tz", "UTC", "--quiet"]
+    if code == 2:  # argparse refuses the value
+        with pytest.raises(SystemExit) as caught:
+            main([*args, f"{option}={value}"])
+        assert caught.value.code == 2
+    else:
+        assert main([*args, f"{option}={value}"]) == code
+    err = capsys.readouterr().err
+    assert option.lstrip("-").split("-")[0] in err and "Traceback" not in err
+    assert not (project / "captures").exists()

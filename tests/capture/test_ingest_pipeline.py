@@ -112,7 +112,7 @@ def test_pipeline_undecodable_frame_named_and_left_out(card, tmp_path, monkeypat
 
     monkeypatch.setattr(decode_mod, "load_frame", failing)
     summary = ingest(root, tmp_path / "p", quiet=True)
-    assert summary.exit_code == 1  # a frame was lost: the run says so
+    assert summary.exit_code == 3  # a frame was lost: the run says so
     fatal = [p for p in summary.problems if p.fatal]
     assert len(fatal) == 1 and fatal[0].path.endswith(bad.name)
     assert "corrupt data" in fatal[0].reason
@@ -145,7 +145,7 @@ def test_pipeline_library_error_fails_one_bracket_and_resumes(card, tmp_path, mo
     project = tmp_path / "p"
     summary = ingest(root, project, quiet=True)
     assert left_to_start == [0]  # cancelled frames of the failed bracket are not counted
-    assert summary.exit_code == 1
+    assert summary.exit_code == 3
     assert (summary.brackets_merged, summary.brackets_failed) == (2, 1)
     fatal = [p for p in summary.problems if p.fatal]
     assert len(fatal) == 1 and fatal[0].path.endswith(files[0][0].name)
