@@ -2,7 +2,14 @@
 
 * JPEG and 8-bit TIFF: the (H, W, 3) uint8 RGB code values, exactly as stored
   (no EXIF rotation, no colour management); the camera response maps them to
-  relative exposure later.
+  relative exposure later.  JPEGs are decoded with libjpeg-turbo through
+  simplejpeg in strict mode: a recoverable libjpeg error ("Corrupt JPEG data:
+  premature end of data segment", "... extraneous bytes before marker"), which
+  other readers (Pillow, OpenCV) pass over by painting the missing blocks grey,
+  makes the frame a :class:`DecodeError`.  The pixels are those Pillow gives
+  (the same library, the same integer IDCT and upsampling).  Flipped bits that
+  keep the entropy-coded data in step are not seen by any decoder; the pixel
+  checks of :mod:`ndfield.capture.frame_checks` find those frames.
 * Raw (every format LibRaw reads): **linear** sensor data through rawpy, with
   no tone curve, no auto-brightening and a fixed white balance::
 
@@ -150,11 +157,38 @@ def load_frame(
     return _load_8bit(path, data, kind)
 
 
+def _load_jpeg(path: Path, data: bytes) -> Frame:
+    """Decode a JPEG strictly: any libjpeg warning (corrupt data) is a :class:`DecodeError`."""
+    import simplejpeg
+
+    if data.rstrip(b"\x00").rfind(b"\xff\xd9") < 0:
+        raise DecodeError(path, "JPEG is truncated (no end-of-image marker)")
+    try:
+        colorspace = simplejpeg.decode_jpeg_header(data)[2]
+    except ValueError as error:
+        raise DecodeError(path, f"cannot decode JPEG: {error}") from None
+    if colorspace.upper() in ("CMYK", "YCCK"):
+        raise DecodeError(path, "CMYK images are not supported (8-bit RGB only)")
+    try:
+        rgb = simplejpeg.decode_jpeg(data, colorspace="RGB", strict=True)
+    except ValueError as error:
+        text = str(error)
+        if "corrupt" in text.lower() or "premature" in text.lower():
+            reason = (
+                f"corrupt JPEG data ({text}): part of the image was lost or damaged "
+                "(a copy cut short, or a failing card); frame left out"
+            )
+        else:
+            reason = f"cannot decode JPEG: {text}"
+        raise DecodeError(path, reason) from None
+    return Frame(path=path, pixels=np.ascontiguousarray(rgb), linear=False, primaries="srgb")
+
+
 def _load_8bit(path: Path, data: bytes, kind: str) -> Frame:
     from PIL import Image
 
-    if kind == "jpeg" and data.rstrip(b"\x00").rfind(b"\xff\xd9") < 0:
-        raise DecodeError(path, "JPEG is truncated (no end-of-image marker)")
+    if kind == "jpeg":
+        return _load_jpeg(path, data)
     try:
         with Image.open(io.BytesIO(data)) as image:
             bits = getattr(image, "tag_v2", {}).get(258) if kind == "tiff" else None

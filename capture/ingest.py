@@ -85,7 +85,18 @@ from numpy.typing import NDArray
 
 from ndfield.capture.brackets import DEFAULT_MAX_GAP_S, Bracket, Problem, group_brackets
 from ndfield.capture.exif import ExifError, ShotInfo, file_kind, read_shot
+from ndfield.capture.frame_checks import (
+    Consistency,
+    FrameCheck,
+    Thumbnail,
+    check_frames,
+    consistency,
+    gamma_lut,
+    thumbnails,
+)
+from ndfield.capture.response import DRIFT_TOLERANCE, response_drift
 from ndfield.catalog import Catalog
+from ndfield.provenance import sha256_file
 
 __all__ = [
     "ingest",
@@ -142,6 +153,8 @@ class IngestSummary:
         Files written in this run.
     problems : list of Problem
         Everything that went wrong, with file and reason.
+    consistency : list of (str, Consistency)
+        Each capture merged in this run (output stem) and how well its frames agree.
     seconds : float
         Wall-clock duration [s].
     """
@@ -157,6 +170,7 @@ class IngestSummary:
     brackets_failed: int = 0
     outputs: list[Path] = dataclasses.field(default_factory=list)
     problems: list[Problem] = dataclasses.field(default_factory=list)
+    consistency: list[tuple[str, Consistency]] = dataclasses.field(default_factory=list)
     seconds: float = 0.0
 
     @property
@@ -197,6 +211,7 @@ class IngestSummary:
             f"{self.brackets_skipped} already done, {self.brackets_failed} failed",
             f"  outputs written: {len(self.outputs)}  ({self.seconds:.1f} s)",
         ]
+        lines.extend(self._consistency_lines())
 
         def by_file(problem: Problem) -> str:
             return problem.path or ""
@@ -219,6 +234,19 @@ class IngestSummary:
         )
         return "\n".join(lines)
 
+    def _consistency_lines(self) -> list[str]:
+        """How far to trust the captures: the frames' agreement, typical and worst."""
+        measured = [(stem, q) for stem, q in self.consistency if q.pixels > 0]
+        if not measured:
+            return []
+        medians = [q.median for _, q in measured]
+        worst_stem, worst = max(measured, key=lambda item: item[1].median)
+        return [
+            f"  frames agree (self-consistency of {len(measured)} captures): median "
+            f"{100 * float(np.median(medians)):.1f} %; least consistent {worst_stem}: "
+            + worst.text()
+        ]
+
     def _show(self, problem: Problem) -> str:
         where = _rel(problem.path, self.card_dir) if problem.path else "(run)"
         return f"{where}: {problem.reason}"
@@ -233,6 +261,7 @@ class IngestSummary:
             "brackets_failed": self.brackets_failed,
             "outputs": [str(p) for p in self.outputs],
             "problems": [self._show(p) for p in self.problems],
+            "consistency": {stem: dataclasses.asdict(q) for stem, q in self.consistency},
         }
 
 
@@ -551,7 +580,7 @@ def _record_sources(
             if isinstance(item, ExifError):
                 size = item.path.stat().st_size if item.path.exists() else 0
                 cat.record_source(
-                    _rel(item.path, card), size_bytes=size, sha256=_sha256_file(item.path),
+                    _rel(item.path, card), size_bytes=size, sha256=sha256_file(item.path),
                     kind=file_kind(item.path), exif={}, status="problem", reason=item.reason,
                     run_id=run_id, conn=conn,
                 )  # fmt: skip
@@ -566,15 +595,8 @@ def _record_sources(
             )  # fmt: skip
 
 
-def _sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    try:
-        with open(path, "rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
-    except OSError:
-        return ""
-    return digest.hexdigest()
+#: The SHA-256 of a file (hex; "" if unreadable): kept under its old name for callers.
+_sha256_file = sha256_file
 
 
 def _local_time(camera_time: datetime, zone: Any, clock_offset_s: float) -> datetime:
@@ -606,7 +628,7 @@ def _outputs_intact(cat: Catalog, project: Path, bracket_id: str) -> bool:
         return False
     for row in rows:
         path = project / row["path"]
-        if row["status"] != "done" or not path.is_file() or _sha256_file(path) != row["sha256"]:
+        if row["status"] != "done" or not path.is_file() or sha256_file(path) != row["sha256"]:
             return False
     return True
 
@@ -729,6 +751,7 @@ class _BracketRun:
         self.largest_frame_bytes = 0  # decoded size of the largest frame so far
         self.closing = False
         self.gates: list[threading.Event] = []
+        self.non_photometric: set[str] = set()  # cameras already warned about
 
     def __enter__(self) -> _BracketRun:
         return self
@@ -845,108 +868,218 @@ class _BracketRun:
 
     def _finish(self, job: _Job) -> None:
         """Merge a decoded bracket, write its outputs and mark it done."""
-        from ndfield.capture.decode import DecodeError
-
-        cat, summary, card, project = self.cat, self.summary, self.card, self.project
-        bracket, stem, local, members = job.bracket, job.stem, job.local, job.members
-        bid = bracket.bracket_id
-        first = bracket.shots[0].path
-
-        def fail(reason: str, path: Any = None) -> None:
-            summary.problems.append(Problem(str(path or first), reason, bracket_id=bid))
-            summary.brackets_failed += 1
-            cat.fail_bracket(bid, reason, self.run_id)
-
-        decoded = [future.result() for future in job.decoding]
-        frames, shots = [], []
-        left_out: dict[str, str] = {}
-        for shot, item in zip(bracket.shots, decoded, strict=True):
-            if isinstance(item, DecodeError):
-                summary.problems.append(Problem(str(shot.path), item.reason, bracket_id=bid))
-                left_out[_rel(shot.path, card)] = item.reason
-            else:
-                frames.append(item)
-                shots.append(shot)
-        del decoded
-        self.largest_frame_bytes = max(
-            [self.largest_frame_bytes] + [f.pixels.nbytes for f in frames]
-        )
-        if len(frames) < 2:
-            fail(f"bracket of {len(bracket.shots)} frames has {len(frames)} decodable; not merged")
+        bracket, stem = job.bracket, job.stem
+        frames, shots, left_out = self._decoded(job)
+        reason = _unmergeable(bracket, frames)
+        if reason:
+            self._fail(bracket, reason)
             return
-        shapes = {f.pixels.shape for f in frames}
-        if len(shapes) > 1:
-            fail(f"frames of different sizes {sorted(shapes)}; not merged")
-            return
-        linear = {f.linear for f in frames}
-        if len(linear) > 1:
-            fail("bracket mixes raw and 8-bit frames; not merged")
-            return
-        is_linear = linear.pop()
+        is_linear = frames[0].linear
         exposures = [float(s.relative_exposure or 0.0) for s in shots]
-
-        response, response_source = None, "linear raw"
+        names = [Path(s.path).name for s in shots]
+        response, response_source, check = None, "linear raw", None
         if not is_linear:
             try:
-                response, response_source = _response_for(
-                    cat, project, bracket, frames, exposures, self.explicit_response,
-                    self.response_path, self.run_id, summary, align=self.align,
+                response, response_source, check = _response_for(
+                    self.cat, self.project, bracket, frames, exposures, names,
+                    self.explicit_response, self.response_path, self.run_id, self.summary,
+                    align=self.align,
                 )  # fmt: skip
             except ValueError as error:
-                fail(f"camera response could not be recovered: {error}")
+                self._fail(bracket, f"camera response could not be recovered: {error}")
                 return
+        if check is None:
+            check = check_frames(_thumbnails(frames, None), exposures, names)
+        thumbs = _thumbnails(frames, response)
+        for index, why in sorted(check.dropped.items()):
+            self._problem(shots[index].path, why, bracket)
+            left_out[_rel(shots[index].path, self.card)] = why
+        keep = check.keep
+        frames, shots = [frames[i] for i in keep], [shots[i] for i in keep]
+        exposures, thumbs = [exposures[i] for i in keep], [thumbs[i] for i in keep]
+        if len(frames) < 2:
+            self._fail(bracket, f"only {len(frames)} of {len(bracket.shots)} frames agree; "
+                       "not merged")  # fmt: skip
+            return
 
         from ndfield.capture.merge import merge_bracket
 
         try:
             result = _merge(merge_bracket, frames, exposures, response, self.align)
         except ValueError as error:
-            fail(f"merge failed: {error}")
+            self._fail(bracket, f"merge failed: {error}")
             return
         del frames  # the merged result is all that is needed from here on
         job.decoding.clear()
+        quality = consistency([thumbs[i] for i in result.order], result.exposures_used)
+        self._judge(bracket, stem, shots, response, response_source, result, quality)
+        self._write(job, shots, result, response, response_source, quality, left_out)
+
+    def _problem(self, path: Any, reason: str, bracket: Bracket, fatal: bool = True) -> None:
+        self.summary.problems.append(
+            Problem(str(path), reason, bracket_id=bracket.bracket_id, fatal=fatal)
+        )
+
+    def _fail(self, bracket: Bracket, reason: str) -> None:
+        """Name a bracket that is not merged, and mark it failed."""
+        self._problem(bracket.shots[0].path, reason, bracket)
+        self.summary.brackets_failed += 1
+        self.cat.fail_bracket(bracket.bracket_id, reason, self.run_id)
+
+    def _decoded(self, job: _Job) -> tuple[list[Any], list[ShotInfo], dict[str, str]]:
+        """The frames that decoded, their shots, and the card paths of those that did not."""
+        from ndfield.capture.decode import DecodeError
+
+        frames, shots = [], []
+        left_out: dict[str, str] = {}
+        for shot, future in zip(job.bracket.shots, job.decoding, strict=True):
+            item = future.result()
+            if isinstance(item, DecodeError):
+                self._problem(shot.path, item.reason, job.bracket)
+                left_out[_rel(shot.path, self.card)] = item.reason
+            else:
+                frames.append(item)
+                shots.append(shot)
+        self.largest_frame_bytes = max(
+            [self.largest_frame_bytes] + [f.pixels.nbytes for f in frames]
+        )
+        return frames, shots, left_out
+
+    def _judge(
+        self,
+        bracket: Bracket,
+        stem: str,
+        shots: list[ShotInfo],
+        response: Any,
+        response_source: str,
+        result: Any,
+        quality: Consistency,
+    ) -> None:
+        """Warnings of a merge: its own, a stored response's drift, non-photometric JPEGs."""
+        first = bracket.shots[0].path
+        for warning in result.warnings or []:
+            self._problem(first, f"bracket {stem}: {warning}", bracket, fatal=False)
+        if response is not None and not response_source.startswith("recovered"):
+            drift = response_drift(result.exposures_nominal, result.exposures_measured)
+            if drift is not None and abs(drift) > DRIFT_TOLERANCE:
+                self._problem(first, _drift_warning(stem, response_source, drift), bracket,
+                              fatal=False)  # fmt: skip
+        self.summary.consistency.append((stem, quality))
+        camera = _camera_name(shots[0])
+        if (
+            response is not None
+            and quality.median > NON_PHOTOMETRIC
+            and camera not in self.non_photometric
+        ):
+            self.non_photometric.add(camera)
+            self._problem(None, _non_photometric_warning(camera, stem, quality), bracket,
+                          fatal=False)  # fmt: skip
+
+    def _write(
+        self,
+        job: _Job,
+        shots: list[ShotInfo],
+        result: Any,
+        response: Any,
+        response_source: str,
+        quality: Consistency,
+        left_out: dict[str, str],
+    ) -> None:
+        """Scale and write a merged bracket, then mark it done in one transaction."""
+        bracket, stem, project, card = job.bracket, job.stem, self.project, self.card
+        is_linear = response is None
         scale = nominal_scale(response, is_linear)
         radiance = np.asarray(result.radiance, dtype=np.float32)
         radiance *= np.float32(scale)  # in place: the result is ours
         if not np.isfinite(radiance).all():
-            fail("merge produced NaN or infinite values; not written")
+            self._fail(bracket, "merge produced NaN or infinite values; not written")
             return
         overflow = np.asarray(result.overflow_mask, dtype=bool)
-        for warning in getattr(result, "warnings", []) or []:
-            summary.problems.append(
-                Problem(str(first), f"bracket {stem}: {warning}", bracket_id=bid, fatal=False)
-            )
-
-        measured = getattr(result, "exposures_measured", None)
-        meta = _meta(bracket, shots, card, local, self.view, scale, response_source, is_linear,
-                     self.color)  # fmt: skip
+        measured = result.exposures_measured
+        meta = _meta(bracket, shots, card, job.local, self.view, scale, response_source,
+                     is_linear, self.color, quality)  # fmt: skip
         written = _write_outputs(project, stem, radiance, overflow, meta)
         used = {_rel(s.path, card) for s in shots}
         merge_info = {
-            "frames": [m[0] for m in members if m[0] in used],
-            "exposures_rel": exposures,
+            "frames": [m[0] for m in job.members if m[0] in used],
+            "exposures_rel": [float(s.relative_exposure or 0.0) for s in shots],
             "measured_exposures_rel": (
                 [float(v) for v in measured] if measured is not None else None
             ),
             "response": response_source,
             "nominal_scale": scale,
             "overflow_pixels": int(overflow.sum()),
-            "warnings": [str(w) for w in getattr(result, "warnings", []) or []],
+            "warnings": [str(w) for w in result.warnings or []],
             "align": self.align,
-            "shifts": _jsonable_shifts(getattr(result, "shifts", None)),
+            "shifts": _jsonable_shifts(result.shifts),
+            "consistency": dataclasses.asdict(quality),
+            "frames_left_out": left_out,
         }
         outputs = [(p.relative_to(project).as_posix(), kind, sha) for p, kind, sha in written]
-        with cat.transaction() as conn:
-            cat.complete_bracket(
-                bid,
-                outputs=outputs,
-                merge_info=merge_info,
-                run_id=self.run_id,
-                conn=conn,
-                left_out=left_out,
-            )
-        summary.outputs.extend(p for p, _, _ in written)
-        summary.brackets_merged += 1
+        with self.cat.transaction() as conn:
+            self.cat.complete_bracket(
+                bracket.bracket_id, outputs=outputs, merge_info=merge_info, run_id=self.run_id,
+                conn=conn, left_out=left_out, consistency=(quality.median, quality.p95),
+            )  # fmt: skip
+        self.summary.outputs.extend(p for p, _, _ in written)
+        self.summary.brackets_merged += 1
+
+
+#: Median disagreement of a capture's frames above which its camera's JPEGs are not
+#: photometric (local tone mapping, per-exposure denoising) [-].
+NON_PHOTOMETRIC = 0.10
+
+
+def _unmergeable(bracket: Bracket, frames: list[Any]) -> str | None:
+    """Why the decoded frames of a bracket cannot be merged, or None."""
+    if len(frames) < 2:
+        return f"bracket of {len(bracket.shots)} frames has {len(frames)} decodable; not merged"
+    shapes = {f.pixels.shape for f in frames}
+    if len(shapes) > 1:
+        return f"frames of different sizes {sorted(shapes)}; not merged"
+    if len({f.linear for f in frames}) > 1:
+        return "bracket mixes raw and 8-bit frames; not merged"
+    return None
+
+
+def _thumbnails(frames: list[Any], response: Any) -> list[Thumbnail]:
+    """Thumbnails of decoded frames: linear values (raw), 8-bit codes through the response,
+    or through a 2.2 gamma (``response`` None) for the response-free frame check."""
+    lut = None
+    if not frames[0].linear:
+        lut = response.linear_lut() if response is not None else gamma_lut()
+    thumbs = thumbnails([f.pixels for f in frames], lut)
+    for thumb, frame in zip(thumbs, frames, strict=True):
+        if frame.value_scale != 1.0:
+            thumb.linear *= np.float32(frame.value_scale)
+    return thumbs
+
+
+def _camera_name(shot: ShotInfo) -> str:
+    """Make, model and serial of a frame's camera, for messages."""
+    camera = " ".join(p for p in (shot.make, shot.model) if p) or "unknown"
+    if shot.body_serial:
+        camera += f" #{shot.body_serial}"
+    return camera
+
+
+def _drift_warning(stem: str, response_source: str, drift: float) -> str:
+    return (
+        f"bracket {stem}: the camera response ({response_source}) does not fit this bracket: "
+        f"the exposure steps measured through it are {1 + drift:.3f} times the EXIF steps "
+        f"(tolerance {DRIFT_TOLERANCE:.0%}); the capture is merged with measured exposures, "
+        "not rescaled.  Was the curve recovered from a bad bracket or another camera mode? "
+        "Recover it again (ndfield response) or pass --response"
+    )
+
+
+def _non_photometric_warning(camera: str, stem: str, quality: Consistency) -> str:
+    return (
+        f"camera {camera}: its JPEG frames are not photometric: in {stem} they disagree by "
+        f"a median {100 * quality.median:.0f} % (p95 {100 * quality.p95:.0f} %) after the "
+        "response and the measured exposures (local tone mapping or per-exposure "
+        "denoising); shoot RAW (DNG) for luminance work"
+    )
 
 
 def _decode_shot(shot: ShotInfo, color: str) -> Any:
@@ -1007,40 +1140,43 @@ def _response_for(
     bracket: Bracket,
     frames: list[Any],
     exposures: list[float],
+    names: list[str],
     explicit: Any,
     explicit_path: Any,
     run_id: int,
     summary: IngestSummary,
     align: bool = False,
-) -> tuple[Any, str]:
-    from ndfield.capture.debevec1997 import (
-        CameraResponse,
-        ResponseFormatError,
-        response_debevec1997,
-    )
+) -> tuple[Any, str, FrameCheck | None]:
+    """The response for an 8-bit bracket: given, stored, or recovered from checked frames.
+
+    Returns the response, where it came from, and (when recovered here) the check of
+    the frames through it; the frames left out by that check are not in the curve.
+    """
+    from ndfield.capture.debevec1997 import CameraResponse, ResponseFormatError
+    from ndfield.capture.response import recover_checked
 
     if explicit is not None:
-        return explicit, f"file {explicit_path}"
+        return explicit, f"file {explicit_path}", None
     stored = project / "responses" / f"{bracket.camera_body}.rsp"
     rel = stored.relative_to(project).as_posix()
     if stored.is_file():
         try:
-            return CameraResponse.load(stored), f"stored {rel}"
+            return CameraResponse.load(stored), f"stored {rel}", None
         except ResponseFormatError as error:
             summary.problems.append(
                 Problem(str(stored), f"{error}; recovering a new one", fatal=False)
             )
     pixels = [f.pixels for f in frames]
     if align:  # a handheld bracket: pair the pixels of one scene point, not of one sensor site
-        pixels = _aligned_common(pixels, exposures, [Path(f.path).name for f in frames])
-    response = response_debevec1997(pixels, exposures, camera=bracket.camera_body)
+        pixels = _aligned_common(pixels, exposures, names)
+    response, check = recover_checked(pixels, exposures, names, camera=bracket.camera_body)
     response.provenance.setdefault("bracket_id", bracket.bracket_id)
     if align:
         response.provenance.setdefault("aligned", True)
     response.save(stored)
-    cat.record_output(rel, "response", _sha256_file(stored), bracket_id=None, run_id=run_id)
+    cat.record_output(rel, "response", sha256_file(stored), bracket_id=None, run_id=run_id)
     # merge with the curve exactly as stored, so a later run reproduces this output
-    return CameraResponse.load(stored), f"recovered {rel} (Debevec 1997)"
+    return CameraResponse.load(stored), f"recovered {rel} (Debevec 1997)", check
 
 
 def _aligned_common(
@@ -1078,13 +1214,12 @@ def _meta(
     response_source: str,
     linear: bool,
     color: str,
+    quality: Consistency,
 ) -> Any:
     from ndfield.io import ImageMeta
 
     first = shots[0]
-    camera = " ".join(p for p in (first.make, first.model) if p) or "unknown"
-    if first.body_serial:
-        camera += f" #{first.body_serial}"
+    camera = _camera_name(first)
     extra = {
         "NDFIELD_BRACKET": bracket.bracket_id,
         "NDFIELD_CAMERA": _ascii(camera),
@@ -1097,6 +1232,9 @@ def _meta(
         "NDFIELD_RESPONSE": _ascii(response_source.split(" ", 1)[-1].split(" (")[0]),
         "NDFIELD_SCALE": f"nominal K=12.5 factor {scale:.6g}",
         "NDFIELD_INPUT": "raw-linear" if linear else "8bit",
+        "NDFIELD_CONSISTENCY": (
+            f"median={quality.median:.4f} p95={quality.p95:.4f} pixels={quality.pixels}"
+        ),
     }
     # 8-bit frames: the camera's output space, taken as sRGB; raw: decoded to linear sRGB
     return ImageMeta(primaries="srgb", view=view, capdate=local, extra=extra)
@@ -1124,7 +1262,7 @@ def _write_outputs(
             planes={"overflow": overflow.astype(np.float32)},
             compression=EXR_COMPRESSION,
         )
-        return path, _sha256_file(path)  # OpenEXR writes to a path: hashed from the file
+        return path, sha256_file(path)  # OpenEXR writes to a path: hashed from the file
 
     # OpenEXR compresses in C++ without the GIL: write it while the RGBE encoder runs
     with ThreadPoolExecutor(max_workers=1) as pool:

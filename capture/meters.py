@@ -57,8 +57,10 @@ import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import datetime
 from typing import Any, ClassVar
+
+from ndfield.provenance import now_utc
 
 __all__ = [
     "Reading",
@@ -364,10 +366,6 @@ def _port_errors() -> tuple[type[BaseException], ...]:
     return (*errors, termios.error)
 
 
-def _now_utc() -> datetime:
-    return datetime.now(timezone.utc)
-
-
 # ---------------------------------------------------------------------------
 # Konica Minolta T-10 / T-10A
 
@@ -631,7 +629,7 @@ class T10AMeter(Meter):
         return self._to_reading(decoded, raw)
 
     def _to_reading(self, decoded: T10AReply, raw: bytes) -> Reading:
-        when = _now_utc()
+        when = now_utc()
         error_digit = decoded.parameter[1:2] or " "
         battery_digit = decoded.parameter[3:4]
         status, message = _T10A_ERRORS.get(
@@ -776,7 +774,7 @@ class LS100Meter(Meter):
             return code, fields, reply
 
         code, fields, raw = self._transact(b"MES" + CRLF, 64, parse)
-        when = _now_utc()
+        when = now_utc()
         status, message, usable = _LS100_CODES.get(
             code, ("error", f"unknown LS-100 reply code {code}", False)
         )

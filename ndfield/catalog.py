@@ -23,15 +23,16 @@ import json
 import os
 import sqlite3
 from collections.abc import Iterator
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
+
+from ndfield.provenance import now_utc_text
 
 __all__ = ["Catalog", "SCHEMA_VERSION", "CATALOG_NAME"]
 
 CATALOG_NAME = "catalog.sqlite"
 #: Version of the tables defined here; stored in the ``meta`` table.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (
@@ -62,7 +63,9 @@ CREATE TABLE IF NOT EXISTS brackets (
     reason TEXT,
     merge_json TEXT,
     output_stem TEXT,
-    run_id INTEGER REFERENCES runs(run_id)
+    run_id INTEGER REFERENCES runs(run_id),
+    consistency_median REAL,
+    consistency_p95 REAL
 );
 CREATE TABLE IF NOT EXISTS sources (
     source_id INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -101,8 +104,26 @@ CREATE INDEX IF NOT EXISTS problems_run ON problems(run_id);
 """
 
 
-def _now_utc() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+#: Columns added since schema version 1: (table, column, SQL type).
+_ADDED_COLUMNS = (
+    ("brackets", "consistency_median", "REAL"),
+    ("brackets", "consistency_p95", "REAL"),
+)
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    """``value``, or None for a missing or NaN figure (SQLite has no NaN)."""
+    if value is None or value != value:
+        return None
+    return float(value)
+
+
+def _upgrade(conn: sqlite3.Connection) -> None:
+    """Add the columns a catalog of an older schema lacks (its rows are kept)."""
+    for table, column, kind in _ADDED_COLUMNS:
+        have = {r["name"] for r in conn.execute(f"PRAGMA table_info({table})")}
+        if column not in have:
+            conn.execute(f"ALTER TABLE {table} ADD COLUMN {column} {kind}")
 
 
 class Catalog:
@@ -118,7 +139,7 @@ class Catalog:
     >>> import tempfile
     >>> with Catalog(tempfile.mkdtemp()) as cat:
     ...     cat.schema_version()
-    1
+    2
     """
 
     def __init__(self, project_dir: str | os.PathLike[str]):
@@ -139,16 +160,18 @@ class Catalog:
         conn.execute("PRAGMA foreign_keys=ON")
         conn.executescript(_SCHEMA)
         row = conn.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
-        if row is None:
-            conn.execute(
-                "INSERT INTO meta(key, value) VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
-            )
-        elif int(row["value"]) > SCHEMA_VERSION:
+        if row is not None and int(row["value"]) > SCHEMA_VERSION:
             conn.close()
             raise RuntimeError(
                 f"{self.path}: catalog schema {row['value']} is newer than this ndfield "
                 f"({SCHEMA_VERSION}); upgrade ndfield"
             )
+        _upgrade(conn)
+        conn.execute(
+            "INSERT INTO meta(key, value) VALUES ('schema_version', ?) "
+            "ON CONFLICT(key) DO UPDATE SET value=excluded.value",
+            (str(SCHEMA_VERSION),),
+        )
         self._conn = conn
         return conn
 
@@ -190,14 +213,14 @@ class Catalog:
     def start_run(self, command: str, card_dir: str | None, options: dict[str, Any]) -> int:
         cur = self.connect().execute(
             "INSERT INTO runs(command, started_utc, card_dir, options_json) VALUES (?,?,?,?)",
-            (command, _now_utc(), card_dir, json.dumps(options, default=str, sort_keys=True)),
+            (command, now_utc_text(), card_dir, json.dumps(options, default=str, sort_keys=True)),
         )
         return int(cur.lastrowid)
 
     def finish_run(self, run_id: int, status: str, summary: dict[str, Any]) -> None:
         self.connect().execute(
             "UPDATE runs SET finished_utc=?, status=?, summary_json=? WHERE run_id=?",
-            (_now_utc(), status, json.dumps(summary, default=str, sort_keys=True), run_id),
+            (now_utc_text(), status, json.dumps(summary, default=str, sort_keys=True), run_id),
         )
 
     # -- sources ----------------------------------------------------------
@@ -330,8 +353,12 @@ class Catalog:
         run_id: int | None,
         conn: sqlite3.Connection,
         left_out: dict[str, str] | None = None,
+        consistency: tuple[float, float] | None = None,
     ) -> None:
         """Record a bracket's outputs ``(rel_path, kind, sha256)`` and mark it done.
+
+        ``consistency`` is the capture's (median, p95) relative disagreement between
+        its frames [-] (see :func:`ndfield.capture.frame_checks.consistency`).
 
         Its frames become ``ingested``, except those in ``left_out``
         (``rel_path -> reason``, e.g. a frame that could not be decoded), which
@@ -346,10 +373,17 @@ class Catalog:
                        status='done', bracket_id=excluded.bracket_id, run_id=excluded.run_id""",
                 (rel_path, kind, sha, bracket_id, run_id),
             )
+        median, p95 = consistency if consistency is not None else (None, None)
         conn.execute(
-            "UPDATE brackets SET status='done', reason=NULL, merge_json=?, run_id=? "
-            "WHERE bracket_id=?",
-            (json.dumps(merge_info, default=str, sort_keys=True), run_id, bracket_id),
+            "UPDATE brackets SET status='done', reason=NULL, merge_json=?, run_id=?, "
+            "consistency_median=?, consistency_p95=? WHERE bracket_id=?",
+            (
+                json.dumps(merge_info, default=str, sort_keys=True),
+                run_id,
+                _finite_or_none(median),
+                _finite_or_none(p95),
+                bracket_id,
+            ),
         )
         conn.execute(
             "UPDATE sources SET status='ingested', reason=NULL WHERE bracket_id=?",

@@ -31,7 +31,8 @@ The capture time of a bracket is the camera clock (a naive local datetime) at
 its first frame; frames follow each other after their exposure time plus 0.25 s.
 
 Faulty cards for ingest tests: :func:`write_faulty_card` (one bracket per fault),
-:func:`truncate_file` and :func:`remove_exif_tag`.
+:func:`truncate_file`, :func:`remove_exif_tag` and :func:`damage_file` (seeded byte
+edits: scan data cut with the end marker kept, flipped bits, zeroed blocks).
 """
 
 from __future__ import annotations
@@ -61,6 +62,8 @@ __all__ = [
     "write_faulty_card",
     "truncate_file",
     "remove_exif_tag",
+    "damage_file",
+    "DAMAGE_MODES",
     "nominal_exposure_s",
     "DEFAULT_EXPOSURES_S",
     "FAULTS",
@@ -953,3 +956,74 @@ def remove_exif_tag(path: str | os.PathLike[str], tag: int = EXPOSURE_TIME_TAG) 
             break
         position += 2 + length
     raise ValueError(f"{target}: no EXIF segment found")
+
+
+#: What :func:`damage_file` does to a file.
+DAMAGE_MODES: tuple[str, ...] = ("cut", "flip", "zero", "garbage_exif")
+
+
+def _payload_span(data: bytes) -> tuple[int, int]:
+    """(first, end) byte of a file's image data: a JPEG's scan, else all but the header."""
+    if data[:2] == b"\xff\xd8":
+        start = data.find(b"\xff\xda")
+        end = data.rfind(b"\xff\xd9")
+        if 0 <= start < end:
+            return start + 16, end
+    return min(len(data), 512), len(data)
+
+
+def _metadata_span(data: bytes) -> tuple[int, int]:
+    """(first, end) byte of a file's metadata: a JPEG's APP1 Exif segment, else the header."""
+    start = data.find(b"Exif\0\0")
+    if data[:2] == b"\xff\xd8" and start > 0:
+        length = struct.unpack(">H", data[start - 2 : start])[0]
+        return start + 6, min(len(data), start - 2 + length)
+    return 8, min(len(data), 512)
+
+
+def damage_file(path: str | os.PathLike[str], mode: str, *, seed: int = 0, count: int = 3) -> Path:
+    """Damage a file in place as a failing card or a bad copy does (seeded, repeatable).
+
+    Parameters
+    ----------
+    path : path
+        A JPEG, TIFF or DNG file.
+    mode : {"cut", "flip", "zero", "garbage_exif"}
+        ``cut``: the image data cut at a random point, the rest dropped, and a JPEG's
+        end-of-image marker kept (a copy that stopped early but was closed);
+        ``flip``: ``count`` random bits of the image data flipped; ``zero``: ``count``
+        random blocks of 16 to 256 bytes of the image data set to 0; ``garbage_exif``:
+        ``count`` random runs of 4 to 32 random bytes written over the metadata.
+    seed : int
+        Seed of the positions and values.
+    count : int
+        Bits, blocks or runs to change.
+
+    Returns
+    -------
+    Path
+    """
+    if mode not in DAMAGE_MODES:
+        raise ValueError(f"mode must be one of {DAMAGE_MODES}, got {mode!r}")
+    target = Path(path)
+    data = bytearray(target.read_bytes())
+    rng = np.random.default_rng(seed)
+    first, end = _metadata_span(data) if mode == "garbage_exif" else _payload_span(data)
+    if end - first < 2:
+        raise ValueError(f"{target}: too small to damage")
+    if mode == "cut":
+        cut = int(rng.integers(first, end))
+        tail = b"\xff\xd9" if data[:2] == b"\xff\xd8" else b""
+        data = data[:cut] + tail
+    elif mode == "flip":
+        for position in rng.integers(first, end, count):
+            data[int(position)] ^= 1 << int(rng.integers(0, 8))
+    else:
+        low, high = (16, 256) if mode == "zero" else (4, 32)
+        for _ in range(count):
+            size = int(rng.integers(low, high + 1))
+            at = int(rng.integers(first, max(first + 1, end - size)))
+            size = min(size, end - at)
+            data[at : at + size] = bytes(size) if mode == "zero" else rng.bytes(size)
+    write_bytes_atomic(target, bytes(data))
+    return target
