@@ -44,7 +44,8 @@ is 1 when anything failed.
 
 Public objects: :func:`calibrate_project`, :class:`CalibrationSummary`,
 :class:`CaptureInfo`, :func:`list_captures`, :func:`lens_from_view`,
-:data:`CALIBRATIONS_TABLE`, :data:`PIPELINE_VERSION`.
+:data:`PIPELINE_VERSION`.  Its records live in the catalog's ``calibrations`` table,
+written and read through :class:`~ndfield.catalog.Catalog`.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ import math
 import os
 import re
 import warnings
-from datetime import datetime, timedelta, timezone
+from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +79,7 @@ from ndfield.io import (
     write_exr,
     write_hdr,
 )
+from ndfield.provenance import sha256_file
 
 __all__ = [
     "calibrate_project",
@@ -85,29 +87,11 @@ __all__ = [
     "CaptureInfo",
     "list_captures",
     "lens_from_view",
-    "CALIBRATIONS_TABLE",
     "PIPELINE_VERSION",
 ]
 
 #: Version of the calibration procedure; part of every input signature.
 PIPELINE_VERSION = "ndfield-calibrate-1"
-
-#: Table the calibrate stage keeps in ``PROJECT/catalog.sqlite``.
-CALIBRATIONS_TABLE = """
-CREATE TABLE IF NOT EXISTS calibrations (
-    panorama TEXT PRIMARY KEY,
-    captures_json TEXT NOT NULL,
-    time TEXT NOT NULL,
-    signature TEXT NOT NULL,
-    status TEXT NOT NULL,
-    reason TEXT,
-    provenance_json TEXT NOT NULL DEFAULT '{}',
-    outputs_json TEXT NOT NULL DEFAULT '{}',
-    index_json TEXT NOT NULL DEFAULT '{}',
-    run_id INTEGER,
-    updated_utc TEXT NOT NULL
-);
-"""
 
 _VIEW_TYPES = {"-vta": "equidistant", "-vth": "orthographic", "-vts": "stereographic"}
 
@@ -182,16 +166,9 @@ class _CaptureError(Exception):
 
 
 # --------------------------------------------------------------------------- helpers
-def _now_utc() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
-
-
 def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+    """SHA-256 of a file; ``OSError`` if it cannot be read."""
+    return sha256_file(path, missing_ok=False)
 
 
 def _ascii(text: str) -> str:
@@ -243,7 +220,7 @@ def _capture_file(project: Path, stem: str) -> Path | None:
     return None
 
 
-def _bracket_end(conn: Any, row: Any, start: datetime) -> datetime:
+def _bracket_end(cat: Catalog, row: Any, start: datetime) -> datetime:
     """End of a bracket's last exposure from the EXIF times of its frames."""
     exposures = json.loads(row["exposures_json"] or "[]")
     fallback = start + timedelta(seconds=float(sum(exposures)))
@@ -252,11 +229,8 @@ def _bracket_end(conn: Any, row: Any, start: datetime) -> datetime:
     except (TypeError, ValueError):
         return fallback
     ends = []
-    for (exif_text,) in conn.execute(
-        "SELECT exif_json FROM sources WHERE bracket_id=?", (row["bracket_id"],)
-    ):
+    for exif in cat.frame_exif(row["bracket_id"]):
         try:
-            exif = json.loads(exif_text or "{}")
             taken = datetime.fromisoformat(exif["capture_time"])
             ends.append((taken - camera_start).total_seconds() + float(exif.get("exposure_s", 0)))
         except (KeyError, TypeError, ValueError):
@@ -287,11 +261,7 @@ def list_captures(
     rows: list[Any] = []
     if (root / "catalog.sqlite").is_file():
         with Catalog(root) as cat:
-            conn = cat.connect()
-            rows = conn.execute(
-                "SELECT * FROM brackets WHERE status='done' AND output_stem IS NOT NULL "
-                "ORDER BY capture_time"
-            ).fetchall()
+            rows = cat.done_brackets()
             for row in rows:
                 stem = row["output_stem"]
                 path = _capture_file(root, stem)
@@ -303,7 +273,7 @@ def list_captures(
                 except _CaptureError as error:
                     problems.append((stem, str(error)))
                     continue
-                end = _bracket_end(conn, row, start)
+                end = _bracket_end(cat, row, start)
                 captures.append(CaptureInfo(stem, path, start, end, row["bracket_id"]))
     if not rows:
         folder = root / "captures"
@@ -830,8 +800,6 @@ def calibrate_project(
         by_stem[shots[0].stem] = match
 
     with Catalog(root) as cat:
-        cat.ensure_table(CALIBRATIONS_TABLE)
-        conn = cat.connect()
         run_id = cat.start_run(
             "calibrate",
             None,
@@ -846,9 +814,7 @@ def calibrate_project(
             except OSError as error:
                 summary.failed.append((stem, f"cannot read the capture: {error}"))
                 continue
-            row = conn.execute(
-                "SELECT * FROM calibrations WHERE panorama=?", (rel_pano,)
-            ).fetchone()
+            row = cat.calibration(rel_pano)
             if _up_to_date(root, row, signature):
                 summary.up_to_date.append(stem)
                 continue
@@ -859,21 +825,16 @@ def calibrate_project(
             except (_CaptureError, ValueError) as error:
                 reason = str(error)
                 summary.failed.append((stem, reason))
-                with cat.transaction() as tx:
-                    _record(tx, rel_pano, shots, signature, "failed", reason, {}, {}, {}, run_id)
+                _record(cat, rel_pano, shots, signature, "failed", reason, {}, {}, {}, run_id)
                 continue
             outputs = {p.relative_to(root).as_posix(): _sha256(p) for p in written}
-            with cat.transaction() as tx:
-                _record(
-                    tx, rel_pano, shots, signature, "done", None, provenance, outputs, index, run_id
-                )
+            _record(
+                cat, rel_pano, shots, signature, "done", None, provenance, outputs, index, run_id
+            )
             summary.calibrated.append(stem)
             summary.outputs += written
             summary.warnings += shot_warnings
-        rows = conn.execute(
-            "SELECT index_json FROM calibrations WHERE status='done' ORDER BY time"
-        ).fetchall()
-        index_rows = [json.loads(r["index_json"]) for r in rows]
+        index_rows = cat.calibration_index_rows()
         index_rows = [r for r in index_rows if (root / "panoramas" / r["file"]).is_file()]
         if index_rows and _index_changed(root / "panoramas" / "index.csv", index_rows):
             summary.outputs.append(write_index(root / "panoramas", index_rows))
@@ -904,7 +865,7 @@ def _index_changed(path: Path, rows: list[dict[str, str]]) -> bool:
 
 
 def _record(
-    tx: Any,
+    cat: Catalog,
     rel_pano: str,
     shots: list[CaptureInfo],
     signature: str,
@@ -915,26 +876,15 @@ def _record(
     index: dict[str, str],
     run_id: int,
 ) -> None:
-    tx.execute(
-        """INSERT INTO calibrations(panorama, captures_json, time, signature, status, reason,
-               provenance_json, outputs_json, index_json, run_id, updated_utc)
-           VALUES (?,?,?,?,?,?,?,?,?,?,?)
-           ON CONFLICT(panorama) DO UPDATE SET captures_json=excluded.captures_json,
-               time=excluded.time, signature=excluded.signature, status=excluded.status,
-               reason=excluded.reason, provenance_json=excluded.provenance_json,
-               outputs_json=excluded.outputs_json, index_json=excluded.index_json,
-               run_id=excluded.run_id, updated_utc=excluded.updated_utc""",
-        (
-            rel_pano,
-            json.dumps([s.path.name for s in shots]),
-            shots[0].time.isoformat(),
-            signature,
-            status,
-            reason,
-            json.dumps(provenance, default=str, sort_keys=True),
-            json.dumps(outputs, sort_keys=True),
-            json.dumps(index, sort_keys=True),
-            run_id,
-            _now_utc(),
-        ),
+    cat.record_calibration(
+        rel_pano,
+        captures=[s.path.name for s in shots],
+        time=shots[0].time.isoformat(),
+        signature=signature,
+        status=status,
+        reason=reason,
+        provenance=provenance,
+        outputs=outputs,
+        index=index,
+        run_id=run_id,
     )

@@ -186,7 +186,9 @@ def add_reading(
     record : MeterRecord
         The reading; ``value`` must be finite or ``None``.
     skip_duplicate : bool
-        Skip a row equal in time, kind, value, phase and source (CSV re-import).
+        Skip a row equal in time, kind, value and phase to one from the same source; all
+        CSV files count as one source (``csv:<file name>``), so readings re-imported
+        from a renamed or copied file are recognised by their content, not its name.
     """
     if record.kind not in KINDS:
         raise ValueError(f"reading kind must be one of {KINDS}, got {record.kind!r}")
@@ -212,8 +214,8 @@ def add_reading(
         if skip_duplicate:
             found = conn.execute(
                 "SELECT 1 FROM meter_readings WHERE time_utc = ? AND kind = ? AND value IS ? "
-                "AND phase IS ? AND source = ?",
-                (row[0], row[1], row[2], row[4], row[9]),
+                "AND phase IS ? AND (source = ? OR (? LIKE 'csv:%' AND source LIKE 'csv:%'))",
+                (row[0], row[1], row[2], row[4], row[9], row[9]),
             ).fetchone()
             if found:
                 return 0
@@ -365,7 +367,8 @@ def import_readings_csv(
     Returns
     -------
     added, skipped : int
-        Rows added, and rows skipped because the same file was imported before.
+        Rows added, and rows skipped because the same readings were imported before
+        (from this file or any other, renamed or not).
     """
     records = parse_readings_csv(path)
     conn = open_readings_db(project)

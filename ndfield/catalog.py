@@ -2,9 +2,18 @@
 
 It records every source file read from a card (path relative to the card,
 size, SHA-256 content hash, EXIF as JSON, status), every bracket, every output
-file (path relative to the project, kind, SHA-256, status), every run, and
-every problem.  Later stages add their own tables with ``CREATE TABLE IF NOT
-EXISTS`` through :meth:`Catalog.ensure_table`.
+file (path relative to the project, kind, SHA-256, status), every run (with the
+process that ran it: a run left ``running`` by a process that is gone is marked
+``killed`` when the next one starts), every problem, and the calibrate stage's
+panoramas (table ``calibrations``).  Stages read and write these tables through
+the methods here, never with SQL of their own; :meth:`Catalog.ensure_table`
+remains for a stage's private table.
+
+A bracket recorded again from a card whose frames changed (one deleted or
+replaced) is a new bracket (its id hashes its frames' content); it *supersedes*
+the old one (:meth:`Catalog.superseding`, :meth:`Catalog.supersede`): it takes
+over the old capture's output name, the old bracket is marked ``superseded``, and
+only one capture stands for that time.
 
 The database runs in WAL mode with foreign keys on.  The ingest commits one
 transaction per bracket, *after* that bracket's outputs were renamed into
@@ -21,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import socket
 import sqlite3
 from collections.abc import Iterator
 from pathlib import Path
@@ -47,7 +57,9 @@ CREATE TABLE IF NOT EXISTS runs (
     card_dir TEXT,
     options_json TEXT NOT NULL DEFAULT '{}',
     status TEXT NOT NULL DEFAULT 'running',
-    summary_json TEXT
+    summary_json TEXT,
+    pid INTEGER,
+    host TEXT
 );
 CREATE TABLE IF NOT EXISTS brackets (
     bracket_id TEXT PRIMARY KEY,
@@ -98,7 +110,21 @@ CREATE TABLE IF NOT EXISTS problems (
     reason TEXT NOT NULL,
     fatal INTEGER NOT NULL DEFAULT 1
 );
+CREATE TABLE IF NOT EXISTS calibrations (
+    panorama TEXT PRIMARY KEY,
+    captures_json TEXT NOT NULL,
+    time TEXT NOT NULL,
+    signature TEXT NOT NULL,
+    status TEXT NOT NULL,
+    reason TEXT,
+    provenance_json TEXT NOT NULL DEFAULT '{}',
+    outputs_json TEXT NOT NULL DEFAULT '{}',
+    index_json TEXT NOT NULL DEFAULT '{}',
+    run_id INTEGER,
+    updated_utc TEXT NOT NULL
+);
 CREATE INDEX IF NOT EXISTS sources_bracket ON sources(bracket_id);
+CREATE INDEX IF NOT EXISTS sources_sha ON sources(sha256);
 CREATE INDEX IF NOT EXISTS outputs_bracket ON outputs(bracket_id);
 CREATE INDEX IF NOT EXISTS problems_run ON problems(run_id);
 """
@@ -108,6 +134,8 @@ CREATE INDEX IF NOT EXISTS problems_run ON problems(run_id);
 _ADDED_COLUMNS = (
     ("brackets", "consistency_median", "REAL"),
     ("brackets", "consistency_p95", "REAL"),
+    ("runs", "pid", "INTEGER"),
+    ("runs", "host", "TEXT"),
 )
 
 
@@ -116,6 +144,23 @@ def _finite_or_none(value: float | None) -> float | None:
     if value is None or value != value:
         return None
     return float(value)
+
+
+def _alive(pid: int | None) -> bool:
+    """Whether process ``pid`` of this machine still runs (False for None and this one).
+
+    This process's own earlier runs are over: a run is one call, so one left
+    ``running`` by this process ended in an error before it was finished.
+    """
+    if pid is None or int(pid) == os.getpid():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True  # another user's process: it exists
+    return True
 
 
 def _upgrade(conn: sqlite3.Connection) -> None:
@@ -211,11 +256,47 @@ class Catalog:
 
     # -- runs -------------------------------------------------------------
     def start_run(self, command: str, card_dir: str | None, options: dict[str, Any]) -> int:
+        """Record a run of ``command`` by this process as ``running``; returns its id.
+
+        Runs left ``running`` by a process that is gone are marked ``killed`` first
+        (:meth:`mark_killed_runs`).
+        """
+        self.mark_killed_runs()
         cur = self.connect().execute(
-            "INSERT INTO runs(command, started_utc, card_dir, options_json) VALUES (?,?,?,?)",
-            (command, now_utc_text(), card_dir, json.dumps(options, default=str, sort_keys=True)),
+            "INSERT INTO runs(command, started_utc, card_dir, options_json, pid, host) "
+            "VALUES (?,?,?,?,?,?)",
+            (
+                command,
+                now_utc_text(),
+                card_dir,
+                json.dumps(options, default=str, sort_keys=True),
+                os.getpid(),
+                socket.gethostname(),
+            ),
         )
         return int(cur.lastrowid)
+
+    def mark_killed_runs(self) -> list[sqlite3.Row]:
+        """Mark ``killed`` every run still ``running`` whose process has ended.
+
+        A run of another machine (a project on a shared drive) is left alone: its
+        process cannot be seen from here.  Returns the runs marked.
+        """
+        conn = self.connect()
+        rows = conn.execute("SELECT * FROM runs WHERE status='running' ORDER BY run_id").fetchall()
+        here = socket.gethostname()
+        killed = [r for r in rows if (r["host"] in (None, here)) and not _alive(r["pid"])]
+        for row in killed:
+            conn.execute(
+                "UPDATE runs SET status='killed', finished_utc=? WHERE run_id=? "
+                "AND status='running'",
+                (now_utc_text(), row["run_id"]),
+            )
+        return killed
+
+    def runs(self) -> list[sqlite3.Row]:
+        """Every run, oldest first."""
+        return self.connect().execute("SELECT * FROM runs ORDER BY run_id").fetchall()
 
     def finish_run(self, run_id: int, status: str, summary: dict[str, Any]) -> None:
         self.connect().execute(
@@ -344,6 +425,70 @@ class Catalog:
     def brackets(self) -> list[sqlite3.Row]:
         return self.connect().execute("SELECT * FROM brackets ORDER BY camera_time").fetchall()
 
+    def done_brackets(self) -> list[sqlite3.Row]:
+        """Brackets merged into a capture (status ``done``, with an output stem), by local time."""
+        return (
+            self.connect()
+            .execute(
+                "SELECT * FROM brackets WHERE status='done' AND output_stem IS NOT NULL "
+                "ORDER BY capture_time"
+            )
+            .fetchall()
+        )
+
+    def frame_exif(self, bracket_id: str) -> list[dict[str, Any]]:
+        """The EXIF records (as :meth:`record_source` stored them) of a bracket's frames."""
+        rows = self.connect().execute(
+            "SELECT exif_json FROM sources WHERE bracket_id=? ORDER BY frame_index", (bracket_id,)
+        )
+        records = []
+        for (text,) in rows:
+            try:
+                records.append(json.loads(text or "{}"))
+            except ValueError:
+                records.append({})
+        return records
+
+    def superseding(
+        self, bracket_id: str, camera_body: str, member_sha256: list[str]
+    ) -> sqlite3.Row | None:
+        """The bracket of the same camera that ``bracket_id`` replaces, if any.
+
+        That is another bracket, not already superseded, holding a frame with the same
+        content (SHA-256) as one of the new bracket's: the card's bracket changed (a
+        frame deleted or replaced) and the old capture stands for the same time.
+        Frames are matched by content, so another card whose files reuse the names is
+        never taken for an edit.
+        """
+        if not member_sha256:
+            return None
+        marks = ",".join("?" * len(member_sha256))
+        return (
+            self.connect()
+            .execute(
+                f"""SELECT b.* FROM brackets b JOIN sources s ON s.bracket_id = b.bracket_id
+                    WHERE s.sha256 IN ({marks}) AND b.bracket_id <> ? AND b.camera_body = ?
+                      AND b.status <> 'superseded'
+                    ORDER BY b.output_stem IS NULL, b.capture_time LIMIT 1""",
+                (*member_sha256, bracket_id, camera_body),
+            )
+            .fetchone()
+        )
+
+    def supersede(
+        self, old_id: str, new_id: str, run_id: int | None, conn: sqlite3.Connection
+    ) -> None:
+        """Mark bracket ``old_id`` as replaced by ``new_id`` (inside :meth:`transaction`).
+
+        The old bracket gives up its output stem; its outputs are overwritten in place
+        by the new bracket's and re-recorded under it.
+        """
+        conn.execute(
+            "UPDATE brackets SET status='superseded', output_stem=NULL, reason=?, run_id=? "
+            "WHERE bracket_id=?",
+            (f"replaced by bracket {new_id}: its frames changed on the card", run_id, old_id),
+        )
+
     def complete_bracket(
         self,
         bracket_id: str,
@@ -427,6 +572,82 @@ class Catalog:
                    run_id=excluded.run_id""",
             (rel_path, kind, sha256, bracket_id, run_id),
         )
+
+    # -- calibrations (the calibrate stage's panoramas) --------------------
+    def calibration(self, panorama: str) -> sqlite3.Row | None:
+        """The calibration record of one panorama (``panoramas/<stem>.hdr``), if any."""
+        return (
+            self.connect()
+            .execute("SELECT * FROM calibrations WHERE panorama=?", (panorama,))
+            .fetchone()
+        )
+
+    def record_calibration(
+        self,
+        panorama: str,
+        *,
+        captures: list[str],
+        time: str,
+        signature: str,
+        status: str,
+        reason: str | None,
+        provenance: dict[str, Any],
+        outputs: dict[str, str],
+        index: dict[str, str],
+        run_id: int | None,
+    ) -> None:
+        """Insert or replace the calibration record of a panorama, in one transaction.
+
+        Parameters
+        ----------
+        panorama : str
+            Project-relative path, e.g. ``panoramas/2026-03-01T08-00-00.hdr``.
+        captures : list of str
+            File names of the captures it was made from.
+        time : str
+            ISO 8601 local time of the first capture.
+        signature : str
+            Hash of every input (outputs are redone when it changes).
+        status : {"done", "failed"}
+        reason : str or None
+            Why it failed.
+        provenance, outputs, index : dict
+            How it was made; project-relative output paths to SHA-256; its row of the
+            panorama folder's index.
+        run_id : int or None
+        """
+        with self.transaction() as conn:
+            conn.execute(
+                """INSERT INTO calibrations(panorama, captures_json, time, signature, status,
+                       reason, provenance_json, outputs_json, index_json, run_id, updated_utc)
+                   VALUES (?,?,?,?,?,?,?,?,?,?,?)
+                   ON CONFLICT(panorama) DO UPDATE SET captures_json=excluded.captures_json,
+                       time=excluded.time, signature=excluded.signature,
+                       status=excluded.status, reason=excluded.reason,
+                       provenance_json=excluded.provenance_json,
+                       outputs_json=excluded.outputs_json, index_json=excluded.index_json,
+                       run_id=excluded.run_id, updated_utc=excluded.updated_utc""",
+                (
+                    panorama,
+                    json.dumps(captures),
+                    time,
+                    signature,
+                    status,
+                    reason,
+                    json.dumps(provenance, default=str, sort_keys=True),
+                    json.dumps(outputs, sort_keys=True),
+                    json.dumps(index, sort_keys=True),
+                    run_id,
+                    now_utc_text(),
+                ),
+            )
+
+    def calibration_index_rows(self) -> list[dict[str, str]]:
+        """The panorama-index rows of every calibrated panorama, oldest first."""
+        rows = self.connect().execute(
+            "SELECT index_json FROM calibrations WHERE status='done' ORDER BY time"
+        )
+        return [json.loads(r["index_json"]) for r in rows]
 
     # -- problems ---------------------------------------------------------
     def record_problem(

@@ -127,6 +127,22 @@ def test_csv_import_converts_offsets_to_utc_and_skips_duplicates(tmp_path):
     assert records[2].value == 0.0
 
 
+def test_csv_renamed_file_not_counted_twice(tmp_path):
+    path = tmp_path / "typed.csv"
+    path.write_text(
+        "time,kind,value,phase\n"
+        "2026-06-21T12:00:00Z,ev_lux,1500,before\n"
+        "2026-06-21T12:01:30Z,grey_cdm2,120.5,after\n"
+    )
+    assert import_readings_csv(tmp_path, path) == (2, 0)
+    renamed = path.rename(tmp_path / "typed-copy (1).csv")
+    assert import_readings_csv(tmp_path, renamed) == (0, 2)
+    extended = tmp_path / "more.csv"
+    extended.write_text(renamed.read_text() + "2026-06-21T12:02:00Z,ev_lux,1480,after\n")
+    assert import_readings_csv(tmp_path, extended) == (1, 2)
+    assert len(load_readings(tmp_path)) == 3
+
+
 def test_csv_malformed_lines_are_named_and_nothing_imported(tmp_path):
     path = tmp_path / "bad.csv"
     path.write_text(
