@@ -394,30 +394,26 @@ def ingest(
     with Catalog(project) as cat:
         for sub in ("captures", "responses"):
             remove_partials(project / sub)
+        killed = cat.mark_killed_runs()
         run_id = cat.start_run("ingest", str(card), options)
         summary.run_id = run_id
-
-        shots = _read_card(card, summary, exact_times, f_number, show)
-        if not shots:
+        for dead in killed:
             summary.problems.append(
-                Problem(str(card), "no camera images (JPEG, TIFF or raw) found on the card")
-            )
-        brackets, problems = group_brackets(shots, max_gap_s=max_gap_s)
-        summary.problems.extend(problems)
-        summary.brackets_found = len(brackets)
-        _record_sources(cat, card, shots, problems, run_id)
+                Problem(None, f"{dead['command']} run {dead['run_id']} started "
+                        f"{dead['started_utc']} did not finish (killed); marked killed, "
+                        "and this run completes its work", fatal=False)
+            )  # fmt: skip
 
-        from ndfield.progress import progress as bar
-
-        run = _BracketRun(
-            cat, card, project, zone, clock_offset_s, view, align, color,
-            explicit_response, response_path, run_id, summary, workers=decode_workers(),
-        )  # fmt: skip
-        with run:
-            for _ in bar(run.ingest_all(brackets), total=len(brackets), desc="merging",
-                         unit="bracket", quiet=not show):  # fmt: skip
-                pass
-
+        try:
+            _ingest_card(cat, card, project, run_id, summary, show, exact_times, f_number,
+                         max_gap_s, _BracketRun(
+                cat, card, project, zone, clock_offset_s, view, align, color,
+                explicit_response, response_path, run_id, summary, workers=decode_workers(),
+            ))  # fmt: skip
+        except BaseException as error:  # Ctrl-C or a bug: the run is not left "running"
+            status = "interrupted" if isinstance(error, KeyboardInterrupt) else "crashed"
+            cat.finish_run(run_id, status, summary.to_json())
+            raise
         summary.seconds = time.monotonic() - started
         with cat.transaction():
             for problem in summary.problems:
@@ -433,6 +429,36 @@ def ingest(
 
 
 # --------------------------------------------------------------------------- steps
+
+
+def _ingest_card(
+    cat: Catalog,
+    card: Path,
+    project: Path,
+    run_id: int,
+    summary: IngestSummary,
+    show: bool,
+    exact_times: bool,
+    f_number: float | None,
+    max_gap_s: float,
+    run: _BracketRun,
+) -> None:
+    """Read the card, group its brackets, and ingest each one."""
+    from ndfield.progress import progress as bar
+
+    shots = _read_card(card, summary, exact_times, f_number, show)
+    if not shots:
+        summary.problems.append(
+            Problem(str(card), "no camera images (JPEG, TIFF or raw) found on the card")
+        )
+    brackets, problems = group_brackets(shots, max_gap_s=max_gap_s)
+    summary.problems.extend(problems)
+    summary.brackets_found = len(brackets)
+    _record_sources(cat, card, shots, problems, run_id)
+    with run:
+        for _ in bar(run.ingest_all(brackets), total=len(brackets), desc="merging",
+                     unit="bracket", quiet=not show):  # fmt: skip
+            pass
 
 
 def _library_errors() -> tuple[type[BaseException], ...]:
@@ -824,8 +850,11 @@ class _BracketRun:
         clock_note = _clock_ambiguity(local)
         if clock_note:
             summary.problems.append(Problem(str(first), clock_note, bracket_id=bid, fatal=False))
+        replaced = [] if row is not None else self._replaced(bracket)
         if row is not None and row["output_stem"]:
             stem = row["output_stem"]
+        elif replaced and replaced[0]["output_stem"]:
+            stem = replaced[0]["output_stem"]  # the card's bracket changed: same capture
         else:
             stem = local.strftime("%Y-%m-%dT%H-%M-%S")
             if stem in self.used_stems or cat.stem_taken(stem, bid):
@@ -833,6 +862,8 @@ class _BracketRun:
         self.used_stems.add(stem)
         members = [(_rel(s.path, self.card), s.sha256) for s in bracket.shots]
         with cat.transaction() as conn:
+            for old in replaced:
+                cat.supersede(old["bracket_id"], bid, self.run_id, conn)
             cat.record_bracket(
                 bid, camera_body=bracket.camera_body, lens_model=bracket.shots[0].lens_model,
                 f_number=bracket.f_number, iso=bracket.iso,
@@ -852,6 +883,19 @@ class _BracketRun:
             for i, shot in enumerate(bracket.shots)
         ]  # fmt: skip
         return _Job(bracket=bracket, local=local, stem=stem, members=members, decoding=decoding)
+
+    def _replaced(self, bracket: Bracket) -> list[Any]:
+        """Earlier brackets this one replaces (frames changed on the card), each named."""
+        shas = [s.sha256 for s in bracket.shots]
+        replaced = self.cat.superseding(bracket.bracket_id, bracket.camera_body, shas)
+        for old in replaced:
+            note = (
+                f"the card's bracket of {old['capture_time']} changed (a frame deleted, "
+                f"replaced or grouped anew): capture {old['output_stem'] or '(none)'} is "
+                f"updated in place from {len(bracket.shots)} frames"
+            )
+            self._problem(bracket.shots[0].path, note, bracket, fatal=False)
+        return replaced
 
     def _decode(self, shot: ShotInfo, gate: threading.Event | None) -> Any:
         """Decode one frame in a worker thread, once ``gate`` (if any) is set."""

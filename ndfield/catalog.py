@@ -451,28 +451,29 @@ class Catalog:
 
     def superseding(
         self, bracket_id: str, camera_body: str, member_sha256: list[str]
-    ) -> sqlite3.Row | None:
-        """The bracket of the same camera that ``bracket_id`` replaces, if any.
+    ) -> list[sqlite3.Row]:
+        """The brackets of the same camera that ``bracket_id`` replaces, first the oldest.
 
-        That is another bracket, not already superseded, holding a frame with the same
-        content (SHA-256) as one of the new bracket's: the card's bracket changed (a
-        frame deleted or replaced) and the old capture stands for the same time.
-        Frames are matched by content, so another card whose files reuse the names is
-        never taken for an edit.
+        Those are the other brackets, not already superseded, holding a frame with the
+        same content (SHA-256) as one of the new bracket's: the card's bracket changed
+        (a frame deleted or replaced, or frames grouped anew) and the old capture stands
+        for the same time.  Frames are matched by content, so another card whose files
+        reuse the names is never taken for an edit.
         """
         if not member_sha256:
-            return None
+            return []
         marks = ",".join("?" * len(member_sha256))
         return (
             self.connect()
             .execute(
-                f"""SELECT b.* FROM brackets b JOIN sources s ON s.bracket_id = b.bracket_id
+                f"""SELECT DISTINCT b.* FROM brackets b
+                    JOIN sources s ON s.bracket_id = b.bracket_id
                     WHERE s.sha256 IN ({marks}) AND b.bracket_id <> ? AND b.camera_body = ?
                       AND b.status <> 'superseded'
-                    ORDER BY b.output_stem IS NULL, b.capture_time LIMIT 1""",
+                    ORDER BY b.output_stem IS NULL, b.capture_time""",
                 (*member_sha256, bracket_id, camera_body),
             )
-            .fetchone()
+            .fetchall()
         )
 
     def supersede(
@@ -480,14 +481,16 @@ class Catalog:
     ) -> None:
         """Mark bracket ``old_id`` as replaced by ``new_id`` (inside :meth:`transaction`).
 
-        The old bracket gives up its output stem; its outputs are overwritten in place
-        by the new bracket's and re-recorded under it.
+        The old bracket gives up its output stem.  Outputs the new bracket writes to
+        the same paths are re-recorded under it; any others of the old bracket stay on
+        disk, recorded with status ``superseded`` (nothing is deleted).
         """
         conn.execute(
             "UPDATE brackets SET status='superseded', output_stem=NULL, reason=?, run_id=? "
             "WHERE bracket_id=?",
             (f"replaced by bracket {new_id}: its frames changed on the card", run_id, old_id),
         )
+        conn.execute("UPDATE outputs SET status='superseded' WHERE bracket_id=?", (old_id,))
 
     def complete_bracket(
         self,

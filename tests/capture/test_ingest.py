@@ -22,6 +22,7 @@ from ndfield.cli import main
 from ndfield.io import read_exr, read_hdr
 from tests.capture.exif_fixtures import (
     BRACKET_LABELS,
+    bracket_codes,
     truth_luminance,
     write_dng_card,
     write_jpeg_card,
@@ -281,6 +282,7 @@ def test_ingest_killed_mid_run_is_completed_by_next_run(tmp_path, rsp):
             read_hdr(captures / name)
     resumed = ingest(card, killed, response_path=rsp, quiet=True)
     assert resumed.ok and resumed.brackets_merged >= 1
+    assert any("did not finish (killed)" in p.reason for p in resumed.problems)
     assert not list(captures.glob(".*.partial"))
     clean = tmp_path / "clean"
     ingest(card, clean, response_path=rsp, quiet=True)
@@ -288,6 +290,7 @@ def test_ingest_killed_mid_run_is_completed_by_next_run(tmp_path, rsp):
     assert len(_captures(clean)) == 3 * n_brackets
     with Catalog(killed) as cat:
         assert {r["status"] for r in cat.brackets()} == {"done"}
+        assert [r["status"] for r in cat.runs()] == ["killed", "ok"]
 
 
 def test_ingest_dng_card_matches_truth(tmp_path):
@@ -511,3 +514,114 @@ def test_cli_ingest_bad_option_values_are_clear_errors(tmp_path, capsys, rsp, op
     err = capsys.readouterr().err
     assert option.lstrip("-").split("-")[0] in err and "Traceback" not in err
     assert not (project / "captures").exists()
+
+
+# -- nothing lost at re-ingest --------------------------------------------------------
+
+
+def _done_stems(project: Path) -> list[str]:
+    with Catalog(project) as cat:
+        return [r["output_stem"] for r in cat.done_brackets()]
+
+
+@pytest.mark.parametrize("edit", ["deleted", "replaced"])
+def test_reingest_after_a_frame_changed_updates_the_capture_in_place(tmp_path, rsp, edit):
+    card, project = tmp_path / "card", tmp_path / "proj"
+    files = write_jpeg_card(card, brackets=2)
+    assert ingest(card, project, response_path=rsp, quiet=True).exit_code == 0
+    before = _captures(project)
+    victim = files[0][6]
+    os.chmod(victim, 0o644)
+    if edit == "deleted":
+        victim.unlink()
+    else:  # another shot under the same name (same time and exposure, another scene)
+        write_tagged_image(
+            victim,
+            exposure=(1, 2),
+            when="2026:03:01 08:00:06",
+            pixels=np.full((24, 48, 3), 60, np.uint8),
+        )
+    summary = ingest(card, project, response_path=rsp, quiet=True)
+    assert summary.brackets_merged == 1 and summary.brackets_skipped == 1
+    assert any("updated in place" in p.reason for p in summary.problems)
+    assert _done_stems(project) == ["2026-03-01T08-00-00", "2026-03-01T09-00-00"]
+    after = _captures(project)
+    assert sorted(after) == sorted(before)  # the same files, no "_<id>" twin
+    assert after["2026-03-01T08-00-00.hdr"] != before["2026-03-01T08-00-00.hdr"]
+    assert after["2026-03-01T09-00-00.hdr"] == before["2026-03-01T09-00-00.hdr"]
+    _, meta = read_hdr(project / "captures" / "2026-03-01T08-00-00.hdr")
+    sources = meta.extra["NDFIELD_SOURCES"].split(",")
+    assert victim.relative_to(card).as_posix() not in sources or edit == "replaced"
+    with Catalog(project) as cat:
+        statuses = sorted(r["status"] for r in cat.brackets())
+        assert statuses == ["done", "done", "superseded"]
+    again = ingest(card, project, response_path=rsp, quiet=True)  # and now it is stable
+    assert again.brackets_skipped == 2 and _captures(project) == after
+
+
+def test_another_card_reusing_file_names_is_not_an_edit(tmp_path, rsp):
+    first, second, project = tmp_path / "a", tmp_path / "b", tmp_path / "proj"
+    from datetime import datetime as dt
+
+    write_jpeg_card(first, brackets=1)
+    write_jpeg_card(second, brackets=1, start=dt(2026, 3, 2, 8, 0, 0))  # same IMG_0001...
+    ingest(first, project, response_path=rsp, quiet=True)
+    summary = ingest(second, project, response_path=rsp, quiet=True)
+    assert not any("updated in place" in p.reason for p in summary.problems)
+    assert _done_stems(project) == ["2026-03-01T08-00-00", "2026-03-02T08-00-00"]
+
+
+def test_run_of_a_dead_process_is_marked_killed(tmp_path, rsp):
+    card, project = tmp_path / "card", tmp_path / "proj"
+    write_jpeg_card(card, brackets=1)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    with Catalog(project) as cat:
+        cat.connect().execute(
+            "INSERT INTO runs(command, started_utc, options_json, pid) "
+            "VALUES ('ingest', '2026-03-01T07:00:00+00:00', '{}', ?)",
+            (dead.pid,),
+        )
+        live = (
+            cat.connect()
+            .execute(
+                "INSERT INTO runs(command, started_utc, options_json, pid, host) "
+                "VALUES ('ingest', '2026-03-01T07:00:00+00:00', '{}', ?, 'another-machine')",
+                (dead.pid,),
+            )
+            .lastrowid
+        )
+    summary = ingest(card, project, response_path=rsp, quiet=True)
+    assert summary.exit_code == 0
+    assert any("run 1 started" in p.reason and "killed" in p.reason for p in summary.problems)
+    with Catalog(project) as cat:
+        status = {r["run_id"]: r["status"] for r in cat.runs()}
+    assert status[1] == "killed" and status[live] == "running" and status[summary.run_id] == "ok"
+
+
+def test_card_of_one_lone_frame_is_a_problem_not_a_failure(tmp_path, capsys):
+    card = tmp_path / "card"
+    write_tagged_image(card / "DCIM" / "100NDCAM" / "IMG_0001.JPG")
+    args = ["ingest", str(card), "--out", str(tmp_path / "p"), "--tz", "UTC", "--quiet"]
+    assert main(args) == 3
+    out = capsys.readouterr().out
+    assert "IMG_0001.JPG: lone shot" in out and "PROBLEMS" in out
+
+
+def test_tone_mapped_jpegs_name_the_camera_and_recommend_raw(tmp_path, rsp):
+    card = tmp_path / "card"
+    lum = truth_luminance(48, 96)
+    yy, xx = np.mgrid[0:48, 0:96]
+    for i, label in enumerate(BRACKET_LABELS):  # a phone: local gain differs per frame
+        gain = np.exp(0.5 * np.sin(2 * np.pi * (xx / 96 + 0.37 * i) + yy / 48))[..., None]
+        codes = np.clip(bracket_codes(lum, 2.0 ** (-13 + 2 * i)) * gain, 0, 255).astype(np.uint8)
+        write_tagged_image(
+            card / "DCIM" / "100APPLE" / f"IMG_{i + 1:04d}.JPG", exposure=label,
+            when=f"2026:03:01 08:00:{2 * i:02d}", pixels=codes,
+        )  # fmt: skip
+    summary = ingest(card, tmp_path / "p", response_path=rsp, quiet=True)
+    assert summary.brackets_merged == 1
+    warning = [p for p in summary.problems if "not photometric" in p.reason]
+    assert len(warning) == 1 and not warning[0].fatal
+    assert "NDcam Fisheye One #0042" in warning[0].reason and "RAW" in warning[0].reason
+    assert summary.consistency[0][1].median > 0.10
