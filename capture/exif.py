@@ -447,8 +447,16 @@ def _fill(
 
 
 def _tags_exifread(data: bytes) -> dict[str, Any]:
-    """EXIF values by tag name, preferring the EXIF sub-IFD over IFD0."""
+    """EXIF values by tag name, preferring the EXIF sub-IFD over IFD0.
+
+    exifread's own remarks on damaged fields ("Possibly corrupted field ...") are
+    silenced: a tag the merge needs that is damaged is named as a problem instead.
+    """
+    import logging
+
     import exifread
+
+    logging.getLogger("exifread").setLevel(logging.ERROR)
 
     try:
         raw_tags = exifread.process_file(io.BytesIO(data), details=False, extract_thumbnail=False)

@@ -65,7 +65,7 @@ THUMBNAIL_PX = 256
 #: ln 1.25, a quarter of the value (noise on area-averaged thumbnails is a few per cent).
 RATIO_TOLERANCE = math.log(1.25)
 #: Fraction of disagreeing pixels above which a frame may be an outlier [-].
-MAX_DISAGREEMENT = 0.05
+MAX_DISAGREEMENT = 0.01
 #: How many times the bracket's typical pair disagreement an outlier exceeds [-].
 OUTLIER_FACTOR = 4.0
 #: Side of the block of pixels averaged into one thumbnail pixel [px].
