@@ -60,7 +60,7 @@ __all__ = [
 ]
 
 #: Long side of the thumbnails the frames are compared on [px].
-THUMBNAIL_PX = 256
+THUMBNAIL_PX = 160
 #: Largest |ln| of a pixel's ratio to the pair's median ratio that counts as agreeing [-]:
 #: ln 1.25, a quarter of the value (noise on area-averaged thumbnails is a few per cent).
 RATIO_TOLERANCE = math.log(1.25)
@@ -69,7 +69,7 @@ MAX_DISAGREEMENT = 0.01
 #: How many times the bracket's typical pair disagreement an outlier exceeds [-].
 OUTLIER_FACTOR = 4.0
 #: Side of the block of pixels averaged into one thumbnail pixel [px].
-_BLOCK_PX = 4
+_BLOCK_PX = 2
 #: Quantile bins of the curve between two frames' values (see ``_pair``).
 _CURVE_BINS = 24
 #: Fewest pixels well exposed in both frames for a pair to be compared.
@@ -244,11 +244,17 @@ def _pair(a: Thumbnail, b: Thumbnail) -> tuple[float, int]:
 
 
 def _curve(x: NDArray[np.float32], y: NDArray[np.float32]) -> NDArray[np.float64]:
-    """The increasing curve through the medians of ``y`` in quantile bins of ``x``, at ``x``."""
-    order = np.argsort(x, kind="stable")
-    bins = np.array_split(order, min(_CURVE_BINS, max(1, x.size // 8)))
-    centres = np.array([np.median(x[i]) for i in bins])
-    levels = np.maximum.accumulate(np.array([np.median(y[i]) for i in bins]))
+    """The increasing curve through the medians of ``y`` in quantile bins of ``x``, at ``x``.
+
+    The bins hold equal counts of the values sorted by ``x`` (the few left over, half
+    at each end, only extend the curve flat).
+    """
+    bins = min(_CURVE_BINS, max(1, x.size // 8))
+    size = x.size // bins
+    start = (x.size - bins * size) // 2
+    order = np.argsort(x, kind="stable")[start : start + bins * size].reshape(bins, size)
+    centres = np.median(x[order], axis=1)
+    levels = np.maximum.accumulate(np.median(y[order], axis=1))
     return np.interp(x, centres, levels)
 
 
