@@ -58,17 +58,21 @@ q = 0.65).  Luminance is converted to radiance by ``L/179``.  This is only
 nominal (±30 % between cameras); the grey-card calibration of the calibrate
 stage fixes the absolute scale.
 
+This module runs the ingest (options, the card, the brackets in a pipeline, the
+catalog); its parts are in :mod:`ndfield.capture.pipeline`: the scheduler of threads,
+OpenMP and memory (``scheduler``), one bracket's checked merge (``bracket_merge``)
+and the writing of a capture (``outputs``).  Their public names used here are
+re-exported.
+
 Public objects
 --------------
-ingest, IngestSummary, IngestError, nominal_scale, decode_workers, openmp_threads_per_frame,
-DEFAULT_VIEW,
-EXR_COMPRESSION
+ingest, IngestSummary, IngestError, view_problem, nominal_scale, decode_workers,
+openmp_threads_per_frame, DEFAULT_VIEW, METER_K_CDM2, EXR_COMPRESSION
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import math
 import os
 import threading
@@ -81,22 +85,45 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ndfield.capture.brackets import DEFAULT_MAX_GAP_S, Bracket, Problem, group_brackets
 from ndfield.capture.exif import ExifError, ShotInfo, file_kind, read_shot
 from ndfield.capture.frame_checks import (
     Consistency,
-    FrameCheck,
-    Thumbnail,
     check_frames,
     consistency,
-    gamma_lut,
-    thumbnails,
 )
+from ndfield.capture.pipeline.bracket_merge import (
+    NON_PHOTOMETRIC,
+    drift_warning,
+    frame_thumbnails,
+    jsonable_shifts,
+    merge_frames,
+    non_photometric_warning,
+    response_for,
+    unmergeable,
+)
+from ndfield.capture.pipeline.outputs import (
+    DEFAULT_VIEW,
+    EXR_COMPRESSION,
+    METER_K_CDM2,
+    camera_name,
+    capture_meta,
+    card_relative,
+    nominal_scale,
+    write_capture,
+)
+from ndfield.capture.pipeline.scheduler import (
+    decode_workers,
+    limit_openmp_threads,
+    openmp_threads_per_frame,
+)
+from ndfield.capture.pipeline.scheduler import estimated_frame_bytes as _estimated_frame_bytes
 from ndfield.capture.response import DRIFT_TOLERANCE, response_drift
 from ndfield.catalog import Catalog
 from ndfield.provenance import sha256_file
+
+_rel = card_relative
 
 __all__ = [
     "ingest",
@@ -110,23 +137,6 @@ __all__ = [
     "openmp_threads_per_frame",
     "view_problem",
 ]
-
-#: Radiance view of an equidistant 180° fisheye capture.
-DEFAULT_VIEW = "-vta -vh 180 -vv 180"
-#: Reflected-light meter calibration constant K [cd/m²].
-METER_K_CDM2 = 12.5
-#: 8-bit code value of a surface metered as mid-grey.
-MID_GREY_CODE = 118
-#: Raw value (fraction of saturation) of a surface metered as mid-grey:
-#: 0.65·K/78 (ISO 12232 saturation-based speed, q = 0.65).
-RAW_MID_GREY = 0.65 * METER_K_CDM2 / 78.0
-#: OpenEXR compression of the captures: lossless RLE.  On a merged capture ZIP is
-#: 14 % smaller but costs about 4x the CPU time (0.19 s against 0.05 s per
-#: megapixel, a quarter of LibRaw's decode of a 7-frame bracket); PIZ is slower
-#: still at ZIP's size (see ``ndfield.io.exr``).  Set "zip" for smaller archives.
-EXR_COMPRESSION = "rle"
-#: Luminous efficacy used by Radiance for its RGB radiance [lm/W].
-_WHITE_EFFICACY = 179.0
 
 
 class IngestError(ValueError):
@@ -263,31 +273,6 @@ class IngestSummary:
             "problems": [self._show(p) for p in self.problems],
             "consistency": {stem: dataclasses.asdict(q) for stem, q in self.consistency},
         }
-
-
-def nominal_scale(response: Any | None, linear: bool) -> float:
-    """Factor from merged relative radiance to nominal radiance [W sr⁻¹ m⁻² per unit].
-
-    Parameters
-    ----------
-    response : CameraResponse or None
-        The response used for 8-bit frames (``None`` for raw).
-    linear : bool
-        True for raw (linear) frames.
-
-    Returns
-    -------
-    float
-        ``K / (100 · v_mid · 179)`` where ``v_mid`` is the relative value of a
-        mid-grey pixel: ``exp(g_G(118))`` for 8-bit data, 0.104 for raw.
-    """
-    if linear or response is None:
-        v_mid = RAW_MID_GREY
-    else:
-        v_mid = float(np.exp(np.asarray(response.log_inverse)[1, MID_GREY_CODE]))
-    if not (v_mid > 0 and math.isfinite(v_mid)):
-        raise ValueError(f"bad mid-grey value {v_mid}")
-    return METER_K_CDM2 / (100.0 * v_mid * _WHITE_EFFICACY)
 
 
 def ingest(
@@ -537,14 +522,6 @@ def _zone(tz: str) -> Any:
         ) from None
 
 
-def _rel(path: str | os.PathLike[str], card: Path) -> str:
-    p = Path(path)
-    try:
-        return p.resolve().relative_to(card).as_posix()
-    except ValueError:
-        return str(p)
-
-
 def _walk(card: Path) -> tuple[list[Path], int]:
     """Camera images under ``card`` in sorted order, and the count of other files."""
     images: list[Path] = []
@@ -659,51 +636,6 @@ def _outputs_intact(cat: Catalog, project: Path, bracket_id: str) -> bool:
     return True
 
 
-def decode_workers() -> int:
-    """Frames :func:`ingest` decodes at once (threads of its decode pool).
-
-    Returns
-    -------
-    int
-        One frame per core, at most 4.  Each raw frame is decoded with
-        :func:`openmp_threads_per_frame` OpenMP threads, so the frames together
-        fill the cores without oversubscribing them.
-    """
-    return max(1, min(os.cpu_count() or 1, 4))
-
-
-def openmp_threads_per_frame(workers: int, waiting: int | None = None) -> int:
-    """OpenMP threads LibRaw may use for one frame when ``workers`` frames decode at once.
-
-    LibRaw (where built with OpenMP) spreads parts of a frame over the cores.  On two
-    cores that makes one frame 25 % faster for 18 % more CPU: its threads spin at the
-    barriers between parallel parts, and spin against the merge running beside them.
-    Frames decoded side by side on one thread each do the same work with no spinning,
-    so the cores are shared out between the frames: ``cores // workers``, at least 1.
-
-    ``waiting`` is the number of frames queued behind this one.  With fewer than
-    ``workers - 1``, no frame will start beside this one once the frames now running
-    end, so it takes the cores of the workers that will stand idle (the last frame
-    of a card's last bracket: on two cores, both).
-    """
-    beside = max(1, workers) if waiting is None else max(1, min(workers, 1 + waiting))
-    return max(1, (os.cpu_count() or 1) // beside)
-
-
-def _limit_openmp(threads: int) -> None:
-    """At most ``threads`` OpenMP threads for the calling thread's work.
-
-    OpenMP's thread count is a per-thread setting (``omp_set_num_threads`` in the
-    calling thread), so this limits only the decode worker that runs it.
-    """
-    try:
-        import rawpy  # noqa: F401  (loads LibRaw's OpenMP runtime so it can be limited)
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # pragma: no cover - both are dependencies
-        return
-    ThreadpoolController().select(user_api="openmp").limit(limits=threads)
-
-
 #: Brackets decoded ahead of the one being merged (0: decode, merge, write in turn).
 _DECODE_AHEAD = 1
 #: Decoded frames held ahead of the bracket being merged [bytes].  Frames of the next
@@ -712,16 +644,6 @@ _DECODE_AHEAD = 1
 #: wholly ahead; of a 7 x 24 MP bracket (144 MB a frame) three frames do, so the
 #: cores stay busy while the 1 GB bracket before it merges within its 2 GB.
 _DECODE_AHEAD_MAX_BYTES = 512 * 2**20
-#: Decoded bytes per file byte, to judge a frame before any is decoded
-#: (generous: 16-bit RGB from a compressed raw, 8-bit RGB from a JPEG).
-_DECODED_PER_FILE_BYTE = {"raw": 6.0, "jpeg": 30.0, "tiff": 2.0}
-
-
-def _estimated_frame_bytes(bracket: Bracket) -> float:
-    """Memory the largest decoded frame of a bracket will take [bytes], from file sizes."""
-    return max(
-        shot.size_bytes * _DECODED_PER_FILE_BYTE.get(shot.kind, 6.0) for shot in bracket.shots
-    )
 
 
 @dataclasses.dataclass
@@ -907,14 +829,14 @@ class _BracketRun:
         if self.closing:
             return None
         if shot.kind == "raw":
-            _limit_openmp(openmp_threads_per_frame(self.workers, waiting))
+            limit_openmp_threads(openmp_threads_per_frame(self.workers, waiting))
         return _decode_shot(shot, self.color)
 
     def _finish(self, job: _Job) -> None:
         """Merge a decoded bracket, write its outputs and mark it done."""
         bracket, stem = job.bracket, job.stem
         frames, shots, left_out = self._decoded(job)
-        reason = _unmergeable(bracket, frames)
+        reason = unmergeable(bracket, frames)
         if reason:
             self._fail(bracket, reason)
             return
@@ -924,17 +846,17 @@ class _BracketRun:
         response, response_source, check = None, "linear raw", None
         if not is_linear:
             try:
-                response, response_source, check = _response_for(
+                response, response_source, check = response_for(
                     self.cat, self.project, bracket, frames, exposures, names,
-                    self.explicit_response, self.response_path, self.run_id, self.summary,
+                    self.explicit_response, self.response_path, self.run_id, self.summary.problems,
                     align=self.align,
                 )  # fmt: skip
             except ValueError as error:
                 self._fail(bracket, f"camera response could not be recovered: {error}")
                 return
         if check is None:
-            check = check_frames(_thumbnails(frames, None), exposures, names)
-        thumbs = _thumbnails(frames, response)
+            check = check_frames(frame_thumbnails(frames, None), exposures, names)
+        thumbs = frame_thumbnails(frames, response)
         for index, why in sorted(check.dropped.items()):
             self._problem(shots[index].path, why, bracket)
             left_out[_rel(shots[index].path, self.card)] = why
@@ -949,7 +871,7 @@ class _BracketRun:
         from ndfield.capture.merge import merge_bracket
 
         try:
-            result = _merge(merge_bracket, frames, exposures, response, self.align)
+            result = merge_frames(merge_bracket, frames, exposures, response, self.align)
         except ValueError as error:
             self._fail(bracket, f"merge failed: {error}")
             return
@@ -1006,17 +928,17 @@ class _BracketRun:
         if response is not None and not response_source.startswith("recovered"):
             drift = response_drift(result.exposures_nominal, result.exposures_measured)
             if drift is not None and abs(drift) > DRIFT_TOLERANCE:
-                self._problem(first, _drift_warning(stem, response_source, drift), bracket,
+                self._problem(first, drift_warning(stem, response_source, drift), bracket,
                               fatal=False)  # fmt: skip
         self.summary.consistency.append((stem, quality))
-        camera = _camera_name(shots[0])
+        camera = camera_name(shots[0])
         if (
             response is not None
             and quality.median > NON_PHOTOMETRIC
             and camera not in self.non_photometric
         ):
             self.non_photometric.add(camera)
-            self._problem(None, _non_photometric_warning(camera, stem, quality), bracket,
+            self._problem(None, non_photometric_warning(camera, stem, quality), bracket,
                           fatal=False)  # fmt: skip
 
     def _write(
@@ -1040,9 +962,9 @@ class _BracketRun:
             return
         overflow = np.asarray(result.overflow_mask, dtype=bool)
         measured = result.exposures_measured
-        meta = _meta(bracket, shots, card, job.local, self.view, scale, response_source,
+        meta = capture_meta(bracket, shots, card, job.local, self.view, scale, response_source,
                      is_linear, self.color, quality)  # fmt: skip
-        written = _write_outputs(project, stem, radiance, overflow, meta)
+        written = write_capture(project, stem, radiance, overflow, meta)
         used = {_rel(s.path, card) for s in shots}
         merge_info = {
             "frames": [m[0] for m in job.members if m[0] in used],
@@ -1055,7 +977,7 @@ class _BracketRun:
             "overflow_pixels": int(overflow.sum()),
             "warnings": [str(w) for w in result.warnings or []],
             "align": self.align,
-            "shifts": _jsonable_shifts(result.shifts),
+            "shifts": jsonable_shifts(result.shifts),
             "consistency": dataclasses.asdict(quality),
             "frames_left_out": left_out,
         }
@@ -1069,63 +991,6 @@ class _BracketRun:
         self.summary.brackets_merged += 1
 
 
-#: Median disagreement of a capture's frames above which its camera's JPEGs are not
-#: photometric (local tone mapping, per-exposure denoising) [-].
-NON_PHOTOMETRIC = 0.10
-
-
-def _unmergeable(bracket: Bracket, frames: list[Any]) -> str | None:
-    """Why the decoded frames of a bracket cannot be merged, or None."""
-    if len(frames) < 2:
-        return f"bracket of {len(bracket.shots)} frames has {len(frames)} decodable; not merged"
-    shapes = {f.pixels.shape for f in frames}
-    if len(shapes) > 1:
-        return f"frames of different sizes {sorted(shapes)}; not merged"
-    if len({f.linear for f in frames}) > 1:
-        return "bracket mixes raw and 8-bit frames; not merged"
-    return None
-
-
-def _thumbnails(frames: list[Any], response: Any) -> list[Thumbnail]:
-    """Thumbnails of decoded frames: linear values (raw), 8-bit codes through the response,
-    or through a 2.2 gamma (``response`` None) for the response-free frame check."""
-    lut = None
-    if not frames[0].linear:
-        lut = response.linear_lut() if response is not None else gamma_lut()
-    thumbs = thumbnails([f.pixels for f in frames], lut)
-    for thumb, frame in zip(thumbs, frames, strict=True):
-        if frame.value_scale != 1.0:
-            thumb.linear *= np.float32(frame.value_scale)
-    return thumbs
-
-
-def _camera_name(shot: ShotInfo) -> str:
-    """Make, model and serial of a frame's camera, for messages."""
-    camera = " ".join(p for p in (shot.make, shot.model) if p) or "unknown"
-    if shot.body_serial:
-        camera += f" #{shot.body_serial}"
-    return camera
-
-
-def _drift_warning(stem: str, response_source: str, drift: float) -> str:
-    return (
-        f"bracket {stem}: the camera response ({response_source}) does not fit this bracket: "
-        f"the exposure steps measured through it are {1 + drift:.3f} times the EXIF steps "
-        f"(tolerance {DRIFT_TOLERANCE:.0%}); the capture is merged with measured exposures, "
-        "not rescaled.  Was the curve recovered from a bad bracket or another camera mode? "
-        "Recover it again (ndfield response) or pass --response"
-    )
-
-
-def _non_photometric_warning(camera: str, stem: str, quality: Consistency) -> str:
-    return (
-        f"camera {camera}: its JPEG frames are not photometric: in {stem} they disagree by "
-        f"a median {100 * quality.median:.0f} % (p95 {100 * quality.p95:.0f} %) after the "
-        "response and the measured exposures (local tone mapping or per-exposure "
-        "denoising); shoot RAW (DNG) for luminance work"
-    )
-
-
 def _decode_shot(shot: ShotInfo, color: str) -> Any:
     """Decode one frame (in a worker thread); an expected problem is returned, not raised."""
     from ndfield.capture.decode import DecodeError, load_frame
@@ -1134,195 +999,3 @@ def _decode_shot(shot: ShotInfo, color: str) -> Any:
         return load_frame(shot.path, shot, color=color, raw_dtype="uint16")
     except DecodeError as error:
         return error
-
-
-def _jsonable_shifts(shifts: Any) -> Any:
-    if shifts is None:
-        return None
-    try:
-        return np.asarray(shifts).tolist()
-    except (TypeError, ValueError):
-        return str(shifts)
-
-
-def _merge(merge_bracket: Any, frames: list[Any], exposures: list[float], response: Any,
-           align: bool) -> Any:  # fmt: skip
-    """Merge decoded frames; raw frames are uint16 with saturated pixels at 65535."""
-    pixels = []
-    for frame in frames:
-        data = frame.pixels
-        if frame.linear and data.dtype != np.uint16 and frame.saturated is not None:
-            data = data.copy()
-            data[frame.saturated] = 1.0  # sensor saturation -> no weight in the merge
-        pixels.append(data)
-    scales = {f.value_scale for f in frames}
-    if len(scales) > 1:  # frames with different white balance: bring them to one scale
-        converted = []
-        for data, frame in zip(pixels, frames, strict=True):
-            if data.dtype == np.uint16:
-                value = data.astype(np.float32) * np.float32(frame.value_scale / 65535.0)
-                value[data.max(axis=-1) >= 65535] = 1.0
-            else:
-                value = data
-            converted.append(value)
-        pixels, scales = converted, {1.0}
-    names = [Path(f.path).name for f in frames]
-    # on all cores: alone for the card's last bracket, else beside the next one's decode
-    workers = max(1, min(os.cpu_count() or 1, 4))
-    result = merge_bracket(
-        pixels, exposures, response=response, align=align, names=names, workers=workers
-    )
-    scale = scales.pop()
-    if scale != 1.0:
-        result.radiance *= np.float32(scale)
-    return result
-
-
-def _response_for(
-    cat: Catalog,
-    project: Path,
-    bracket: Bracket,
-    frames: list[Any],
-    exposures: list[float],
-    names: list[str],
-    explicit: Any,
-    explicit_path: Any,
-    run_id: int,
-    summary: IngestSummary,
-    align: bool = False,
-) -> tuple[Any, str, FrameCheck | None]:
-    """The response for an 8-bit bracket: given, stored, or recovered from checked frames.
-
-    Returns the response, where it came from, and (when recovered here) the check of
-    the frames through it; the frames left out by that check are not in the curve.
-    """
-    from ndfield.capture.debevec1997 import CameraResponse, ResponseFormatError
-    from ndfield.capture.response import recover_checked
-
-    if explicit is not None:
-        return explicit, f"file {explicit_path}", None
-    stored = project / "responses" / f"{bracket.camera_body}.rsp"
-    rel = stored.relative_to(project).as_posix()
-    if stored.is_file():
-        try:
-            return CameraResponse.load(stored), f"stored {rel}", None
-        except ResponseFormatError as error:
-            summary.problems.append(
-                Problem(str(stored), f"{error}; recovering a new one", fatal=False)
-            )
-    pixels = [f.pixels for f in frames]
-    if align:  # a handheld bracket: pair the pixels of one scene point, not of one sensor site
-        pixels = _aligned_common(pixels, exposures, names)
-    response, check = recover_checked(pixels, exposures, names, camera=bracket.camera_body)
-    response.provenance.setdefault("bracket_id", bracket.bracket_id)
-    if align:
-        response.provenance.setdefault("aligned", True)
-    response.save(stored)
-    cat.record_output(rel, "response", sha256_file(stored), bracket_id=None, run_id=run_id)
-    # merge with the curve exactly as stored, so a later run reproduces this output
-    return CameraResponse.load(stored), f"recovered {rel} (Debevec 1997)", check
-
-
-def _aligned_common(
-    pixels: list[NDArray], exposures: list[float], names: list[str]
-) -> list[NDArray]:
-    """Frames aligned (8-bit proxy, 2.2 gamma) and cropped to the area every frame covers."""
-    from ndfield.capture.align import align_mtb, apply_shifts
-
-    order = np.argsort(np.asarray(exposures, dtype=np.float64), kind="stable")
-    shifts = np.zeros((len(pixels), 2), dtype=np.int64)
-    shifts[order] = align_mtb(
-        [pixels[i] for i in order], exposures=[exposures[i] for i in order],
-        names=[names[i] for i in order],
-    )  # fmt: skip
-    if not np.any(shifts):
-        return pixels
-    moved, _ = apply_shifts(pixels, shifts)
-    h, w = pixels[0].shape[:2]
-    y0, y1 = int(max(shifts[:, 0].max(), 0)), h + int(min(shifts[:, 0].min(), 0))
-    x0, x1 = int(max(shifts[:, 1].max(), 0)), w + int(min(shifts[:, 1].min(), 0))
-    return [np.ascontiguousarray(m[y0:y1, x0:x1]) for m in moved]
-
-
-def _ascii(text: str) -> str:
-    return text.encode("ascii", "replace").decode("ascii").replace("\n", " ").replace("\t", " ")
-
-
-def _meta(
-    bracket: Bracket,
-    shots: list[ShotInfo],
-    card: Path,
-    local: datetime,
-    view: str,
-    scale: float,
-    response_source: str,
-    linear: bool,
-    color: str,
-    quality: Consistency,
-) -> Any:
-    from ndfield.io import ImageMeta
-
-    first = shots[0]
-    camera = _camera_name(first)
-    extra = {
-        "NDFIELD_BRACKET": bracket.bracket_id,
-        "NDFIELD_CAMERA": _ascii(camera),
-        "NDFIELD_LENS": _ascii(first.lens_model or "unknown"),
-        "NDFIELD_SOURCES": _ascii(",".join(_rel(s.path, card) for s in shots)),
-        "NDFIELD_EXPOSURES": ",".join(f"{s.exposure_s:.10g}" for s in shots),
-        "NDFIELD_FNUMBER": f"{bracket.f_number:g}",
-        "NDFIELD_ISO": f"{bracket.iso:g}",
-        "NDFIELD_CAMERA_TIME": bracket.start_time.isoformat(),
-        "NDFIELD_RESPONSE": _ascii(response_source.split(" ", 1)[-1].split(" (")[0]),
-        "NDFIELD_SCALE": f"nominal K=12.5 factor {scale:.6g}",
-        "NDFIELD_INPUT": "raw-linear" if linear else "8bit",
-        "NDFIELD_CONSISTENCY": (
-            f"median={quality.median:.4f} p95={quality.p95:.4f} pixels={quality.pixels}"
-        ),
-    }
-    # 8-bit frames: the camera's output space, taken as sRGB; raw: decoded to linear sRGB
-    return ImageMeta(primaries="srgb", view=view, capdate=local, extra=extra)
-
-
-def _write_outputs(
-    project: Path,
-    stem: str,
-    radiance: NDArray[np.float32],
-    overflow: NDArray[np.bool_],
-    meta: Any,
-) -> list[tuple[Path, str, str]]:
-    import cv2
-
-    from ndfield.io import write_bytes_atomic, write_exr, write_hdr
-
-    captures = project / "captures"
-    captures.mkdir(parents=True, exist_ok=True)
-
-    def exr_hashed() -> tuple[Path, str]:
-        path = write_exr(
-            captures / f"{stem}.exr",
-            radiance,
-            meta,
-            planes={"overflow": overflow.astype(np.float32)},
-            compression=EXR_COMPRESSION,
-        )
-        return path, sha256_file(path)  # OpenEXR writes to a path: hashed from the file
-
-    # OpenEXR compresses in C++ without the GIL: write it while the RGBE encoder runs
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        exr_job = pool.submit(exr_hashed)
-        hdr_digest = hashlib.sha256()
-        hdr = write_hdr(captures / f"{stem}.hdr", radiance, meta, digest=hdr_digest)
-        exr, exr_sha = exr_job.result()
-    ok, png = cv2.imencode(".png", overflow.view(np.uint8) * np.uint8(255))
-    if not ok:
-        raise RuntimeError("cannot encode the overflow mask as PNG")
-    mask_path = captures / f"{stem}.overflow.png"
-    png_bytes = png.tobytes()
-    write_bytes_atomic(mask_path, png_bytes)
-    # the .hdr and .png are hashed from the bytes written, not read back
-    return [
-        (hdr, "hdr", hdr_digest.hexdigest()),
-        (exr, "exr", exr_sha),
-        (mask_path, "overflow_png", hashlib.sha256(png_bytes).hexdigest()),
-    ]

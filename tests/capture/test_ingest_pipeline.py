@@ -188,7 +188,7 @@ def test_decode_worker_limits_openmp_in_its_own_thread():
     before = openmp_threads()
     if not before:
         pytest.skip("this LibRaw is built without OpenMP")
-    with ThreadPoolExecutor(1, initializer=ingest_mod._limit_openmp, initargs=(1,)) as pool:
+    with ThreadPoolExecutor(1, initializer=ingest_mod.limit_openmp_threads, initargs=(1,)) as pool:
         assert set(pool.submit(openmp_threads).result()) == {1}
     assert openmp_threads() == before
 
