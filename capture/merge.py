@@ -60,6 +60,7 @@ from numpy.typing import NDArray
 
 from ndfield.capture.align import align_mtb, apply_shifts
 from ndfield.capture.debevec1997 import CameraResponse, hat_weights
+from ndfield.capture.exposure_ratio import ExposureEstimate
 from ndfield.capture.exposure_ratio import measure_exposures as _measure
 
 __all__ = ["MergeResult", "BracketError", "merge_bracket", "relative_exposure"]
@@ -250,73 +251,21 @@ def merge_bracket(
     frames = [np.asarray(f) for f in frames]
     names = list(names) if names is not None else [f"frame {i}" for i in range(len(frames))]
     kind = _check(frames, exposures, names)
-    if kind == "uint8" and response is None:
-        raise BracketError(
-            f"{names[0]}: 8-bit frames need a camera response (use linear_response() "
-            "for linear 8-bit data)"
-        )
-    if kind == "linear" and response is not None:
-        raise BracketError(f"{names[0]}: linear frames are merged without a response curve")
-    default_black, default_sat = _DEFAULTS[kind]
-    black = default_black if black is None else float(black)
-    saturation = default_sat if saturation is None else float(saturation)
-    if not black < saturation:
-        raise BracketError(f"black level {black} must be below saturation {saturation}")
-
-    nominal_in = np.asarray(exposures, dtype=np.float64)
-    order = np.argsort(nominal_in, kind="stable")
-    frames = [frames[i] for i in order]
-    names = [names[i] for i in order]
-    nominal = nominal_in[order]
-    for i in range(len(nominal) - 1):
-        if nominal[i + 1] < nominal[i] * (1.0 + duplicate_tolerance):
-            raise BracketError(
-                f"{names[i]} and {names[i + 1]} have the same exposure "
-                f"({nominal[i]:.6g} and {nominal[i + 1]:.6g}); a bracket needs distinct "
-                "exposures (check auto-ISO and the EXIF exposure time)"
-            )
+    black, saturation = _levels(kind, response, names[0], black, saturation)
+    order, frames, names, nominal = _sorted(frames, exposures, names, duplicate_tolerance)
     warnings: list[str] = []
-    shifts = None
-    valid = None
     lut = response.linear_lut() if response is not None else None
+    shifts, valid = None, None
     if align and len(frames) > 1:
-        shifts = align_mtb(
-            frames, max_shift_px=max_shift_px, names=names, exposures=nominal, lut=lut
-        )
-        if np.any(shifts):
-            frames, valid = apply_shifts(frames, shifts)
-            pairs = zip(names, shifts, strict=True)
-            moved = [f"{n} ({dy:+d}, {dx:+d})" for n, (dy, dx) in pairs if dy or dx]
-            warnings.append("aligned: " + ", ".join(moved) + " px (dy, dx)")
-
-    measured = None
-    used = nominal
+        frames, shifts, valid = _aligned(frames, nominal, names, lut, max_shift_px, warnings)
+    measured, used = None, nominal
     if measure_exposures and len(frames) > 1:
-        span = saturation - black
-        if kind == "uint8":
-            low, high = black + 0.1 * span, saturation - 0.1 * span
-        else:
-            low, high = 8.0 * black, 0.9 * saturation
-        estimate = _measure(
-            frames, nominal, lut=lut, low=low, high=high,
-            threshold=exposure_threshold, names=names,
-        )  # fmt: skip
-        measured = estimate.measured
-        used = measured
+        estimate = _measured(frames, nominal, names, lut, kind, black, saturation,
+                             exposure_threshold)  # fmt: skip
+        measured = used = estimate.measured
         warnings += estimate.warnings
-
-    h, w = frames[0].shape[:2]
-    radiance = np.empty((h, w, 3), dtype=np.float32)
-    overflow = np.zeros((h, w), dtype=bool)
-    underflow = np.zeros((h, w), dtype=bool)
     merger = _Merger(kind, frames, used, lut, black, saturation, valid)
-    step = max(1, int(chunk_rows) if chunk_rows else _CHUNK_PIXELS // max(w, 1))
-    chunks = [slice(r0, min(h, r0 + step)) for r0 in range(0, h, step)]
-
-    def merge_chunk(rows: slice) -> None:
-        merger.merge_rows(rows, radiance[rows], overflow[rows], underflow[rows])
-
-    _run_chunks(merge_chunk, chunks, workers)
+    radiance, overflow, underflow = _merged(merger, frames[0].shape[:2], chunk_rows, workers)
     n_over = int(overflow.sum())
     if n_over:
         warnings.append(f"{n_over} pixels saturated in every usable frame (overflow_mask)")
@@ -331,6 +280,107 @@ def merge_bracket(
         shifts=shifts,
         warnings=warnings,
     )
+
+
+def _levels(
+    kind: str,
+    response: CameraResponse | None,
+    first_name: str,
+    black: float | None,
+    saturation: float | None,
+) -> tuple[float, float]:
+    """The black and saturation levels of a bracket, after checking its response."""
+    if kind == "uint8" and response is None:
+        raise BracketError(
+            f"{first_name}: 8-bit frames need a camera response (use linear_response() "
+            "for linear 8-bit data)"
+        )
+    if kind == "linear" and response is not None:
+        raise BracketError(f"{first_name}: linear frames are merged without a response curve")
+    default_black, default_sat = _DEFAULTS[kind]
+    black = default_black if black is None else float(black)
+    saturation = default_sat if saturation is None else float(saturation)
+    if not black < saturation:
+        raise BracketError(f"black level {black} must be below saturation {saturation}")
+    return black, saturation
+
+
+def _sorted(
+    frames: list[NDArray],
+    exposures: Sequence[float],
+    names: list[str],
+    duplicate_tolerance: float,
+) -> tuple[NDArray[np.intp], list[NDArray], list[str], NDArray[np.float64]]:
+    """Frames, names and exposures sorted by exposure (shortest first); duplicates refused."""
+    nominal_in = np.asarray(exposures, dtype=np.float64)
+    order = np.argsort(nominal_in, kind="stable")
+    frames = [frames[i] for i in order]
+    names = [names[i] for i in order]
+    nominal = nominal_in[order]
+    for i in range(len(nominal) - 1):
+        if nominal[i + 1] < nominal[i] * (1.0 + duplicate_tolerance):
+            raise BracketError(
+                f"{names[i]} and {names[i + 1]} have the same exposure "
+                f"({nominal[i]:.6g} and {nominal[i + 1]:.6g}); a bracket needs distinct "
+                "exposures (check auto-ISO and the EXIF exposure time)"
+            )
+    return order, frames, names, nominal
+
+
+def _aligned(
+    frames: list[NDArray],
+    nominal: NDArray[np.float64],
+    names: list[str],
+    lut: NDArray[np.float32] | None,
+    max_shift_px: int,
+    warnings: list[str],
+) -> tuple[list[NDArray], NDArray[np.int64], list[NDArray[np.bool_]] | None]:
+    """Frames aligned with median threshold bitmaps, their shifts and valid masks."""
+    shifts = align_mtb(frames, max_shift_px=max_shift_px, names=names, exposures=nominal, lut=lut)
+    if not np.any(shifts):
+        return frames, shifts, None
+    frames, valid = apply_shifts(frames, shifts)
+    pairs = zip(names, shifts, strict=True)
+    moved = [f"{n} ({dy:+d}, {dx:+d})" for n, (dy, dx) in pairs if dy or dx]
+    warnings.append("aligned: " + ", ".join(moved) + " px (dy, dx)")
+    return frames, shifts, valid
+
+
+def _measured(
+    frames: list[NDArray],
+    nominal: NDArray[np.float64],
+    names: list[str],
+    lut: NDArray[np.float32] | None,
+    kind: str,
+    black: float,
+    saturation: float,
+    threshold: float,
+) -> ExposureEstimate:
+    """Exposures measured from the pixels well exposed in neighbouring frames."""
+    span = saturation - black
+    if kind == "uint8":
+        low, high = black + 0.1 * span, saturation - 0.1 * span
+    else:
+        low, high = 8.0 * black, 0.9 * saturation
+    return _measure(frames, nominal, lut=lut, low=low, high=high, threshold=threshold, names=names)
+
+
+def _merged(
+    merger: _Merger, shape: tuple[int, int], chunk_rows: int | None, workers: int
+) -> tuple[NDArray[np.float32], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Radiance, overflow and underflow masks, merged in row chunks on ``workers`` threads."""
+    h, w = shape
+    radiance = np.empty((h, w, 3), dtype=np.float32)
+    overflow = np.zeros((h, w), dtype=bool)
+    underflow = np.zeros((h, w), dtype=bool)
+    step = max(1, int(chunk_rows) if chunk_rows else _CHUNK_PIXELS // max(w, 1))
+    chunks = [slice(r0, min(h, r0 + step)) for r0 in range(0, h, step)]
+
+    def merge_chunk(rows: slice) -> None:
+        merger.merge_rows(rows, radiance[rows], overflow[rows], underflow[rows])
+
+    _run_chunks(merge_chunk, chunks, workers)
+    return radiance, overflow, underflow
 
 
 def _run_chunks(work: Callable[[slice], None], chunks: list[slice], workers: int) -> None:
