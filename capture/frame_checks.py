@@ -64,6 +64,7 @@ THUMBNAIL_PX = 160
 #: Largest |ln| of a pixel's ratio to the pair's median ratio that counts as agreeing [-]:
 #: ln 1.25, a quarter of the value (noise on area-averaged thumbnails is a few per cent).
 RATIO_TOLERANCE = math.log(1.25)
+_TOLERANCE_FACTOR = math.exp(RATIO_TOLERANCE)
 #: Fraction of disagreeing pixels above which a frame may be an outlier [-].
 MAX_DISAGREEMENT = 0.01
 #: How many times the bracket's typical pair disagreement an outlier exceeds [-].
@@ -223,21 +224,26 @@ def thumbnails(
 def _pair(a: Thumbnail, b: Thumbnail) -> tuple[float, int]:
     """(disagreement, pixels) of two thumbnails: see the module docstring.
 
-    Per channel, the log values of ``b`` against those of ``a`` (pixels well exposed in
-    both) follow one increasing curve, whatever the camera response: the curve is
-    taken as the medians of :data:`_CURVE_BINS` quantile bins, interpolated, and a
-    pixel disagrees when it lies more than :data:`RATIO_TOLERANCE` off it.
+    ``a`` is the shorter exposure.  Per channel, the log values of ``b`` against those
+    of ``a`` (pixels well exposed in both) follow one increasing curve, whatever the
+    camera response: the curve is taken as the medians of :data:`_CURVE_BINS`
+    quantile bins, interpolated, and a pixel disagrees when it lies more than
+    :data:`RATIO_TOLERANCE` off it.  A pixel well exposed in ``a`` but darker in the
+    longer ``b`` (a block lost to zeros or grey) disagrees too.
     """
     disagree, count = 0, 0
     for c in range(3):
-        good = a.good[..., c] & b.good[..., c] & (a.linear[..., c] > 0) & (b.linear[..., c] > 0)
-        n = int(np.count_nonzero(good))
-        if n < _MIN_PAIR_PIXELS // 3:
-            continue
-        x = np.log(a.linear[..., c][good])
-        y = np.log(b.linear[..., c][good])
-        disagree += int(np.count_nonzero(np.abs(y - _curve(x, y)) > RATIO_TOLERANCE))
-        count += n
+        va, vb = a.linear[..., c], b.linear[..., c]
+        good = a.good[..., c] & b.good[..., c] & (va > 0) & (vb > 0)
+        # darker in the longer exposure than in the shorter: blocks lost (zeroed, grey)
+        darker = a.good[..., c] & ~b.good[..., c] & (vb * np.float32(_TOLERANCE_FACTOR) < va)
+        n, lost = int(np.count_nonzero(good)), int(np.count_nonzero(darker))
+        disagree += lost
+        count += lost
+        if n >= _MIN_PAIR_PIXELS // 3:
+            x, y = np.log(va[good]), np.log(vb[good])
+            disagree += int(np.count_nonzero(np.abs(y - _curve(x, y)) > RATIO_TOLERANCE))
+            count += n
     if count < _MIN_PAIR_PIXELS:
         return math.nan, count
     return disagree / count, count

@@ -192,3 +192,16 @@ def test_stored_response_that_does_not_fit_is_a_warning_not_a_rescale(tmp_path):
     assert len(drift) == 2 and not any(p.fatal for p in drift)
     assert all("bracket 2026-03-01T0" in p.reason for p in drift)
     assert summary.exit_code == 0
+
+
+def test_raw_frame_with_lost_rows_is_left_out(tmp_path):
+    manifest = write_card(tmp_path / "card", brackets=1, size_px=64, raw=True, seed=2)
+    victim = manifest.brackets[0].files[3]
+    data = bytearray(victim.read_bytes())
+    cut = slice(int(len(data) * 0.3), int(len(data) * 0.7))  # rows of sensor data lost
+    data[cut] = bytes(cut.stop - cut.start)
+    victim.write_bytes(bytes(data))
+    summary = ingest(tmp_path / "card", tmp_path / "p", quiet=True)
+    named = [p for p in summary.problems if p.fatal]
+    assert len(named) == 1 and named[0].path.endswith(victim.name)
+    assert "disagrees with its neighbours" in named[0].reason and summary.brackets_merged == 1
