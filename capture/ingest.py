@@ -882,8 +882,10 @@ class _BracketRun:
         self._write(job, shots, result, response, response_source, quality, left_out)
 
     def _problem(self, path: Any, reason: str, bracket: Bracket, fatal: bool = True) -> None:
+        """Name a problem of a file (``path``), or of the bracket's camera (``None``)."""
+        where = str(path) if path is not None else None
         self.summary.problems.append(
-            Problem(str(path), reason, bracket_id=bracket.bracket_id, fatal=fatal)
+            Problem(where, reason, bracket_id=bracket.bracket_id, fatal=fatal)
         )
 
     def _fail(self, bracket: Bracket, reason: str) -> None:

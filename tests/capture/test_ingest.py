@@ -622,6 +622,7 @@ def test_tone_mapped_jpegs_name_the_camera_and_recommend_raw(tmp_path, rsp):
     summary = ingest(card, tmp_path / "p", response_path=rsp, quiet=True)
     assert summary.brackets_merged == 1
     warning = [p for p in summary.problems if "not photometric" in p.reason]
-    assert len(warning) == 1 and not warning[0].fatal
+    assert len(warning) == 1 and not warning[0].fatal and warning[0].path is None
+    assert "(run): camera NDcam Fisheye One #0042" in summary.report()
     assert "NDcam Fisheye One #0042" in warning[0].reason and "RAW" in warning[0].reason
     assert summary.consistency[0][1].median > 0.10
