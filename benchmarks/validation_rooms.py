@@ -56,6 +56,7 @@ import argparse
 import dataclasses
 import os
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -465,11 +466,12 @@ class TruthRenderer:
         scene: str,
         origin_m: np.ndarray,
         ground_reflectance: float,
-        folder: Path,
         width: int = WIDTH,
     ) -> None:
-        self.scene, self.origin_m, self.folder, self.width = scene, origin_m, folder, width
+        self.scene, self.origin_m, self.width = scene, origin_m, width
         self.ground_reflectance = ground_reflectance
+        self._scratch = tempfile.TemporaryDirectory(prefix="ndfield-truth-")
+        self.folder = Path(self._scratch.name)  # this process's scene and octree
         self.env, self.tool = _radiance()
         self.dirs = equirect_directions(width).reshape(-1, 3)
 
@@ -548,14 +550,19 @@ def _truth(room_name: str, work: Path) -> tuple[TruthRenderer, SiteHours, np.nda
     crude = site.room()
     hours, train, test = room_hours(site)
     origin = crude.to_world(site.camera_position_m)
-    truth = TruthRenderer(truth_scene(room, crude), origin, crude.ground_reflectance, folder)
+    truth = TruthRenderer(truth_scene(room, crude), origin, crude.ground_reflectance)
     return truth, hours, np.concatenate([train, test])
 
 
-def render(room_name: str, work: Path, limit: int | None) -> int:
-    """Render the room's missing hours (training month first, then test hours)."""
+def render(room_name: str, work: Path, limit: int | None, shard: tuple[int, int] = (0, 1)) -> int:
+    """Render the room's missing hours (training month first, then test hours).
+
+    ``shard = (k, n)`` renders every n-th hour from the k-th, so that n processes
+    can share a room's hours (each hour is its own file).
+    """
     truth, hours, wanted = _truth(room_name, work)
     folder = _work_folder(work, room_name)
+    wanted = wanted[shard[0] :: shard[1]]
     todo = [int(i) for i in wanted if not (folder / f"{i:05d}.npy").exists()]
     todo = todo[:limit] if limit is not None else todo
     began = time.perf_counter()
@@ -653,13 +660,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--room", choices=sorted(ROOMS), action="append")
     parser.add_argument("--work", type=Path, default=ROOT / "bench-out" / "validation_rooms")
     parser.add_argument("--limit", type=int, help="render at most this many hours per room")
+    parser.add_argument(
+        "--shard", default="0/1", help="K/N: render every N-th hour from the K-th (N processes)"
+    )
     args = parser.parse_args(argv)
     names = args.room or list(ROOMS)
     if args.action == "status":
         status(args.work)
     for name in names:
         if args.action == "render":
-            render(name, args.work, args.limit)
+            k, n = (int(v) for v in args.shard.split("/"))
+            render(name, args.work, args.limit, (k, n))
         elif args.action == "check":
             check(name, args.work, args.limit or 2)
         elif args.action == "pack":
