@@ -7,6 +7,7 @@ import pytest
 
 from ndfield.model.inputs.room import Box, RoomModel, Window
 from ndfield.model.inputs.sky_perez1993 import sky_luminance_perez1993, sky_parameters_perez1993
+from ndfield.model.inputs.sunpatch import SunPatchRenderer
 from ndfield.synthetic.site import RoomRenderer
 
 OFFICE = RoomModel(6.0, 14.0, 4.5, 180.0, windows=(Window("front", 0.5, 0.9, 5.0, 3.0, 0.7),))
@@ -82,10 +83,38 @@ def test_sun_on_the_horizon(renderer):
     assert np.all(np.isfinite(out.lum_cdm2)) and out.lum_cdm2.min() >= 0
 
 
-def test_rooms_with_boxes_are_refused():
-    boxed = RoomModel(4.0, 5.0, 3.0, boxes=(Box((1.0, 1.0, 0.0), (1.0, 1.0, 0.7)),))
-    with pytest.raises(ValueError, match="boxes"):
+def test_a_box_crossing_a_wall_is_refused():
+    crossing = RoomModel(4.0, 5.0, 3.0, boxes=(Box((3.5, 1.0, 0.0), (1.0, 1.0, 0.7), name="desk"),))
+    with pytest.raises(ValueError, match="desk.*crosses"):
+        RoomRenderer(crossing, (2.0, 2.5, 1.5), width=16)
+
+
+def test_camera_inside_a_box_is_refused():
+    cupboard = Box((1.0, 2.0, 0.0), (2.0, 1.0, 2.0), name="cupboard")
+    boxed = RoomModel(4.0, 5.0, 3.0, boxes=(cupboard,))
+    with pytest.raises(ValueError, match="cupboard"):
         RoomRenderer(boxed, (2.0, 2.5, 1.5), width=16)
+
+
+def test_furniture_sun_patches_match_the_sun_patch_tracer():
+    """With a desk in the sun patch, the sunlit pixels are those the sun-patch tracer finds."""
+    desk = Box((2.0, 11.5, 0.0), (2.0, 1.5, 0.75), reflectance=0.4, name="desk")
+    furnished = RoomModel(6.0, 14.0, 4.5, 180.0, windows=OFFICE.windows, boxes=(desk,))
+    params = _params(700.0, 80.0, 35.0, 180.0)
+    boxed = RoomRenderer(furnished, (3.0, 7.0, 1.6), width=32, supersample=2, patch_m=1.0)
+    out = boxed.render(params)
+    assert np.all(np.isfinite(out.lum_cdm2)) and out.lum_cdm2.min() >= 0
+    tracer = SunPatchRenderer(furnished, (3.0, 7.0, 1.6), 32, 16, supersample=4)
+    edn = float(params.direct_normal_lux[0])
+    theirs = tracer.render(35.0, 180.0, edn)
+    ours = out.sunpatch_cdm2[0]
+    lit_ours, lit_theirs = ours > 1.0, theirs > 1.0
+    assert lit_ours.sum() > 20
+    assert (lit_ours == lit_theirs).mean() > 0.97
+    both = lit_ours & lit_theirs & (ours < 1e4)  # no sun disc
+    assert np.median(ours[both] / theirs[both]) == pytest.approx(1.0, abs=0.02)
+    top = 0.7 * edn * np.sin(np.radians(35.0)) * 0.4 / np.pi  # the desk top in the sun
+    assert ours.max() < 1e4 or np.any(np.isclose(ours, top, rtol=0.02))
 
 
 def test_camera_outside_is_refused():

@@ -1,0 +1,848 @@
+"""Diffuse light transport in a crude room with furniture: patches, form factors, radiosity.
+
+The crude room (:mod:`ndfield.model.inputs.room`) is cut into square-ish patches
+on its six surfaces **and on the faces of the boxes inside it** (furniture);
+boxes outside the room (obstructions) get no patches but block the sky, the
+ground and the sun seen through the windows.  Everything here is linear in the
+light arriving from outside, so it is computed once per room and camera:
+
+* :func:`room_faces` and :func:`make_patches`: the patch grid (window openings
+  are patches of reflectance 0: light leaving through them is lost);
+* :func:`form_factors`: point-to-area form factors from each patch centre to
+  2 × 2 sub-samples of every other patch, with **visibility** (a segment that
+  crosses a box contributes nothing), rows normalised to 1 so that a closed
+  room conserves energy (see :func:`radiosity_operator`);
+* :func:`radiosity_operator`: ``(I − ρF)⁻¹ ρ``, which turns the irradiance a
+  patch receives from outside into its exitance after all interreflections
+  [lm/m² per lux];
+* :func:`window_transfer`: the pairs (patch sub-sample, window cell) through
+  which outside light arrives, each with its geometric weight
+  ``τ cos θ_r cos θ_w A / r²`` (so that ``E = Σ w · L(direction)``) and what
+  the ray meets outside (the sky and ground, or an obstruction box);
+  :meth:`WindowTransfer.binned` turns them into a matrix over any sky
+  subdivision;
+* :func:`sun_irradiance_lux`: direct-sun illuminance at surface points, with
+  the beam passing through a window and no box (inside or outside) in the way;
+* :func:`view_rays`: the camera's panorama rays and what each one meets first
+  (a room surface, a furniture face, or, through a window, an obstruction,
+  the ground or the sky), with the bilinear weights that read the patch
+  exitance at the hit point.
+
+Outside obstruction faces are lit, for the diffuse part, as a vertical surface
+under a uniform sky and ground (:func:`obstruction_luminance_cdm2`); their
+sunlit parts are traced per ray by the callers.  Light reflected by sunlit
+obstructions into the room, specular reflection and angle-dependent glazing
+transmittance are left out.
+
+All geometry uses the room coordinates of :mod:`ndfield.model.inputs.room`; the
+camera rays follow the panorama convention of :mod:`ndfield.units` (column
+``u`` at azimuth ``(u + 0.5) / W · 360°`` east of north, row ``v`` at elevation
+``90° − (v + 0.5) / H · 180°``), each pixel traced by ``k × k`` sub-rays of equal
+solid angle (uniform in azimuth and in sin(elevation)).
+
+Public objects
+--------------
+:data:`SURFACES`, :class:`Face`, :class:`Patches`, :class:`WindowTransfer`,
+:class:`ViewRays`, :func:`room_faces`, :func:`make_patches`,
+:func:`form_factors`, :func:`radiosity_operator`, :func:`window_transfer`,
+:func:`sun_irradiance_lux`, :func:`view_rays`,
+:func:`obstruction_luminance_cdm2`, :func:`interior_boxes`.
+
+References
+----------
+Cohen, M. F., & Wallace, J. R. (1993). *Radiosity and Realistic Image
+Synthesis*. Academic Press (point-to-area form factors, ch. 4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import sparse
+
+from ndfield.model.inputs.room import Box, RoomModel
+from ndfield.model.inputs.sunpatch import _safe, _slab  # the sun-patch tracer's ray/box tests
+
+__all__ = [
+    "SURFACES",
+    "Face",
+    "Patches",
+    "ViewRays",
+    "WindowTransfer",
+    "form_factors",
+    "interior_boxes",
+    "make_patches",
+    "obstruction_luminance_cdm2",
+    "radiosity_operator",
+    "room_faces",
+    "sun_irradiance_lux",
+    "view_rays",
+    "window_transfer",
+]
+
+#: The six room surfaces, in face-id order: (name, axis, at max side?).
+SURFACES: tuple[tuple[str, int, bool], ...] = (
+    ("left", 0, False),
+    ("right", 0, True),
+    ("back", 1, False),
+    ("front", 1, True),
+    ("floor", 2, False),
+    ("ceiling", 2, True),
+)
+#: (u axis, v axis) spanning a face whose fixed axis is the index.
+_UV_OF_AXIS = ((1, 2), (0, 2), (0, 1))
+_TINY = 1e-12
+_T_EPS = 1e-7  # segment parameter below which a touching box does not block
+#: Outward normal sign of the walls' windows, by surface id (room coordinates).
+_OUTWARD = (-1.0, 1.0, -1.0, 1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Face:
+    """One planar rectangle carrying patches: a room surface or a box face.
+
+    Attributes
+    ----------
+    name : str
+    axis : int
+        The coordinate fixed on the face (0 x, 1 y, 2 z).
+    plane_m : float
+        Its value [m].
+    normal_sign : float
+        +1 or -1: the face's normal is ``normal_sign`` along ``axis`` (into the
+        room for room surfaces, out of the box for box faces).
+    u_range_m, v_range_m : (float, float)
+        Extent along the face's u and v axes (:data:`_UV_OF_AXIS`) [m].
+    reflectance : float
+        Diffuse reflectance [-].
+    box : int
+        Index into ``room.boxes``, or -1 for a room surface.
+    """
+
+    name: str
+    axis: int
+    plane_m: float
+    normal_sign: float
+    u_range_m: tuple[float, float]
+    v_range_m: tuple[float, float]
+    reflectance: float
+    box: int = -1
+
+    @property
+    def uv(self) -> tuple[int, int]:
+        """(u axis, v axis) of the face."""
+        return _UV_OF_AXIS[self.axis]
+
+    @property
+    def normal(self) -> NDArray[np.float64]:
+        """Unit normal (3,) in room coordinates."""
+        n = np.zeros(3)
+        n[self.axis] = self.normal_sign
+        return n
+
+
+@dataclasses.dataclass
+class Patches:
+    """The patch grid of a room (P patches, S sub-samples each; all room coordinates [m]).
+
+    Attributes
+    ----------
+    face : (P,) int, index into :attr:`faces`
+    centre, normal : (P, 3)
+    area : (P,) [m²]
+    reflectance : (P,) [-], 0 for window openings
+    opening : (P,) bool, the patch lies in a window
+    samples : (P, S, 3) sub-sample points
+    grid : per face, (first patch, nu, nv, du [m], dv [m])
+    faces : the faces, room surfaces first (ids 0-5 as :data:`SURFACES`)
+    """
+
+    face: NDArray[np.int64]
+    centre: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    area: NDArray[np.float64]
+    reflectance: NDArray[np.float64]
+    opening: NDArray[np.bool_]
+    samples: NDArray[np.float64]
+    grid: list[tuple[int, int, int, float, float]]
+    faces: list[Face]
+
+    def __len__(self) -> int:
+        return int(self.face.size)
+
+
+def _box_inside(room: RoomModel, box: Box, tol_m: float = 1e-9) -> bool:
+    return bool(np.all(box.lo_m >= -tol_m) and np.all(box.hi_m <= room.size_m + tol_m))
+
+
+def _box_outside(room: RoomModel, box: Box, tol_m: float = 1e-9) -> bool:
+    return bool(np.any(box.hi_m <= tol_m) or np.any(box.lo_m >= room.size_m - tol_m))
+
+
+def interior_boxes(room: RoomModel) -> tuple[list[int], list[int]]:
+    """Indices of the boxes inside the room (furniture) and outside it (obstructions).
+
+    Raises
+    ------
+    ValueError
+        For a box that crosses a wall, floor or ceiling (naming it): split it
+        into its inside and outside parts.
+    """
+    inside, outside = [], []
+    for k, box in enumerate(room.boxes):
+        if _box_inside(room, box):
+            inside.append(k)
+        elif _box_outside(room, box):
+            outside.append(k)
+        else:
+            name = box.name or f"boxes[{k}]"
+            raise ValueError(
+                f"[room] {name}: the box crosses the room's walls (origin {box.origin_m}, "
+                f"size {box.size_m} m in a {room.width_m:g} x {room.depth_m:g} x "
+                f"{room.height_m:g} m room); split it into a part inside and a part outside"
+            )
+    return inside, outside
+
+
+def _surface_reflectance(room: RoomModel, face: int) -> float:
+    if face == 4:
+        return room.floor_reflectance
+    if face == 5:
+        return room.ceiling_reflectance
+    return room.walls_reflectance
+
+
+def room_faces(room: RoomModel) -> list[Face]:
+    """The six room surfaces (ids 0-5, :data:`SURFACES`), then the furniture's faces.
+
+    A box face lying on a room surface (a desk's bottom on the floor, a
+    cupboard's back against a wall) is left out: no light reaches it.
+    """
+    size = room.size_m
+    faces = []
+    for f, (name, axis, at_max) in enumerate(SURFACES):
+        ua, va = _UV_OF_AXIS[axis]
+        faces.append(
+            Face(
+                name,
+                axis,
+                float(size[axis]) if at_max else 0.0,
+                -1.0 if at_max else 1.0,
+                (0.0, float(size[ua])),
+                (0.0, float(size[va])),
+                _surface_reflectance(room, f),
+            )
+        )
+    for k in interior_boxes(room)[0]:
+        box = room.boxes[k]
+        lo, hi = box.lo_m, box.hi_m
+        for axis in range(3):
+            ua, va = _UV_OF_AXIS[axis]
+            for sign, plane in ((-1.0, lo[axis]), (1.0, hi[axis])):
+                if abs(plane) < 1e-9 or abs(plane - size[axis]) < 1e-9:
+                    continue
+                faces.append(
+                    Face(
+                        f"{box.name or f'boxes[{k}]'} {'-+'[sign > 0]}{'xyz'[axis]}",
+                        axis,
+                        float(plane),
+                        sign,
+                        (float(lo[ua]), float(hi[ua])),
+                        (float(lo[va]), float(hi[va])),
+                        box.reflectance,
+                        k,
+                    )
+                )
+    return faces
+
+
+def _window_rectangles(room: RoomModel) -> list[tuple[int, float, float, float, float, float]]:
+    return [room.window_rectangle(w) for w in room.windows]
+
+
+def window_at(room: RoomModel, face: NDArray, point: NDArray) -> NDArray[np.int64]:
+    """Index of the window containing each point on its face (room surface id), or -1."""
+    index = np.full(face.shape, -1, dtype=np.int64)
+    for k, (surface, _, u_lo, u_hi, z_lo, z_hi) in enumerate(_window_rectangles(room)):
+        u = point[..., 1] if surface in (0, 1) else point[..., 0]
+        z = point[..., 2]
+        inside = (face == surface) & (u >= u_lo) & (u <= u_hi) & (z >= z_lo) & (z <= z_hi)
+        index = np.where(inside & (index < 0), k, index)
+    return index
+
+
+def make_patches(room: RoomModel, patch_m: float, faces: list[Face] | None = None) -> Patches:
+    """Cut the faces into patches at most ``patch_m`` on a side [m], with 2 × 2 sub-samples."""
+    if not (math.isfinite(patch_m) and patch_m > 0):
+        raise ValueError(f"patch size must be a positive length [m], got {patch_m}")
+    faces = room_faces(room) if faces is None else faces
+    cols: dict[str, list] = {k: [] for k in ("face", "centre", "normal", "area", "refl", "open")}
+    samples, grid = [], []
+    sub = (np.arange(2) + 0.5) / 2.0
+    su, sv = np.meshgrid(sub, sub, indexing="ij")
+    for f, face in enumerate(faces):
+        ua, va = face.uv
+        (u0, u1), (v0, v1) = face.u_range_m, face.v_range_m
+        nu = max(1, math.ceil((u1 - u0) / patch_m))
+        nv = max(1, math.ceil((v1 - v0) / patch_m))
+        du, dv = (u1 - u0) / nu, (v1 - v0) / nv
+        grid.append((len(cols["face"]), nu, nv, du, dv))
+        for iv in range(nv):
+            for iu in range(nu):
+                centre = np.zeros(3)
+                centre[face.axis] = face.plane_m
+                centre[ua], centre[va] = u0 + (iu + 0.5) * du, v0 + (iv + 0.5) * dv
+                pts = np.repeat(centre[None], 4, axis=0)
+                pts[:, ua] = u0 + (iu + su.ravel()) * du
+                pts[:, va] = v0 + (iv + sv.ravel()) * dv
+                is_open = f < 4 and window_at(room, np.array([f]), centre[None])[0] >= 0
+                cols["face"].append(f)
+                cols["centre"].append(centre)
+                cols["normal"].append(face.normal)
+                cols["area"].append(du * dv)
+                cols["refl"].append(0.0 if is_open else face.reflectance)
+                cols["open"].append(is_open)
+                samples.append(pts)
+    return Patches(
+        np.array(cols["face"]),
+        np.array(cols["centre"]),
+        np.array(cols["normal"]),
+        np.array(cols["area"]),
+        np.array(cols["refl"]),
+        np.array(cols["open"]),
+        np.array(samples),
+        grid,
+        faces,
+    )
+
+
+# -- ray / box geometry -----------------------------------------------------------------
+
+
+def _blocked(
+    origin: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    boxes: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    t_max: float = np.inf,
+) -> NDArray[np.bool_]:
+    """Whether any box (lo, hi) crosses ``origin + t·direction`` for ``_T_EPS < t < t_max``."""
+    shape = np.broadcast_shapes(origin.shape, direction.shape)[:-1]
+    hit = np.zeros(shape, dtype=bool)
+    if not boxes:
+        return hit
+    inv = 1.0 / _safe(direction)
+    for lo, hi in boxes:
+        t_in, t_out, _ = _slab(origin, inv, lo, hi)
+        hit |= (t_in < t_out) & (t_out > _T_EPS) & (t_in < t_max - _T_EPS)
+    return hit
+
+
+def _box_bounds(room: RoomModel, indices: list[int]) -> list[tuple[NDArray, NDArray]]:
+    return [(room.boxes[k].lo_m, room.boxes[k].hi_m) for k in indices]
+
+
+# -- form factors and the radiosity operator ----------------------------------------------
+
+
+def form_factors(room: RoomModel, patches: Patches) -> NDArray[np.float64]:
+    """Point-to-area form factors (P, P) with box visibility, rows normalised to 1.
+
+    ``F[i, j]`` is the share of the light leaving patch ``j`` ... seen from the
+    centre of patch ``i``: the sum over ``j``'s sub-samples of
+    ``cos θ_i cos θ_j A_s / (π r²)``, zero where a furniture box crosses the
+    segment.  Rows are divided by their sum (a closed room: every direction
+    from a patch ends on another patch), which turns the discretisation error
+    into a redistribution instead of a gain or a loss.
+    """
+    p = patches
+    count = len(p)
+    form = np.zeros((count, count))
+    pts = p.samples.reshape(-1, 3)  # emitter sub-samples
+    owner = np.repeat(np.arange(count), p.samples.shape[1])
+    sub_area = np.repeat(p.area / p.samples.shape[1], p.samples.shape[1])
+    occluders = _box_bounds(room, interior_boxes(room)[0])
+    for i in range(count):
+        delta = pts - p.centre[i]
+        r2 = np.einsum("ij,ij->i", delta, delta)
+        cos_i = delta @ p.normal[i]
+        cos_j = -np.einsum("ij,ij->i", delta, p.normal[owner])
+        ok = (owner != i) & (p.face[owner] != p.face[i]) & (cos_i > 0) & (cos_j > 0)
+        if occluders:
+            sel = np.flatnonzero(ok)
+            ok[sel] = ~_blocked(p.centre[i], delta[sel], occluders, t_max=1.0)
+        contrib = np.where(ok, cos_i * cos_j * sub_area / (np.pi * np.maximum(r2, 1e-9) ** 2), 0)
+        form[i] = np.bincount(owner, weights=contrib, minlength=count)
+    form /= np.maximum(form.sum(axis=1, keepdims=True), 1e-12)  # closed box: rows sum to 1
+    return form
+
+
+def radiosity_operator(patches: Patches, form: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(I − ρF)⁻¹ ρ`` (P, P): irradiance from outside [lux] -> exitance [lm/m²].
+
+    With rows of ``F`` summing to 1 and one reflectance ρ everywhere, a uniform
+    outside irradiance ``E`` gives ``M = ρ E / (1 − ρ)`` (the integrating sphere).
+    """
+    rho = patches.reflectance
+    return np.linalg.solve(np.eye(len(patches)) - rho[:, None] * form, np.diag(rho))
+
+
+# -- outside light arriving through the windows --------------------------------------------
+
+
+@dataclasses.dataclass
+class WindowTransfer:
+    """The (patch sub-sample, window cell) pairs through which outside light arrives.
+
+    Attributes
+    ----------
+    patch : (Q,) int, the receiving patch
+    weight : (Q,) [sr·-]: irradiance [lux] it adds to its patch per cd/m² of
+        outside luminance in ``direction`` (τ cos θ_r cos θ_w A / r², over the
+        patch's sub-samples)
+    direction : (Q, 3) world unit vectors, from the patch out through the window
+    obstruction : (Q,) int, index into ``room.boxes`` of the obstruction the ray
+        meets outside, or -1 (sky or ground)
+    count : P, the number of patches
+    """
+
+    patch: NDArray[np.int64]
+    weight: NDArray[np.float64]
+    direction: NDArray[np.float64]
+    obstruction: NDArray[np.int64]
+    count: int
+
+    def binned(
+        self,
+        bin_of: Callable[[NDArray[np.float64]], NDArray[np.int64]],
+        n_bins: int,
+        obstruction_columns: dict[int, int] | None = None,
+    ) -> NDArray[np.float64]:
+        """Irradiance of each patch per unit luminance of each bin: (P, n_bins + B).
+
+        Parameters
+        ----------
+        bin_of : callable
+            World directions (Q, 3) -> bin index (Q,) in ``0..n_bins-1`` (a sky
+            subdivision, ground included).
+        n_bins : int
+            Number of bins.
+        obstruction_columns : dict, optional
+            Box index -> extra column (after the bins) for rays that meet that
+            obstruction; default: one column per obstruction box, in box order.
+        """
+        columns = obstruction_columns
+        if columns is None:
+            boxes = sorted({int(b) for b in self.obstruction[self.obstruction >= 0]})
+            columns = {b: k for k, b in enumerate(boxes)}
+        width = n_bins + len(columns)
+        column = np.asarray(bin_of(self.direction), dtype=np.int64)
+        for box, extra in columns.items():
+            column = np.where(self.obstruction == box, n_bins + extra, column)
+        flat = self.patch * width + column
+        out = np.bincount(flat, weights=self.weight, minlength=self.count * width)
+        return out.reshape(self.count, width)
+
+
+def _window_cells(room: RoomModel, cell_m: float) -> list[tuple]:
+    """Per window: cell centres (K, 3), outward normal (3,), cell area [m²], τ, surface id."""
+    cells = []
+    for window, (surface, plane, u_lo, u_hi, z_lo, z_hi) in zip(
+        room.windows, _window_rectangles(room), strict=True
+    ):
+        nu = max(2, math.ceil((u_hi - u_lo) / cell_m))
+        nz = max(2, math.ceil((z_hi - z_lo) / cell_m))
+        uu, zz = np.meshgrid(
+            u_lo + (np.arange(nu) + 0.5) * (u_hi - u_lo) / nu,
+            z_lo + (np.arange(nz) + 0.5) * (z_hi - z_lo) / nz,
+            indexing="ij",
+        )
+        pts = np.zeros((uu.size, 3))
+        axis = 0 if surface in (0, 1) else 1
+        pts[:, axis] = plane
+        pts[:, 1 - axis] = uu.ravel()
+        pts[:, 2] = zz.ravel()
+        normal_out = np.zeros(3)
+        normal_out[axis] = _OUTWARD[surface]
+        area = (u_hi - u_lo) * (z_hi - z_lo) / uu.size
+        cells.append((pts, normal_out, area, window.transmittance, surface))
+    return cells
+
+
+def _outside_obstruction(
+    room: RoomModel, start: NDArray[np.float64], d: NDArray[np.float64], outside: list[int]
+) -> NDArray[np.int64]:
+    """The obstruction box (index) each ray from a window meets first, or -1.
+
+    A ray heading down meets the ground plane ``z = -floor_height`` at some
+    distance; a box counts only when it is nearer than that.
+    """
+    found = np.full(d.shape[:-1], -1, dtype=np.int64)
+    if not outside:
+        return found
+    inv = 1.0 / _safe(d)
+    z_ground = -room.floor_height_m
+    best = np.where(d[..., 2] < -_TINY, (z_ground - start[..., 2]) * inv[..., 2], np.inf)
+    for k in outside:
+        t_in, t_out, _ = _slab(start, inv, room.boxes[k].lo_m, room.boxes[k].hi_m)
+        t_hit = np.maximum(t_in, 0.0)
+        take = (t_in < t_out) & (t_out > _T_EPS) & (t_hit < best)
+        found = np.where(take, k, found)
+        best = np.where(take, t_hit, best)
+    return found
+
+
+def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> WindowTransfer:
+    """Outside light into the patches: every (sub-sample, window cell) pair that sees out.
+
+    Each window is cut into cells at most ``cell_m`` on a side (at least 2 × 2);
+    a pair counts when both cosines are positive, the receiving patch is not
+    on the window's own wall and no furniture box crosses the segment.
+    """
+    receivers = patches.samples  # (P, S, 3)
+    n_sub = receivers.shape[1]
+    inside, outside = interior_boxes(room)
+    occluders = _box_bounds(room, inside)
+    parts: dict[str, list] = {"patch": [], "weight": [], "direction": [], "obstruction": []}
+    for pts, normal_out, area, tau, surface in _window_cells(room, cell_m):
+        delta = pts[None, None] - receivers[:, :, None]  # (P, S, K, 3)
+        r2 = np.einsum("pskc,pskc->psk", delta, delta)
+        direction = delta / np.sqrt(r2)[..., None]
+        cos_r = np.einsum("pskc,pc->psk", direction, patches.normal)
+        cos_w = direction @ normal_out
+        ok = (cos_r > 0) & (cos_w > 0) & (patches.face[:, None, None] != surface)
+        if occluders:
+            sel = np.nonzero(ok)
+            ok[sel] = ~_blocked(receivers[sel[0], sel[1]], delta[sel], occluders, t_max=1.0)
+        weight = np.where(ok, tau * cos_r * cos_w * area / r2, 0.0) / n_sub
+        patch = np.broadcast_to(np.arange(len(patches))[:, None, None], ok.shape)
+        start = np.broadcast_to(pts[None, None], delta.shape)
+        parts["patch"].append(patch.ravel())
+        parts["weight"].append(weight.ravel())
+        parts["direction"].append(room.to_world(direction).reshape(-1, 3))
+        parts["obstruction"].append(_outside_obstruction(room, start, direction, outside).ravel())
+    if not parts["patch"]:
+        empty = np.zeros(0)
+        return WindowTransfer(
+            empty.astype(np.int64), empty, np.zeros((0, 3)), empty.astype(np.int64), len(patches)
+        )
+    return WindowTransfer(
+        np.concatenate(parts["patch"]),
+        np.concatenate(parts["weight"]),
+        np.concatenate(parts["direction"]),
+        np.concatenate(parts["obstruction"]),
+        len(patches),
+    )
+
+
+def obstruction_luminance_cdm2(
+    reflectance: ArrayLike, diffuse_horizontal_lux: ArrayLike, ground_lum_cdm2: ArrayLike
+) -> NDArray[np.float64]:
+    """Diffuse luminance of an outside obstruction face [cd/m²], without its sunlit part.
+
+    A vertical face under a uniform sky of diffuse horizontal illuminance
+    ``E_dh`` and a uniform ground of luminance ``L_g`` receives half of each:
+    ``L = ρ (E_dh / 2 + π L_g / 2) / π``.
+
+    >>> float(obstruction_luminance_cdm2(0.5, 10000.0, 1000.0 / np.pi))
+    875.3521870054244
+    """
+    rho = np.asarray(reflectance, dtype=np.float64)
+    e_dh = np.asarray(diffuse_horizontal_lux, dtype=np.float64)
+    l_g = np.asarray(ground_lum_cdm2, dtype=np.float64)
+    return rho * (0.5 * e_dh + 0.5 * np.pi * l_g) / np.pi
+
+
+# -- the direct sun ------------------------------------------------------------------------
+
+
+def sun_irradiance_lux(
+    room: RoomModel,
+    points: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    sun_room: NDArray[np.float64],
+    edn_lux: NDArray[np.float64],
+    exterior: NDArray[np.bool_] | None = None,
+) -> NDArray[np.float64]:
+    """Direct-sun illuminance [lux] at surface points for n suns: (n, R).
+
+    Parameters
+    ----------
+    room : RoomModel
+    points, normals : (R, 3)
+        Surface points and their unit normals, room coordinates [m].
+    sun_room : (n, 3)
+        Unit vectors toward the sun, room coordinates.
+    edn_lux : (n,)
+        Direct-normal illuminance [lux] (0: no beam).
+    exterior : (R,) bool, optional
+        Points outside the room (on obstruction boxes): the beam reaches them
+        unless the room or a box is in the way; inside points need the beam
+        to come through a window (its transmittance applies) and no box.
+
+    Notes
+    -----
+    In a convex box a ray from inside leaves through a window exactly when it
+    crosses that window's rectangle ahead of its start, so each window is one
+    plane test.  Shadow rays start 10⁻⁷ × the room size off the surface.
+    """
+    out = np.zeros((sun_room.shape[0], points.shape[0]))
+    ext = np.zeros(points.shape[0], dtype=bool) if exterior is None else exterior
+    occluders = _box_bounds(room, list(range(len(room.boxes))))
+    room_box = [(np.zeros(3), room.size_m)]
+    offset = points + 1e-7 * float(max(room.size_m.max(), 1.0)) * normals
+    for k in np.flatnonzero(edn_lux > 0):
+        s = sun_room[k]
+        cos = normals @ s
+        facing = cos > 0
+        if not facing.any():
+            continue
+        tau = np.zeros(points.shape[0])
+        for window, (surface, plane, u_lo, u_hi, z_lo, z_hi) in zip(
+            room.windows, _window_rectangles(room), strict=True
+        ):
+            axis = 0 if surface in (0, 1) else 1
+            if abs(s[axis]) < 1e-12:
+                continue
+            t = (plane - points[:, axis]) / s[axis]
+            u = points[:, 1 - axis] + t * s[1 - axis]
+            z = points[:, 2] + t * s[2]
+            through = (t > 1e-9) & (u >= u_lo) & (u <= u_hi) & (z >= z_lo) & (z <= z_hi)
+            tau = np.where(through & (tau == 0), window.transmittance, tau)
+        tau = np.where(ext, 1.0 if s[2] >= 0 else 0.0, tau)
+        lit = facing & (tau > 0)
+        if occluders and lit.any():
+            sel = np.flatnonzero(lit)
+            lit[sel] = ~_blocked(offset[sel], s, occluders)
+        if ext.any() and lit.any():
+            sel = np.flatnonzero(lit & ext)
+            lit[sel] = ~_blocked(offset[sel], s, room_box)
+        out[k] = np.where(facing & lit, edn_lux[k] * tau * cos, 0.0)
+    return out
+
+
+# -- the camera's rays ---------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class ViewRays:
+    """The panorama's sub-rays from the camera and what each meets first (R rays).
+
+    Attributes
+    ----------
+    world : (R, 3) world unit directions
+    shape : (H, k, W, k): rays are ordered row, row sub-ray, column, column sub-ray
+    pixel : (R,) flat pixel index (row · W + column)
+    face : (R,) face id of the surface hit (room surface or furniture face;
+        for rays leaving through a window, the wall they leave through)
+    point, normal : (R, 3) hit point and its normal (room coordinates)
+    rho : (R,) reflectance at the hit (0 for rays that leave through a window)
+    window : (R,) index of the window the ray leaves through, or -1
+    tau : (R,) glazing transmittance of that window (0 for others)
+    obstruction : (R,) outside box the ray meets through the window, or -1
+    interp_index, interp_weight : (R, 4) bilinear patches and weights at the hit
+    """
+
+    world: NDArray[np.float64]
+    shape: tuple[int, int, int, int]
+    pixel: NDArray[np.int64]
+    face: NDArray[np.int64]
+    point: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    rho: NDArray[np.float64]
+    window: NDArray[np.int64]
+    tau: NDArray[np.float64]
+    obstruction: NDArray[np.int64]
+    interp_index: NDArray[np.int64]
+    interp_weight: NDArray[np.float64]
+
+    @property
+    def through(self) -> NDArray[np.bool_]:
+        """Rays that leave through a window (unobstructed inside the room)."""
+        return self.window >= 0
+
+    @property
+    def sky(self) -> NDArray[np.bool_]:
+        """Rays that leave through a window and meet the sky or the ground."""
+        return self.through & (self.obstruction < 0)
+
+    def pixel_mean(self, values: NDArray) -> NDArray[np.float64]:
+        """Average ray values (..., R) over each pixel's rays -> (..., H, W)."""
+        h, s, w, _ = self.shape
+        return values.reshape(values.shape[:-1] + (h, s, w, s)).mean(axis=(-3, -1))
+
+    def scatter(self, values: NDArray, rays: NDArray[np.int64]) -> NDArray[np.float32]:
+        """Pixel means (n, H·W) of per-ray values (n, R') given for the rays ``rays``."""
+        h, s, w, _ = self.shape
+        pixel = self.pixel[rays]
+        out = np.zeros((values.shape[0], h * w), dtype=np.float32)
+        for k in range(values.shape[0]):
+            out[k] = np.bincount(pixel, weights=values[k], minlength=h * w)
+        return out / np.float32(s * s)
+
+    def interpolation_matrix(self, count: int) -> sparse.csr_matrix:
+        """(H·W, P) sparse: pixel mean of the bilinear patch reading of the surface rays."""
+        h, s, w, _ = self.shape
+        surface = np.flatnonzero(self.window < 0)
+        rows = np.repeat(self.pixel[surface], 4)
+        cols = self.interp_index[surface].ravel()
+        vals = self.interp_weight[surface].ravel() / (s * s)
+        return sparse.csr_matrix((vals, (rows, cols)), shape=(h * w, count))
+
+
+def _ray_directions(width: int, height: int, supersample: int) -> NDArray[np.float64]:
+    """World directions (H·k, W·k, 3) of equal solid angle within each pixel."""
+    s = supersample
+    su = (np.arange(s) + 0.5) / s
+    col = (np.arange(width)[:, None] + su[None]).ravel() / width
+    az = np.radians(col * 360.0)
+    edges = np.sin(np.radians(90.0 - np.arange(height + 1) * 180.0 / height))
+    sin_el = (edges[:-1, None] + (edges[1:] - edges[:-1])[:, None] * su[None]).ravel()
+    cos_el = np.sqrt(np.clip(1 - sin_el**2, 0, 1))
+    return np.stack(
+        [
+            cos_el[:, None] * np.sin(az)[None],
+            cos_el[:, None] * np.cos(az)[None],
+            np.repeat(sin_el[:, None], az.size, axis=1),
+        ],
+        axis=-1,
+    )
+
+
+def _room_exit(size: NDArray, origin: NDArray, direction: NDArray) -> tuple[NDArray, NDArray]:
+    """Face id and point where rays from inside the room box leave it."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.where(direction > 0, size, 0.0)
+        t_axis = np.where(direction != 0, (bound - origin) / direction, np.inf)
+    t_axis = np.where(t_axis < 0, np.inf, t_axis)
+    axis = np.argmin(t_axis, axis=-1)
+    t = np.take_along_axis(t_axis, axis[..., None], axis=-1)
+    positive = np.take_along_axis(direction, axis[..., None], axis=-1)[..., 0] > 0
+    return 2 * axis + positive.astype(np.int64), origin + t * direction
+
+
+def _furniture_hits(
+    room: RoomModel, faces: list[Face], camera: NDArray, d: NDArray, t_room: NDArray
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Face id (or -1) and distance of the nearest furniture face each ray meets first."""
+    face_of = {(f.box, f.axis, f.normal_sign): i for i, f in enumerate(faces) if f.box >= 0}
+    best_t = np.array(t_room, dtype=np.float64)
+    best_face = np.full(d.shape[0], -1, dtype=np.int64)
+    inv = 1.0 / _safe(d)
+    for k in interior_boxes(room)[0]:
+        t_in, t_out, axis = _slab(camera, inv, room.boxes[k].lo_m, room.boxes[k].hi_m)
+        take = (t_in <= t_out) & (t_in > 1e-9) & (t_in < best_t)
+        sign = -np.sign(d[np.arange(d.shape[0]), axis])
+        pairs = zip(axis[take], sign[take], strict=True)
+        ids = np.array([face_of.get((k, int(a), float(g)), -1) for a, g in pairs], dtype=np.int64)
+        best_face[take] = ids
+        best_t = np.where(take, t_in, best_t)
+    return best_face, best_t
+
+
+def _interpolation(
+    patches: Patches, face: NDArray, point: NDArray
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Bilinear patch indices (R, 4) and weights (R, 4) for hit points."""
+    index = np.zeros((face.size, 4), dtype=np.int64)
+    weight = np.zeros((face.size, 4))
+    for f, surf in enumerate(patches.faces):
+        sel = np.flatnonzero(face == f)
+        if sel.size == 0:
+            continue
+        first, nu, nv, du, dv = patches.grid[f]
+        ua, va = surf.uv
+        fu = np.clip((point[sel, ua] - surf.u_range_m[0]) / du - 0.5, 0, nu - 1)
+        fv = np.clip((point[sel, va] - surf.v_range_m[0]) / dv - 0.5, 0, nv - 1)
+        iu0 = np.minimum(np.floor(fu).astype(np.int64), max(nu - 2, 0))
+        iv0 = np.minimum(np.floor(fv).astype(np.int64), max(nv - 2, 0))
+        au, av = fu - iu0, fv - iv0
+        iu1, iv1 = np.minimum(iu0 + 1, nu - 1), np.minimum(iv0 + 1, nv - 1)
+        corners = (
+            (iu0, iv0, (1 - au) * (1 - av)),
+            (iu1, iv0, au * (1 - av)),
+            (iu0, iv1, (1 - au) * av),
+            (iu1, iv1, au * av),
+        )
+        for k, (iu, iv, wk) in enumerate(corners):
+            patch = first + iv * nu + iu
+            index[sel, k] = patch
+            weight[sel, k] = np.where(patches.opening[patch], 0.0, wk)
+    total = weight.sum(axis=1, keepdims=True)
+    weight = np.where(total > 0, weight / np.maximum(total, 1e-12), 0.0)
+    return index, weight
+
+
+def view_rays(
+    room: RoomModel, patches: Patches, camera_m: ArrayLike, width: int, supersample: int
+) -> ViewRays:
+    """Trace the panorama's ``supersample²`` rays per pixel from the camera once.
+
+    Parameters
+    ----------
+    room : RoomModel
+    patches : Patches
+        The room's patch grid (for the faces and the bilinear reading).
+    camera_m : (3,)
+        Camera position, room coordinates [m], inside the room and no box.
+    width : int
+        Panorama width [px]; height = width / 2.
+    supersample : int
+        Rays per pixel along each axis.
+    """
+    camera = np.asarray(camera_m, dtype=np.float64)
+    h, w, s = width // 2, width, supersample
+    world = _ray_directions(w, h, s)  # (h*s, w*s, 3)
+    room_dirs = room.to_room(world).reshape(-1, 3)
+    face, point = _room_exit(room.size_m, np.broadcast_to(camera, room_dirs.shape), room_dirs)
+    window = window_at(room, face, point)
+    t_room = np.linalg.norm(point - camera, axis=1)
+    box_face, box_t = _furniture_hits(room, patches.faces, camera, room_dirs, t_room)
+    inner = box_face >= 0
+    face = np.where(inner, box_face, face)
+    point = np.where(inner[:, None], camera + box_t[:, None] * room_dirs, point)
+    window = np.where(inner, -1, window)
+    normals = np.array([f.normal for f in patches.faces])[face]
+    rho = np.array([f.reflectance for f in patches.faces])[face]
+    taus = np.array([win.transmittance for win in room.windows] + [0.0])
+    start = np.where((window >= 0)[:, None], point, camera)
+    obstruction = _outside_obstruction(room, start, room_dirs, interior_boxes(room)[1])
+    obstruction = np.where(window >= 0, obstruction, -1)
+    rows = np.arange(h * s)[:, None] // s
+    cols = np.arange(w * s)[None, :] // s
+    index, weight = _interpolation(patches, face, point)
+    return ViewRays(
+        world=world.reshape(-1, 3),
+        shape=(h, s, w, s),
+        pixel=(rows * w + cols).ravel(),
+        face=face,
+        point=point,
+        normal=normals,
+        rho=rho,
+        window=window,
+        tau=taus[window],
+        obstruction=obstruction,
+        interp_index=index,
+        interp_weight=weight,
+    )
+
+
+def obstruction_hits(
+    room: RoomModel, rays: ViewRays, camera_m: ArrayLike
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Rays that meet an obstruction through a window: indices, hit points and normals (room)."""
+    camera = np.asarray(camera_m, dtype=np.float64)
+    idx = np.flatnonzero(rays.obstruction >= 0)
+    d = room.to_room(rays.world[idx])
+    points = np.zeros((idx.size, 3))
+    normals = np.zeros((idx.size, 3))
+    inv = 1.0 / _safe(d)
+    for k in np.unique(rays.obstruction[idx]):
+        sel = np.flatnonzero(rays.obstruction[idx] == k)
+        t_in, _, axis = _slab(camera, inv[sel], room.boxes[k].lo_m, room.boxes[k].hi_m)
+        points[sel] = camera + t_in[:, None] * d[sel]
+        normals[sel, axis] = -np.sign(d[sel, axis])
+    return idx, points, normals
