@@ -45,8 +45,8 @@ Public objects
 :data:`SURFACES`, :class:`Face`, :class:`Patches`, :class:`WindowTransfer`,
 :class:`ViewRays`, :func:`room_faces`, :func:`make_patches`,
 :func:`form_factors`, :func:`radiosity_operator`, :func:`window_transfer`,
-:func:`sun_irradiance_lux`, :func:`view_rays`,
-:func:`obstruction_luminance_cdm2`, :func:`interior_boxes`.
+:func:`sun_irradiance_lux`, :func:`patch_sun_lux`, :func:`view_rays`, :func:`view_sun_cdm2`,
+:func:`obstruction_luminance_cdm2`, :func:`interior_boxes`, :func:`check_camera`.
 
 References
 ----------
@@ -69,6 +69,7 @@ from ndfield.model.inputs.sunpatch import _safe, _slab  # the sun-patch tracer's
 
 __all__ = [
     "SURFACES",
+    "check_camera",
     "Face",
     "Patches",
     "ViewRays",
@@ -77,10 +78,12 @@ __all__ = [
     "interior_boxes",
     "make_patches",
     "obstruction_luminance_cdm2",
+    "patch_sun_lux",
     "radiosity_operator",
     "room_faces",
     "sun_irradiance_lux",
     "view_rays",
+    "view_sun_cdm2",
     "window_transfer",
 ]
 
@@ -644,6 +647,8 @@ class ViewRays:
     tau : (R,) glazing transmittance of that window (0 for others)
     obstruction : (R,) outside box the ray meets through the window, or -1
     interp_index, interp_weight : (R, 4) bilinear patches and weights at the hit
+    obstruction_point, obstruction_normal : (R, 3) where the obstruction rays
+        meet their box, and its face normal (zeros for the other rays)
     """
 
     world: NDArray[np.float64]
@@ -658,6 +663,8 @@ class ViewRays:
     obstruction: NDArray[np.int64]
     interp_index: NDArray[np.int64]
     interp_weight: NDArray[np.float64]
+    obstruction_point: NDArray[np.float64]
+    obstruction_normal: NDArray[np.float64]
 
     @property
     def through(self) -> NDArray[np.bool_]:
@@ -814,6 +821,7 @@ def view_rays(
     rows = np.arange(h * s)[:, None] // s
     cols = np.arange(w * s)[None, :] // s
     index, weight = _interpolation(patches, face, point)
+    obst_point, obst_normal = _obstruction_points(room, camera, room_dirs, obstruction)
     return ViewRays(
         world=world.reshape(-1, 3),
         shape=(h, s, w, s),
@@ -827,22 +835,70 @@ def view_rays(
         obstruction=obstruction,
         interp_index=index,
         interp_weight=weight,
+        obstruction_point=obst_point,
+        obstruction_normal=obst_normal,
     )
 
 
-def obstruction_hits(
-    room: RoomModel, rays: ViewRays, camera_m: ArrayLike
-) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
-    """Rays that meet an obstruction through a window: indices, hit points and normals (room)."""
-    camera = np.asarray(camera_m, dtype=np.float64)
-    idx = np.flatnonzero(rays.obstruction >= 0)
-    d = room.to_room(rays.world[idx])
-    points = np.zeros((idx.size, 3))
-    normals = np.zeros((idx.size, 3))
+def _obstruction_points(
+    room: RoomModel, camera: NDArray, d: NDArray, obstruction: NDArray[np.int64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Hit points and normals (R, 3) on the obstruction each ray meets (zeros elsewhere)."""
+    points = np.zeros(d.shape)
+    normals = np.zeros(d.shape)
     inv = 1.0 / _safe(d)
-    for k in np.unique(rays.obstruction[idx]):
-        sel = np.flatnonzero(rays.obstruction[idx] == k)
+    for k in np.unique(obstruction[obstruction >= 0]):
+        sel = np.flatnonzero(obstruction == k)
         t_in, _, axis = _slab(camera, inv[sel], room.boxes[k].lo_m, room.boxes[k].hi_m)
         points[sel] = camera + t_in[:, None] * d[sel]
         normals[sel, axis] = -np.sign(d[sel, axis])
-    return idx, points, normals
+    return points, normals
+
+
+def patch_sun_lux(
+    room: RoomModel, patches: Patches, sun_room: NDArray[np.float64], edn_lux: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Direct-sun illuminance of each patch (n, P) [lux]: the mean over its sub-samples."""
+    pts = patches.samples.reshape(-1, 3)
+    normals = np.repeat(patches.normal, patches.samples.shape[1], axis=0)
+    e_sun = sun_irradiance_lux(room, pts, normals, sun_room, edn_lux)
+    return e_sun.reshape(len(sun_room), len(patches), -1).mean(axis=2)
+
+
+def view_sun_cdm2(
+    room: RoomModel, rays: ViewRays, sun_room: NDArray[np.float64], edn_lux: NDArray[np.float64]
+) -> NDArray[np.float32]:
+    """The sharp direct sun the camera sees, pixel means (n, H·W) [cd/m²].
+
+    Sunlit room and furniture surfaces (``ρ E_sun / π``, ray by ray) and sunlit
+    obstruction faces seen through a window (times its transmittance); the sun
+    disc is not included.
+    """
+    opaque = np.flatnonzero(~rays.through)
+    e_sun = sun_irradiance_lux(room, rays.point[opaque], rays.normal[opaque], sun_room, edn_lux)
+    out = rays.scatter((rays.rho[opaque][None] * e_sun / np.pi).astype(np.float32), opaque)
+    idx = np.flatnonzero(rays.obstruction >= 0)
+    if idx.size:
+        e_sun = sun_irradiance_lux(
+            room,
+            rays.obstruction_point[idx],
+            rays.obstruction_normal[idx],
+            sun_room,
+            edn_lux,
+            exterior=np.ones(idx.size, dtype=bool),
+        )
+        rho = np.array([b.reflectance for b in room.boxes])[rays.obstruction[idx]]
+        lum = e_sun * (rho * rays.tau[idx])[None] / np.pi
+        out += rays.scatter(lum.astype(np.float32), idx)
+    return out
+
+
+def check_camera(room: RoomModel, camera: NDArray[np.float64], width: int) -> None:
+    """Refuse a camera outside the room or inside a box, and a bad panorama width."""
+    if not room.contains(camera, margin_m=1e-3):
+        raise ValueError(f"camera position {tuple(camera)} m is not inside the room")
+    box = room.box_containing(camera)
+    if box is not None:
+        raise ValueError(f"camera position {tuple(camera)} m is inside the box {box.name!r}")
+    if width < 4 or width % 2:
+        raise ValueError(f"panorama width must be even and >= 4, got {width}")

@@ -45,13 +45,14 @@ from numpy.typing import NDArray
 
 from ndfield.model.inputs.radiosity import (
     SURFACES,
+    check_camera,
     form_factors,
     make_patches,
-    obstruction_hits,
     obstruction_luminance_cdm2,
+    patch_sun_lux,
     radiosity_operator,
-    sun_irradiance_lux,
     view_rays,
+    view_sun_cdm2,
     window_transfer,
 )
 from ndfield.model.inputs.room import RoomModel
@@ -147,9 +148,7 @@ class RoomRenderer:
         self.window_transmittance = np.where(self.window_fraction > 0, tau, 0.0).astype(np.float32)
         self._opaque = np.flatnonzero(~rays.through)
         self._sky_rays = np.flatnonzero(rays.sky)
-        self._obst_rays, self._obst_point, self._obst_normal = obstruction_hits(
-            self.room, rays, self.camera
-        )
+        self._obst_rays = np.flatnonzero(rays.obstruction >= 0)
         smooth = rays.interpolation_matrix(len(self.patches)).T.toarray()
         self._smooth_to_pixel = smooth.astype(np.float32).reshape(len(self.patches), h * w)
 
@@ -172,10 +171,7 @@ class RoomRenderer:
         edn = sun.direct_normal_lux
         p, rays = self.patches, self.rays
         # outside irradiance of the patches: direct sun (sub-sampled) + sky through windows
-        sub_pts = p.samples.reshape(-1, 3)
-        sub_normals = np.repeat(p.normal, p.samples.shape[1], axis=0)
-        e_sun_patch = sun_irradiance_lux(self.room, sub_pts, sub_normals, sun_room, edn)
-        e_sun_patch = e_sun_patch.reshape(n, len(p), -1).mean(axis=2)
+        e_sun_patch = patch_sun_lux(self.room, p, sun_room, edn)
         lookup_lum = sky_luminance_perez1993(params, self._lookup_dirs)  # (n, L)
         outside = np.concatenate([lookup_lum, self._obstruction_lum(params)], axis=1)
         e_sky_patch = outside.astype(np.float32) @ self._sky_weights.T  # (n, P)
@@ -183,14 +179,8 @@ class RoomRenderer:
         indirect = exitance - p.reflectance[None] * e_sun_patch  # sharp sun added per ray
         lum = (indirect.astype(np.float32) @ self._smooth_to_pixel) / np.float32(np.pi)
         # sharp direct sun on the surfaces, ray by ray
-        opaque = self._opaque
-        e_sun_ray = sun_irradiance_lux(
-            self.room, rays.point[opaque], rays.normal[opaque], sun_room, edn
-        )
-        direct = (rays.rho[opaque][None] * e_sun_ray / np.pi).astype(np.float32)
-        sunpatch = rays.scatter(direct, opaque)
+        sunpatch = view_sun_cdm2(self.room, rays, sun_room, edn)
         if self._obst_rays.size:
-            sunpatch += self._obstruction_sun(sun_room, edn)
             lum += rays.scatter(self._obstruction_diffuse(params), self._obst_rays)
         lum += sunpatch
         if self._sky_rays.size:
@@ -223,21 +213,6 @@ class RoomRenderer:
         )
         return (lum * rays.tau[idx][None]).astype(np.float32)
 
-    def _obstruction_sun(self, sun_room: NDArray, edn: NDArray) -> NDArray[np.float32]:
-        """Sunlit obstruction faces seen through the windows: (n, H·W) [cd/m²]."""
-        rays, idx = self.rays, self._obst_rays
-        e_sun = sun_irradiance_lux(
-            self.room,
-            self._obst_point,
-            self._obst_normal,
-            sun_room,
-            edn,
-            exterior=np.ones(idx.size, dtype=bool),
-        )
-        rho = np.array([b.reflectance for b in self.room.boxes])[rays.obstruction[idx]]
-        lum = e_sun * (rho * rays.tau[idx])[None] / np.pi
-        return rays.scatter(lum.astype(np.float32), idx)
-
     def _add_sun_discs(self, lum: NDArray, sunpatch: NDArray, sun) -> None:
         """Add each visible sun disc, splatted as the crude model's sun patches splat it.
 
@@ -255,17 +230,6 @@ class RoomRenderer:
         )
         lum += disc
         sunpatch += disc
-
-
-def check_camera(room: RoomModel, camera: NDArray[np.float64], width: int) -> None:
-    """Refuse a camera outside the room or inside a box, and a bad panorama width."""
-    if not room.contains(camera, margin_m=1e-3):
-        raise ValueError(f"camera position {tuple(camera)} m is not inside the room")
-    box = room.box_containing(camera)
-    if box is not None:
-        raise ValueError(f"camera position {tuple(camera)} m is inside the box {box.name!r}")
-    if width < 4 or width % 2:
-        raise ValueError(f"panorama width must be even and >= 4, got {width}")
 
 
 def _equirect_directions(width: int, height: int) -> NDArray[np.float64]:
