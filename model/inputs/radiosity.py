@@ -357,9 +357,10 @@ def form_factors(room: RoomModel, patches: Patches) -> NDArray[np.float64]:
     ``F[i, j]`` is the share of the light leaving patch ``j`` ... seen from the
     centre of patch ``i``: the sum over ``j``'s sub-samples of
     ``cos θ_i cos θ_j A_s / (π r²)``, zero where a furniture box crosses the
-    segment.  Rows are divided by their sum (a closed room: every direction
-    from a patch ends on another patch), which turns the discretisation error
-    into a redistribution instead of a gain or a loss.
+    segment.  A patch whose centre sees nothing (inside a box: the floor under
+    a desk) is hidden from all.  Rows are divided by their sum (a closed room:
+    every direction from a patch ends on another patch), which turns the
+    discretisation error into a redistribution instead of a gain or a loss.
     """
     p = patches
     count = len(p)
@@ -379,6 +380,8 @@ def form_factors(room: RoomModel, patches: Patches) -> NDArray[np.float64]:
             ok[sel] = ~_blocked(p.centre[i], delta[sel], occluders, t_max=1.0)
         contrib = np.where(ok, cos_i * cos_j * sub_area / (np.pi * np.maximum(r2, 1e-9) ** 2), 0)
         form[i] = np.bincount(owner, weights=contrib, minlength=count)
+    hidden = form.sum(axis=1) == 0  # inside a box (under a desk): sees and is seen by nothing
+    form[:, hidden] = 0.0
     form /= np.maximum(form.sum(axis=1, keepdims=True), 1e-12)  # closed box: rows sum to 1
     return form
 
@@ -410,6 +413,7 @@ class WindowTransfer:
     obstruction : (Q,) int, index into ``room.boxes`` of the obstruction the ray
         meets outside, or -1 (sky or ground)
     count : P, the number of patches
+    cell : (Q, 3) the window cell the ray passes, room coordinates [m]
     """
 
     patch: NDArray[np.int64]
@@ -417,6 +421,7 @@ class WindowTransfer:
     direction: NDArray[np.float64]
     obstruction: NDArray[np.int64]
     count: int
+    cell: NDArray[np.float64]
 
     def binned(
         self,
@@ -509,7 +514,9 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
     n_sub = receivers.shape[1]
     inside, outside = interior_boxes(room)
     occluders = _box_bounds(room, inside)
-    parts: dict[str, list] = {"patch": [], "weight": [], "direction": [], "obstruction": []}
+    parts: dict[str, list] = {
+        k: [] for k in ("patch", "weight", "direction", "obstruction", "cell")
+    }
     for pts, normal_out, area, tau, surface in _window_cells(room, cell_m):
         delta = pts[None, None] - receivers[:, :, None]  # (P, S, K, 3)
         r2 = np.einsum("pskc,pskc->psk", delta, delta)
@@ -526,11 +533,13 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
         parts["patch"].append(patch.ravel())
         parts["weight"].append(weight.ravel())
         parts["direction"].append(room.to_world(direction).reshape(-1, 3))
+        parts["cell"].append(start.reshape(-1, 3))
         parts["obstruction"].append(_outside_obstruction(room, start, direction, outside).ravel())
     if not parts["patch"]:
         empty = np.zeros(0)
+        none = np.zeros((0, 3))
         return WindowTransfer(
-            empty.astype(np.int64), empty, np.zeros((0, 3)), empty.astype(np.int64), len(patches)
+            empty.astype(np.int64), empty, none, empty.astype(np.int64), len(patches), none
         )
     return WindowTransfer(
         np.concatenate(parts["patch"]),
@@ -538,6 +547,7 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
         np.concatenate(parts["direction"]),
         np.concatenate(parts["obstruction"]),
         len(patches),
+        np.concatenate(parts["cell"]),
     )
 
 
