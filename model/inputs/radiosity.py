@@ -332,15 +332,29 @@ def _blocked(
     boxes: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
     t_max: float = np.inf,
 ) -> NDArray[np.bool_]:
-    """Whether any box (lo, hi) crosses ``origin + t·direction`` for ``_T_EPS < t < t_max``."""
-    shape = np.broadcast_shapes(origin.shape, direction.shape)[:-1]
-    hit = np.zeros(shape, dtype=bool)
+    """Whether any box (lo, hi) crosses ``origin + t·direction`` for ``_T_EPS < t < t_max``.
+
+    A ray that passes farther from a box's centre than its circumscribed
+    sphere's radius cannot meet it; only the others get the exact slab test.
+    """
+    origin, direction = np.broadcast_arrays(origin, direction)
+    hit = np.zeros(origin.shape[:-1], dtype=bool)
     if not boxes:
         return hit
-    inv = 1.0 / _safe(direction)
+    length2 = np.maximum(np.einsum("...c,...c->...", direction, direction), _TINY)
+    length = np.sqrt(length2)
     for lo, hi in boxes:
-        t_in, t_out, _ = _slab(origin, inv, lo, hi)
-        hit |= (t_in < t_out) & (t_out > _T_EPS) & (t_in < t_max - _T_EPS)
+        centre, radius = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+        rel = centre - origin
+        t_c = np.einsum("...c,...c->...", rel, direction) / length2
+        perp2 = np.einsum("...c,...c->...", rel, rel) - t_c**2 * length2
+        reach = radius / length
+        near = (perp2 <= radius**2) & (t_c + reach > _T_EPS) & (t_c - reach < t_max) & ~hit
+        if not near.any():
+            continue
+        sel = np.nonzero(near)
+        t_in, t_out, _ = _slab(origin[sel], 1.0 / _safe(direction[sel]), lo, hi)
+        hit[sel] = (t_in < t_out) & (t_out > _T_EPS) & (t_in < t_max - _T_EPS)
     return hit
 
 
