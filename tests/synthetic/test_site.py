@@ -120,3 +120,48 @@ def test_furniture_sun_patches_match_the_sun_patch_tracer():
 def test_camera_outside_is_refused():
     with pytest.raises(ValueError, match="inside"):
         RoomRenderer(OFFICE, (3.0, 20.0, 1.6), width=16)
+
+
+def _furnished_site(tmp_path, boxes: str):
+    from tests.conftest import DEMO_SITE
+
+    text = DEMO_SITE.read_text().replace(
+        'weather = "greensboro_723170.epw"',
+        f'weather = "{DEMO_SITE.parent / "greensboro_723170.epw"}"',
+    )
+    path = tmp_path / "furnished.toml"
+    path.write_text(text + boxes)
+    return path
+
+
+def test_synth_site_renders_a_furnished_room(tmp_path):
+    from ndfield.cli import main
+    from ndfield.io.panorama_folder import read_index, read_luminance
+
+    site = _furnished_site(
+        tmp_path,
+        '\n[[room.boxes]]\nname = "desk"\norigin = [2.0, 11.0, 0.0]\nsize = [1.6, 0.8, 0.75]\n'
+        '\n[[room.boxes]]\nname = "building"\norigin = [-20.0, 30.0, -1.0]\n'
+        "size = [46.0, 12.0, 9.0]\nreflectance = 0.25\n",
+    )
+    out = tmp_path / "out"
+    args = ["synth-site", str(out), "--site", str(site), "--from", "2026-12-21", "--to",
+            "2026-12-21", "--size", "32x16", "--supersample", "1", "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    records = read_index(out)
+    assert len(records) >= 8
+    lum = read_luminance(records[len(records) // 2].file)
+    assert np.all(np.isfinite(lum)) and lum.max() > 100
+
+
+def test_synth_site_names_a_box_that_crosses_a_wall(tmp_path, capsys):
+    from ndfield.cli import main
+
+    site = _furnished_site(
+        tmp_path,
+        '\n[[room.boxes]]\nname = "bench"\norigin = [5.5, 2.0, 0.0]\nsize = [1.0, 1.0, 0.5]\n',
+    )
+    args = ["synth-site", str(tmp_path / "out"), "--site", str(site), "--from", "2026-12-21",
+            "--to", "2026-12-21", "--size", "32x16", "--quiet"]  # fmt: skip
+    assert main(args) != 0
+    assert "bench" in capsys.readouterr().err
