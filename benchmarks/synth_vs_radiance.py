@@ -2,6 +2,12 @@
 
     python -m benchmarks.synth_vs_radiance            # 6 hours, -ad 1024
     python -m benchmarks.synth_vs_radiance --quick    # 2 hours, -ad 256
+    python -m benchmarks.synth_vs_radiance --quick --furniture  # three desks, a building
+
+``--furniture`` furnishes the room with :data:`FURNITURE` (three desks in a
+row 6 m from the back wall and a 9 m high building 20 m across the street) and
+writes its own section, so that the radiosity with furniture and outside
+obstructions is measured against the same ``rtrace -ab 4``.
 
 The embedded demo site (``ndfield/data/demo_site.toml``: a 6 x 14 x 4.5 m
 south-facing office, one window of transmittance 0.6, camera at (3, 10, 1.2) m)
@@ -58,7 +64,7 @@ import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, update_section
 from ndfield.model.inputs.hours import site_daylight_hours
-from ndfield.model.inputs.room import RoomModel, room_to_radiance
+from ndfield.model.inputs.room import Box, RoomModel, room_to_radiance
 from ndfield.model.inputs.site import read_site
 from ndfield.model.inputs.sky_perez1993 import (
     PerezSkyParameters,
@@ -75,6 +81,11 @@ SUPERSAMPLE = 2
 YEAR = 2026
 MIN_LUM_CDM2 = 1.0
 RADIANCE_SUPERSAMPLE = 2
+
+#: The boxes of the furnished run (demo room coordinates [m]).
+FURNITURE = tuple(
+    Box((0.7 + 1.7 * i, 6.0, 0.0), (1.2, 0.8, 0.75), 0.35, f"desk {i + 1}") for i in range(3)
+) + (Box((-20.0, 34.0, -0.001), (46.0, 12.0, 9.0), 0.25, "building across the street"),)
 
 #: rtrace ambient settings of the full and the quick run.
 RTRACE_FULL = ("-ab", "4", "-ad", "1024", "-as", "512", "-aa", "0.1", "-ar", "1024", "-lw", "1e-4")
@@ -335,6 +346,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--hours", help="comma-separated indices into HOUR_CHOICES (default: by mode)"
     )
+    parser.add_argument(
+        "--furniture", action="store_true", help="three desks and a building (own section)"
+    )
     parser.add_argument("--no-write", action="store_true", help="print only, do not update docs")
     args = parser.parse_args(argv)
     options = RTRACE_QUICK if args.quick else RTRACE_FULL
@@ -347,6 +361,8 @@ def main(argv: list[str] | None = None) -> int:
 
     site = read_site(SITE)
     room = site.room()
+    if args.furniture:
+        room = dataclasses.replace(room, boxes=FURNITURE)
     if args.ground_reflectance is not None:
         room = dataclasses.replace(room, ground_reflectance=args.ground_reflectance)
     room = _separate_ground(room)
@@ -430,6 +446,7 @@ def main(argv: list[str] | None = None) -> int:
     print("overall median |dlog10|:", overall)
     mode = ("quick" if args.quick else "full") + f" ({len(hours)} hours)"
     command = "python -m benchmarks.synth_vs_radiance" + (" --quick" if args.quick else "")
+    command += " --furniture" if args.furniture else ""
     if args.radiance_supersample != RADIANCE_SUPERSAMPLE:
         command += f" --radiance-supersample {args.radiance_supersample}"
     for flag, value in (
@@ -450,13 +467,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     markdown = "\n".join(
         [
-            "## Synthetic site against Radiance rtrace -ab 4 (benchmarks/synth_vs_radiance.py)",
+            "## Synthetic site against Radiance rtrace -ab 4 (benchmarks/synth_vs_radiance.py)"
+            + (", furnished" if args.furniture else ""),
             "",
             machine_line(),
             f"Mode: {mode}. Reproduce with `{command}`.",
             "",
             "The demo site (6 x 14 x 4.5 m south-facing office, window transmittance 0.6, camera "
-            "(3, 10, 1.2) m) rendered by `RoomRenderer` (64x32 px, 2x2 rays per pixel, "
+            "(3, 10, 1.2) m"
+            + (
+                "; three 1.2 x 0.8 x 0.75 m desks of reflectance 0.35 in a row 6 m from the back "
+                "wall and a 46 x 12 x 9 m building of reflectance 0.25 from 20 m in front of the "
+                "window"
+                if args.furniture
+                else ""
+            )
+            + ") rendered by `RoomRenderer` (64x32 px, 2x2 rays per pixel, "
             f"{args.patch_m:g} m "
             'radiosity patches, Perez skies with `normalisation="gendaylit"`) and by '
             "`room_to_radiance` + `gendaylit -ang` (same sun, E0 compensated) + glow sky and "
@@ -515,12 +541,12 @@ def main(argv: list[str] | None = None) -> int:
             "",
             "(The ground brightness A2 only matters beyond the 400 m ground polygon.)",
             "",
-            NOTES,  # fmt: skip
+            "" if args.furniture else NOTES,  # fmt: skip
         ]
     )
     print(markdown)
     if not args.no_write:
-        update_section("synth-vs-radiance", markdown)
+        update_section("synth-vs-radiance" + ("-furnished" if args.furniture else ""), markdown)
     return 0
 
 

@@ -14,9 +14,9 @@ once: the panorama of an hour is ::
   (:func:`~ndfield.model.inputs.radiosity.window_transfer`), all their
   interreflections (:func:`~ndfield.model.inputs.radiosity.radiosity_operator`),
   read at each pixel's rays, plus the ground and the outside obstructions seen
-  straight through the windows (an obstruction's diffuse luminance is linear in
-  ``s``: :func:`~ndfield.model.inputs.radiosity.obstruction_luminance_cdm2`
-  with ``E_dh = Σ_k s_k ∫_k sin(altitude) dΩ``);
+  straight through the windows (an obstruction face's diffuse luminance
+  ``ρ E / π`` is linear in ``s``: ``E = Σ_k s_k ∫_k max(ω · n, 0) dΩ`` over the
+  sky patches plus ``π (1 − n_z) / 2 · s_ground``, for the face's normal ``n``);
 * the **sun term** uses the exact sun direction of each hour, never a patch:
   the sharp sunlit surfaces seen by the camera and their interreflection (the
   direct-sun illuminance of every patch, ray traced per hour through the
@@ -70,8 +70,12 @@ from ndfield.model.inputs.hours import conditions_sky
 from ndfield.model.inputs.radiosity import (
     check_camera,
     form_factors,
+    ground_view_weight_sr,
     interior_boxes,
     make_patches,
+    obstruction_irradiance_weights,
+    obstruction_reflectance,
+    obstruction_targets,
     patch_sun_lux,
     view_rays,
     view_sun_cdm2,
@@ -154,8 +158,9 @@ class CrudeRender:
         self._solve = np.linalg.solve(np.eye(len(rho)) - rho[:, None] * self.form, np.diag(rho))
         self.transfer = window_transfer(room, self.patches)
         self.rays = view_rays(room, self.patches, camera, width, supersample)
+        self._targets = obstruction_targets(np.array(interior_boxes(room)[1], dtype=np.int64))
+        self._target_column = {key: k for k, key in enumerate(self._targets)}
         self._outside = self._outside_map()
-        self._obstruction_column = {b: k for k, b in enumerate(interior_boxes(room)[1])}
         self._view = self.rays.interpolation_matrix(len(self.patches))  # (H·W, P) sparse
         # sunlight's interreflection: the exitance less the direct reflection (added per ray)
         self._sun_bounce = (self._solve - np.diag(rho)).astype(np.float32)
@@ -173,31 +178,44 @@ class CrudeRender:
 
     # -------------------------------------------------------------- the operator
     def _outside_map(self) -> NDArray[np.float64]:
-        """(K+1+B, K+1): sky vector -> luminance of the sky, the ground and each obstruction."""
+        """(K+1+T, K+1): sky vector -> luminance of the sky, ground and obstruction faces."""
         k = self.sky.count
-        _, outside = interior_boxes(self.room)
-        out = np.zeros((k + 1 + len(outside), k + 1))
+        out = np.zeros((k + 1 + len(self._targets), k + 1))
         out[: k + 1, : k + 1] = np.eye(k + 1)
-        hw = self.sky.horizontal_weight_sr
-        for row, b in enumerate(outside):
-            rho = self.room.boxes[b].reflectance
-            out[k + 1 + row, :k] = rho * 0.5 * hw / np.pi  # ρ E_dh / (2π)
-            out[k + 1 + row, k] = rho * 0.5  # ρ π L_g / (2π)
+        if self._targets:
+            dirs = self.sky.sample_directions(self.sky_samples)  # (K, S, 3)
+            omega = np.repeat(self.sky.solid_angle_sr / dirs.shape[1], dirs.shape[1])
+            weights = (
+                obstruction_irradiance_weights(self.room, self._targets, dirs.reshape(-1, 3), omega)
+                .reshape(k, dirs.shape[1], -1)
+                .sum(axis=1)
+            )  # (K, T)
+            rho = obstruction_reflectance(self.room, self._targets) / np.pi
+            out[k + 1 :, :k] = rho[:, None] * weights.T
+            out[k + 1 :, k] = rho * ground_view_weight_sr(self.room, self._targets)
         return out
 
+    def _columns(
+        self, directions: NDArray[np.float64], obstruction: NDArray, face: NDArray
+    ) -> NDArray[np.int64]:
+        """Column of the outside luminance each ray meets: sky patch, ground or obstruction face."""
+        column = self.sky.index_of(directions)
+        for (box, side), extra in self._target_column.items():
+            hit = (obstruction == box) & (face == side)
+            column = np.where(hit, self.sky.columns + extra, column)
+        return column
+
     def _daylight_coefficients(self) -> NDArray[np.float32]:
-        columns = self.sky.columns
-        binned = self.transfer.binned(self.sky.index_of, columns, self._obstruction_column)
+        binned = self.transfer.binned(self.sky.index_of, self.sky.columns, self._target_column)
         e_per_s = binned @ self._outside  # (P, K+1) irradiance per unit sky vector
         d_sky = self._view @ (self._solve @ e_per_s) / np.pi  # (H·W, K+1)
         rays = self.rays
         seen = np.flatnonzero(rays.through)
         if self.window_view == "perez":
             seen = seen[(rays.obstruction[seen] >= 0) | (rays.world[seen, 2] < 0.0)]
-        target = self.sky.index_of(rays.world[seen])
-        obst = rays.obstruction[seen]
-        for b, extra in self._obstruction_column.items():
-            target = np.where(obst == b, columns + extra, target)
+        target = self._columns(
+            rays.world[seen], rays.obstruction[seen], rays.obstruction_face[seen]
+        )
         h, s, w, _ = rays.shape
         view = sparse.csr_matrix(
             (rays.tau[seen] / (s * s), (rays.pixel[seen], target)),
@@ -281,11 +299,9 @@ class CrudeRender:
         """
         params = self.sky_parameters(hours)
         sky = self.sky_vector(params)  # (n, K+1)
-        outside = sky @ self._outside.T  # (n, K+1+B): sky, ground, obstructions
+        outside = sky @ self._outside.T  # (n, K+1+T): sky, ground, obstruction faces
         tr = self.transfer
-        column = self.sky.index_of(tr.direction)
-        for b, extra in self._obstruction_column.items():
-            column = np.where(tr.obstruction == b, self.sky.columns + extra, column)
+        column = self._columns(tr.direction, tr.obstruction, tr.obstruction_face)
         n, count = len(params), len(self.patches)
         e_sky = np.stack(
             [
@@ -322,9 +338,9 @@ class CrudeRender:
     ) -> NDArray[np.float64]:
         rays = self.rays
         seen = np.flatnonzero(rays.through)
-        column = self.sky.index_of(rays.world[seen])
-        for b, extra in self._obstruction_column.items():
-            column = np.where(rays.obstruction[seen] == b, self.sky.columns + extra, column)
+        column = self._columns(
+            rays.world[seen], rays.obstruction[seen], rays.obstruction_face[seen]
+        )
         lum = outside[:, column]
         if self.window_view == "perez":
             up = (rays.obstruction[seen] < 0) & (rays.world[seen, 2] >= 0.0)

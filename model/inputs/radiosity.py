@@ -28,9 +28,10 @@ light arriving from outside, so it is computed once per room and camera:
   the ground or the sky), with the bilinear weights that read the patch
   exitance at the hit point.
 
-Outside obstruction faces are lit, for the diffuse part, as a vertical surface
-under a uniform sky and ground (:func:`obstruction_luminance_cdm2`); their
-sunlit parts are traced per ray by the callers.  Light reflected by sunlit
+Outside obstruction faces are lit, for the diffuse part, by the unobstructed
+sky and ground their orientation faces (:func:`obstruction_irradiance_weights`,
+:func:`ground_view_weight_sr`: luminance ``ρ E / π``); their sunlit parts are
+traced per ray by the callers.  Light reflected by sunlit
 obstructions into the room, specular reflection and angle-dependent glazing
 transmittance are left out.
 
@@ -46,7 +47,9 @@ Public objects
 :class:`ViewRays`, :func:`room_faces`, :func:`make_patches`,
 :func:`form_factors`, :func:`radiosity_operator`, :func:`window_transfer`,
 :func:`sun_irradiance_lux`, :func:`patch_sun_lux`, :func:`view_rays`, :func:`view_sun_cdm2`,
-:func:`obstruction_luminance_cdm2`, :func:`interior_boxes`, :func:`check_camera`.
+:func:`obstruction_targets`, :func:`obstruction_irradiance_weights`,
+:func:`ground_view_weight_sr`, :func:`obstruction_reflectance`, :func:`face_normal`,
+:func:`interior_boxes`, :func:`check_camera`.
 
 References
 ----------
@@ -77,7 +80,11 @@ __all__ = [
     "form_factors",
     "interior_boxes",
     "make_patches",
-    "obstruction_luminance_cdm2",
+    "face_normal",
+    "ground_view_weight_sr",
+    "obstruction_irradiance_weights",
+    "obstruction_reflectance",
+    "obstruction_targets",
     "patch_sun_lux",
     "radiosity_operator",
     "room_faces",
@@ -428,6 +435,8 @@ class WindowTransfer:
         meets outside, or -1 (sky or ground)
     count : P, the number of patches
     cell : (Q, 3) the window cell the ray passes, room coordinates [m]
+    obstruction_face : (Q,) int, the face of that obstruction the ray meets
+        (``2 · axis + (outward normal along +axis)``, room axes), or -1
     """
 
     patch: NDArray[np.int64]
@@ -436,14 +445,15 @@ class WindowTransfer:
     obstruction: NDArray[np.int64]
     count: int
     cell: NDArray[np.float64]
+    obstruction_face: NDArray[np.int64]
 
     def binned(
         self,
         bin_of: Callable[[NDArray[np.float64]], NDArray[np.int64]],
         n_bins: int,
-        obstruction_columns: dict[int, int] | None = None,
+        obstruction_columns: dict[tuple[int, int], int] | None = None,
     ) -> NDArray[np.float64]:
-        """Irradiance of each patch per unit luminance of each bin: (P, n_bins + B).
+        """Irradiance of each patch per unit luminance of each bin: (P, n_bins + T).
 
         Parameters
         ----------
@@ -453,17 +463,17 @@ class WindowTransfer:
         n_bins : int
             Number of bins.
         obstruction_columns : dict, optional
-            Box index -> extra column (after the bins) for rays that meet that
-            obstruction; default: one column per obstruction box, in box order.
+            (box index, face) -> extra column (after the bins) for rays that
+            meet that face of an obstruction; default: :func:`obstruction_targets`.
         """
         columns = obstruction_columns
         if columns is None:
-            boxes = sorted({int(b) for b in self.obstruction[self.obstruction >= 0]})
-            columns = {b: k for k, b in enumerate(boxes)}
+            columns = {key: k for k, key in enumerate(obstruction_targets(self.obstruction))}
         width = n_bins + len(columns)
         column = np.asarray(bin_of(self.direction), dtype=np.int64)
-        for box, extra in columns.items():
-            column = np.where(self.obstruction == box, n_bins + extra, column)
+        for (box, face), extra in columns.items():
+            hit = (self.obstruction == box) & (self.obstruction_face == face)
+            column = np.where(hit, n_bins + extra, column)
         flat = self.patch * width + column
         out = np.bincount(flat, weights=self.weight, minlength=self.count * width)
         return out.reshape(self.count, width)
@@ -494,27 +504,36 @@ def _window_cells(room: RoomModel, cell_m: float) -> list[tuple]:
     return cells
 
 
+def obstruction_targets(obstruction: NDArray[np.int64]) -> list[tuple[int, int]]:
+    """(box, face) of every face of the obstruction boxes named in ``obstruction`` (-1 = none)."""
+    return [(int(b), f) for b in np.unique(obstruction[obstruction >= 0]) for f in range(6)]
+
+
 def _outside_obstruction(
     room: RoomModel, start: NDArray[np.float64], d: NDArray[np.float64], outside: list[int]
-) -> NDArray[np.int64]:
-    """The obstruction box (index) each ray from a window meets first, or -1.
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The obstruction box (index) each ray from a window meets first and its face, or -1.
 
     A ray heading down meets the ground plane ``z = -floor_height`` at some
-    distance; a box counts only when it is nearer than that.
+    distance; a box counts only when it is nearer than that.  The face is
+    ``2 · axis + (outward normal along +axis)`` (the ray enters against it).
     """
     found = np.full(d.shape[:-1], -1, dtype=np.int64)
+    face = np.full(d.shape[:-1], -1, dtype=np.int64)
     if not outside:
-        return found
+        return found, face
     inv = 1.0 / _safe(d)
     z_ground = -room.floor_height_m
     best = np.where(d[..., 2] < -_TINY, (z_ground - start[..., 2]) * inv[..., 2], np.inf)
     for k in outside:
-        t_in, t_out, _ = _slab(start, inv, room.boxes[k].lo_m, room.boxes[k].hi_m)
+        t_in, t_out, axis = _slab(start, inv, room.boxes[k].lo_m, room.boxes[k].hi_m)
         t_hit = np.maximum(t_in, 0.0)
         take = (t_in < t_out) & (t_out > _T_EPS) & (t_hit < best)
+        along = np.take_along_axis(d, axis[..., None], axis=-1)[..., 0]
         found = np.where(take, k, found)
+        face = np.where(take, 2 * axis + (along < 0), face)
         best = np.where(take, t_hit, best)
-    return found
+    return found, face
 
 
 def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> WindowTransfer:
@@ -529,7 +548,7 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
     inside, outside = interior_boxes(room)
     occluders = _box_bounds(room, inside)
     parts: dict[str, list] = {
-        k: [] for k in ("patch", "weight", "direction", "obstruction", "cell")
+        k: [] for k in ("patch", "weight", "direction", "obstruction", "cell", "face")
     }
     for pts, normal_out, area, tau, surface in _window_cells(room, cell_m):
         delta = pts[None, None] - receivers[:, :, None]  # (P, S, K, 3)
@@ -541,20 +560,21 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
         if occluders:
             sel = np.nonzero(ok)
             ok[sel] = ~_blocked(receivers[sel[0], sel[1]], delta[sel], occluders, t_max=1.0)
-        weight = np.where(ok, tau * cos_r * cos_w * area / r2, 0.0) / n_sub
-        patch = np.broadcast_to(np.arange(len(patches))[:, None, None], ok.shape)
-        start = np.broadcast_to(pts[None, None], delta.shape)
-        parts["patch"].append(patch.ravel())
-        parts["weight"].append(weight.ravel())
-        parts["direction"].append(room.to_world(direction).reshape(-1, 3))
-        parts["cell"].append(start.reshape(-1, 3))
-        parts["obstruction"].append(_outside_obstruction(room, start, direction, outside).ravel())
+        keep = np.nonzero(ok & (tau > 0))  # pairs in (patch, sub-sample, cell) order
+        weight = tau * cos_r[keep] * cos_w[keep] * area / r2[keep] / n_sub
+        start = pts[keep[2]]
+        parts["patch"].append(keep[0])
+        parts["weight"].append(weight)
+        parts["direction"].append(room.to_world(direction[keep]))
+        parts["cell"].append(start)
+        found, face = _outside_obstruction(room, start, direction[keep], outside)
+        parts["obstruction"].append(found)
+        parts["face"].append(face)
     if not parts["patch"]:
         empty = np.zeros(0)
         none = np.zeros((0, 3))
-        return WindowTransfer(
-            empty.astype(np.int64), empty, none, empty.astype(np.int64), len(patches), none
-        )
+        index = empty.astype(np.int64)
+        return WindowTransfer(index, empty, none, index, len(patches), none, index)
     return WindowTransfer(
         np.concatenate(parts["patch"]),
         np.concatenate(parts["weight"]),
@@ -562,25 +582,43 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
         np.concatenate(parts["obstruction"]),
         len(patches),
         np.concatenate(parts["cell"]),
+        np.concatenate(parts["face"]),
     )
 
 
-def obstruction_luminance_cdm2(
-    reflectance: ArrayLike, diffuse_horizontal_lux: ArrayLike, ground_lum_cdm2: ArrayLike
+def face_normal(face: int) -> NDArray[np.float64]:
+    """Outward unit normal (room coordinates) of box face ``2 · axis + positive``."""
+    normal = np.zeros(3)
+    normal[face // 2] = 1.0 if face % 2 else -1.0
+    return normal
+
+
+def obstruction_irradiance_weights(
+    room: RoomModel,
+    targets: list[tuple[int, int]],
+    directions: NDArray[np.float64],
+    solid_angle_sr: NDArray[np.float64],
 ) -> NDArray[np.float64]:
-    """Diffuse luminance of an outside obstruction face [cd/m²], without its sunlit part.
+    """Irradiance of obstruction faces per cd/m² from each outside direction: (M, T) [sr].
 
-    A vertical face under a uniform sky of diffuse horizontal illuminance
-    ``E_dh`` and a uniform ground of luminance ``L_g`` receives half of each:
-    ``L = ρ (E_dh / 2 + π L_g / 2) / π``.
-
-    >>> float(obstruction_luminance_cdm2(0.5, 10000.0, 1000.0 / np.pi))
-    875.3521870054244
+    ``Ω · max(ω · n, 0)`` for world directions ``ω`` (M, 3) of solid angle ``Ω``
+    and each target face's outward normal ``n``; the outside luminance (sky
+    and ground) times these weights is the face's diffuse irradiance, ignoring
+    what the room and the other boxes hide from it.
     """
-    rho = np.asarray(reflectance, dtype=np.float64)
-    e_dh = np.asarray(diffuse_horizontal_lux, dtype=np.float64)
-    l_g = np.asarray(ground_lum_cdm2, dtype=np.float64)
-    return rho * (0.5 * e_dh + 0.5 * np.pi * l_g) / np.pi
+    normals = room.to_world(np.array([face_normal(f) for _, f in targets]).reshape(-1, 3))
+    return solid_angle_sr[:, None] * np.maximum(directions @ normals.T, 0.0)
+
+
+def ground_view_weight_sr(room: RoomModel, targets: list[tuple[int, int]]) -> NDArray[np.float64]:
+    """``∫ max(ω · n, 0) dΩ`` over the ground for each target face: ``π (1 − n_z) / 2`` [sr]."""
+    n_z = np.array([face_normal(f)[2] for _, f in targets])
+    return np.pi * (1.0 - n_z) / 2.0
+
+
+def obstruction_reflectance(room: RoomModel, targets: list[tuple[int, int]]) -> NDArray:
+    """Reflectance (T,) of each target face's box [-]."""
+    return np.array([room.boxes[b].reflectance for b, _ in targets])
 
 
 # -- the direct sun ------------------------------------------------------------------------
@@ -673,6 +711,7 @@ class ViewRays:
     interp_index, interp_weight : (R, 4) bilinear patches and weights at the hit
     obstruction_point, obstruction_normal : (R, 3) where the obstruction rays
         meet their box, and its face normal (zeros for the other rays)
+    obstruction_face : (R,) that face (``2 · axis + positive``), or -1
     """
 
     world: NDArray[np.float64]
@@ -689,6 +728,7 @@ class ViewRays:
     interp_weight: NDArray[np.float64]
     obstruction_point: NDArray[np.float64]
     obstruction_normal: NDArray[np.float64]
+    obstruction_face: NDArray[np.int64]
 
     @property
     def through(self) -> NDArray[np.bool_]:
@@ -840,8 +880,11 @@ def view_rays(
     rho = np.array([f.reflectance for f in patches.faces])[face]
     taus = np.array([win.transmittance for win in room.windows] + [0.0])
     start = np.where((window >= 0)[:, None], point, camera)
-    obstruction = _outside_obstruction(room, start, room_dirs, interior_boxes(room)[1])
+    obstruction, obstruction_face = _outside_obstruction(
+        room, start, room_dirs, interior_boxes(room)[1]
+    )
     obstruction = np.where(window >= 0, obstruction, -1)
+    obstruction_face = np.where(window >= 0, obstruction_face, -1)
     rows = np.arange(h * s)[:, None] // s
     cols = np.arange(w * s)[None, :] // s
     index, weight = _interpolation(patches, face, point)
@@ -861,6 +904,7 @@ def view_rays(
         interp_weight=weight,
         obstruction_point=obst_point,
         obstruction_normal=obst_normal,
+        obstruction_face=obstruction_face,
     )
 
 

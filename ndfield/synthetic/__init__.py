@@ -7,7 +7,8 @@ Nothing in the stages (:mod:`ndfield.capture`, :mod:`ndfield.calibrate`,
 - :mod:`~ndfield.synthetic.camera` — a fisheye camera with a known response
 - :mod:`~ndfield.synthetic.card` — camera cards: bracketed JPEGs or DNGs with real EXIF
 - :mod:`~ndfield.synthetic.meter_sim` — simulated serial meters on a pseudo-terminal
-- :mod:`~ndfield.synthetic.site` — physically based panoramas of a crude room (the truth)
+- :mod:`~ndfield.synthetic.site` — physically based panoramas of a crude room (the truth),
+  through the stage's radiosity
 - :mod:`~ndfield.synthetic.year` — a site's hours rendered into a panorama folder
 - :mod:`~ndfield.synthetic.captures` — the synthetic site shot by the synthetic camera
 - :mod:`~ndfield.synthetic.glare_scenes` — fisheye glare scenes with known sources

@@ -9,9 +9,9 @@ from
 * **the sky and the ground** seen through the windows, from the Perez
   all-weather model (:mod:`ndfield.model.inputs.sky_perez1993`) evaluated in each
   ray's direction, times the glazing transmittance; outside obstructions seen
-  through a window have the diffuse luminance of
-  :func:`~ndfield.model.inputs.radiosity.obstruction_luminance_cdm2` plus their
-  sunlit part;
+  through a window have the diffuse luminance ``ρ E / π`` of the sky and
+  ground their faces see (:func:`~ndfield.model.inputs.radiosity.obstruction_irradiance_weights`
+  over the sky map), plus their sunlit part;
 * **the sun disc** seen through a window, its transmitted direct-normal
   illuminance shared by area among the pixels the disc covers (flux conserving,
   splatted as :meth:`ndfield.model.inputs.sunpatch.SunPatchRenderer.sun_disc_many` does);
@@ -47,8 +47,11 @@ from ndfield.model.inputs.radiosity import (
     SURFACES,
     check_camera,
     form_factors,
+    interior_boxes,
     make_patches,
-    obstruction_luminance_cdm2,
+    obstruction_irradiance_weights,
+    obstruction_reflectance,
+    obstruction_targets,
     patch_sun_lux,
     radiosity_operator,
     view_rays,
@@ -62,6 +65,7 @@ from ndfield.model.inputs.sky_perez1993 import (
     sun_disc_perez1993,
 )
 from ndfield.model.inputs.sunpatch import SunPatchRenderer
+from ndfield.projections import equirect_solid_angles
 from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 
 __all__ = ["RoomRenderer", "RenderedHours", "SURFACES"]
@@ -130,12 +134,19 @@ class RoomRenderer:
         self.patches = make_patches(room, patch_m)
         self._solve_matrix = radiosity_operator(self.patches, form_factors(room, self.patches))
         self._transfer = window_transfer(room, self.patches)
+        self._targets = obstruction_targets(np.array(interior_boxes(room)[1], dtype=np.int64))
         self._sky_weights = self._transfer.binned(
             lambda d: _lookup_pixel(d, 2 * _LOOKUP_HEIGHT, _LOOKUP_HEIGHT),
             2 * _LOOKUP_HEIGHT * _LOOKUP_HEIGHT,
+            {key: k for k, key in enumerate(self._targets)},
         ).astype(np.float32)
-        self._obstructions = sorted({int(b) for b in self._transfer.obstruction if b >= 0})
         self._lookup_dirs = _equirect_directions(2 * _LOOKUP_HEIGHT, _LOOKUP_HEIGHT)
+        self._target_weights = obstruction_irradiance_weights(
+            room,
+            self._targets,
+            self._lookup_dirs,
+            equirect_solid_angles(2 * _LOOKUP_HEIGHT).ravel(),
+        )
         self._prepare_rays(supersample)
 
     def _prepare_rays(self, supersample: int) -> None:
@@ -173,7 +184,8 @@ class RoomRenderer:
         # outside irradiance of the patches: direct sun (sub-sampled) + sky through windows
         e_sun_patch = patch_sun_lux(self.room, p, sun_room, edn)
         lookup_lum = sky_luminance_perez1993(params, self._lookup_dirs)  # (n, L)
-        outside = np.concatenate([lookup_lum, self._obstruction_lum(params)], axis=1)
+        face_lum = self._obstruction_lum(lookup_lum)
+        outside = np.concatenate([lookup_lum, face_lum], axis=1)
         e_sky_patch = outside.astype(np.float32) @ self._sky_weights.T  # (n, P)
         exitance = (e_sun_patch + e_sky_patch) @ self._solve_matrix.T  # (n, P)
         indirect = exitance - p.reflectance[None] * e_sun_patch  # sharp sun added per ray
@@ -181,7 +193,7 @@ class RoomRenderer:
         # sharp direct sun on the surfaces, ray by ray
         sunpatch = view_sun_cdm2(self.room, rays, sun_room, edn)
         if self._obst_rays.size:
-            lum += rays.scatter(self._obstruction_diffuse(params), self._obst_rays)
+            lum += rays.scatter(self._obstruction_diffuse(face_lum), self._obst_rays)
         lum += sunpatch
         if self._sky_rays.size:
             seen = sky_luminance_perez1993(params, rays.world[self._sky_rays])
@@ -197,21 +209,19 @@ class RoomRenderer:
             window_transmittance=self.window_transmittance,
         )
 
-    def _obstruction_lum(self, params: PerezSkyParameters) -> NDArray[np.float64]:
-        """Diffuse luminance (n, B) of the obstructions seen from the windows [cd/m²]."""
-        rho = np.array([self.room.boxes[b].reflectance for b in self._obstructions])
-        return obstruction_luminance_cdm2(
-            rho[None], params.diffuse_horizontal_lux[:, None], params.ground_lum_cdm2[:, None]
-        ).reshape(len(params), len(self._obstructions))
+    def _obstruction_lum(self, lookup_lum: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Diffuse luminance (n, T) of every obstruction face [cd/m²], from the sky map."""
+        rho = obstruction_reflectance(self.room, self._targets)
+        return (lookup_lum @ self._target_weights) * rho[None] / np.pi
 
-    def _obstruction_diffuse(self, params: PerezSkyParameters) -> NDArray[np.float32]:
+    def _obstruction_diffuse(self, face_lum: NDArray[np.float64]) -> NDArray[np.float32]:
         """Diffuse luminance (n, R') of the obstruction rays, times the glazing [cd/m²]."""
         rays, idx = self.rays, self._obst_rays
-        rho = np.array([b.reflectance for b in self.room.boxes])[rays.obstruction[idx]]
-        lum = obstruction_luminance_cdm2(
-            rho[None], params.diffuse_horizontal_lux[:, None], params.ground_lum_cdm2[:, None]
-        )
-        return (lum * rays.tau[idx][None]).astype(np.float32)
+        column = {key: k for k, key in enumerate(self._targets)}
+        which = [column[(int(b), int(f))] for b, f in zip(
+            rays.obstruction[idx], rays.obstruction_face[idx], strict=True
+        )]  # fmt: skip
+        return (face_lum[:, which] * rays.tau[idx][None]).astype(np.float32)
 
     def _add_sun_discs(self, lum: NDArray, sunpatch: NDArray, sun) -> None:
         """Add each visible sun disc, splatted as the crude model's sun patches splat it.
