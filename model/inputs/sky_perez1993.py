@@ -84,13 +84,18 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
+from ndfield.geometry import (
+    direction_from_angles,
+    disc_solid_angle_sr,
+    equirect_directions,
+    equirect_solid_angles,
+)
+from ndfield.units import SUN_DIAMETER_DEG
 
 __all__ = [
     "EPSILON_BIN_EDGES",
     "PEREZ1993_COEFFICIENTS",
     "SOLAR_CONSTANT_WM2",
-    "SUN_DIAMETER_DEG",
     "PerezSkyParameters",
     "SunDisc",
     "air_mass_kasten1989",
@@ -103,14 +108,10 @@ __all__ = [
     "sun_disc_perez1993",
     "sky_maps_perez1993",
     "iter_sky_maps_perez1993",
-    "directions_from_angles",
 ]
 
 #: Solar constant used for Δ [W/m²] (as gendaylit).
 SOLAR_CONSTANT_WM2 = 1367.0
-
-#: Apparent diameter of the sun disc [deg] (gendaylit's 2 × 0.2665°).
-SUN_DIAMETER_DEG = 0.533
 
 #: Lower edges of the eight sky-clearness bins, then the upper limit of bin 8.
 EPSILON_BIN_EDGES = np.array([1.0, 1.065, 1.230, 1.500, 1.950, 2.800, 4.500, 6.200, 12.01])
@@ -389,17 +390,6 @@ def _coefficients(
     return coef
 
 
-def directions_from_angles(altitude_deg: ArrayLike, azimuth_deg: ArrayLike) -> NDArray[np.float64]:
-    """Unit vectors (..., 3) in (east, north, up) from altitude and azimuth [deg].
-
-    >>> directions_from_angles(0.0, 90.0).round(6).tolist()
-    [1.0, 0.0, 0.0]
-    """
-    alt = np.radians(np.asarray(altitude_deg, dtype=np.float64))
-    az = np.radians(np.asarray(azimuth_deg, dtype=np.float64))
-    return np.stack([np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)], axis=-1)
-
-
 def _relative_luminance(
     coef: NDArray[np.float64], cos_zeta: NDArray[np.float64], cos_gamma: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -418,13 +408,11 @@ def _quadrature_exact() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     A plain reference grid (weights sum to π exactly), used to integrate maps
     and other tools' skies; the normalisation uses :func:`_normalisation_integral`.
     """
-    edges = np.radians(np.arange(0.0, 91.0, 1.0))
-    alt = 0.5 * (edges[:-1] + edges[1:])
-    az = np.radians(np.arange(1.0, 360.0, 2.0))
-    alt_g, az_g = np.meshgrid(alt, az, indexing="ij")
-    dirs = np.stack(
-        [np.cos(alt_g) * np.sin(az_g), np.cos(alt_g) * np.cos(az_g), np.sin(alt_g)], axis=-1
-    )
+    edges_deg = np.arange(0.0, 91.0, 1.0)
+    edges = np.radians(edges_deg)
+    alt_deg = 0.5 * (edges_deg[:-1] + edges_deg[1:])
+    az = np.arange(1.0, 360.0, 2.0)
+    dirs = direction_from_angles(az[None, :], alt_deg[:, None])
     # ∫ cos ζ dω over a band = ∫ sin(alt) cos(alt) dalt dφ = (sin² top − sin² bottom)/2 dφ
     weight = 0.5 * (np.sin(edges[1:]) ** 2 - np.sin(edges[:-1]) ** 2) * np.radians(2.0)
     return dirs.reshape(-1, 3), np.repeat(weight, az.size)
@@ -537,7 +525,7 @@ class PerezSkyParameters:
     @property
     def sun_direction(self) -> NDArray[np.float64]:
         """Unit vectors (N, 3) towards the sun used for the sky (east, north, up)."""
-        return directions_from_angles(self.sun_altitude_deg, self.sun_azimuth_deg)
+        return direction_from_angles(self.sun_azimuth_deg, self.sun_altitude_deg)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -567,10 +555,6 @@ class SunDisc:
     direct_normal_lux: NDArray[np.float64]
     solid_angle_sr: float
     diameter_deg: float
-
-
-def _sun_solid_angle_sr(diameter_deg: float) -> float:
-    return float(2.0 * np.pi * (1.0 - np.cos(np.radians(diameter_deg / 2.0))))
 
 
 def sky_parameters_perez1993(
@@ -719,12 +703,12 @@ def sun_disc_perez1993(
         ``lum_cdm2 = E_dn / Ω``, with E_dn the direct-normal illuminance from
         the Perez 1990 direct efficacy [lux].
     """
-    omega = _sun_solid_angle_sr(diameter_deg)
+    omega = disc_solid_angle_sr(diameter_deg)
     edn = np.where(params.sun_visible, params.direct_normal_lux, 0.0)
     alt = params.sun_altitude_deg if sun_altitude_deg is None else np.asarray(sun_altitude_deg)
     alt = np.asarray(alt, dtype=np.float64)
     return SunDisc(
-        direction=directions_from_angles(alt, params.sun_azimuth_deg),
+        direction=direction_from_angles(params.sun_azimuth_deg, alt),
         altitude_deg=alt,
         azimuth_deg=params.sun_azimuth_deg.copy(),
         lum_cdm2=edn / omega,
@@ -737,22 +721,13 @@ def sun_disc_perez1993(
 def _panorama_directions(width: int, height: int) -> NDArray[np.float64]:
     if width != 2 * height or height < 1:
         raise ValueError(f"an equirectangular map needs width = 2 × height, got {width}x{height}")
-    el = panorama_elevation_deg(height)
-    az = panorama_azimuth_deg(width)
-    el_g, az_g = np.meshgrid(el, az, indexing="ij")
-    return directions_from_angles(el_g, az_g).reshape(-1, 3)
-
-
-def _pixel_solid_angle_sr(width: int, height: int) -> NDArray[np.float64]:
-    """Solid angle of each row's pixels (H,) [sr]."""
-    edges = np.radians(90.0 - np.arange(height + 1) * 180.0 / height)
-    return (np.sin(edges[:-1]) - np.sin(edges[1:])) * 2.0 * np.pi / width
+    return equirect_directions(width).reshape(-1, 3)
 
 
 def _add_sun(maps: NDArray[np.float64], sun: SunDisc, dirs: NDArray[np.float64]) -> None:
     """Add each hour's sun flux to the pixels of its disc (energy conserving)."""
     _, height, width = maps.shape
-    omega_row = _pixel_solid_angle_sr(width, height)
+    omega_row = equirect_solid_angles(width)[:, 0]
     flux = sun.lum_cdm2 * sun.solid_angle_sr  # [lux at normal incidence] = cd/m² · sr
     cos_radius = np.cos(np.radians(sun.diameter_deg / 2.0))
     for i in np.flatnonzero(flux > 0):

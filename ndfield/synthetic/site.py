@@ -43,6 +43,7 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
+from ndfield.geometry import equirect_directions, equirect_pixel_index, equirect_solid_angles
 from ndfield.model.inputs.radiosity import (
     SURFACES,
     check_camera,
@@ -65,8 +66,6 @@ from ndfield.model.inputs.sky_perez1993 import (
     sun_disc_perez1993,
 )
 from ndfield.model.inputs.sunpatch import SunPatchRenderer
-from ndfield.projections import equirect_solid_angles
-from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 
 __all__ = ["RoomRenderer", "RenderedHours", "SURFACES"]
 
@@ -136,11 +135,11 @@ class RoomRenderer:
         self._transfer = window_transfer(room, self.patches)
         self._targets = obstruction_targets(np.array(interior_boxes(room)[1], dtype=np.int64))
         self._sky_weights = self._transfer.binned(
-            lambda d: _lookup_pixel(d, 2 * _LOOKUP_HEIGHT, _LOOKUP_HEIGHT),
+            lambda d: equirect_pixel_index(d, 2 * _LOOKUP_HEIGHT),
             2 * _LOOKUP_HEIGHT * _LOOKUP_HEIGHT,
             {key: k for k, key in enumerate(self._targets)},
         ).astype(np.float32)
-        self._lookup_dirs = _equirect_directions(2 * _LOOKUP_HEIGHT, _LOOKUP_HEIGHT)
+        self._lookup_dirs = equirect_directions(2 * _LOOKUP_HEIGHT).reshape(-1, 3)
         self._target_weights = obstruction_irradiance_weights(
             room,
             self._targets,
@@ -240,21 +239,3 @@ class RoomRenderer:
         )
         lum += disc
         sunpatch += disc
-
-
-def _equirect_directions(width: int, height: int) -> NDArray[np.float64]:
-    el = np.radians(panorama_elevation_deg(height))[:, None]
-    az = np.radians(panorama_azimuth_deg(width))[None, :]
-    dirs = np.stack(
-        [np.cos(el) * np.sin(az), np.cos(el) * np.cos(az), np.sin(el) * np.ones_like(az)], -1
-    )
-    return dirs.reshape(-1, 3)
-
-
-def _lookup_pixel(world: NDArray, width: int, height: int) -> NDArray[np.int64]:
-    """Flat equirect pixel index of world directions (..., 3)."""
-    el = np.degrees(np.arcsin(np.clip(world[..., 2], -1, 1)))
-    az = np.degrees(np.arctan2(world[..., 0], world[..., 1])) % 360.0
-    row = np.clip(((90.0 - el) / 180.0 * height).astype(np.int64), 0, height - 1)
-    col = np.clip((az / 360.0 * width).astype(np.int64), 0, width - 1)
-    return row * width + col
