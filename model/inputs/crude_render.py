@@ -77,6 +77,7 @@ from ndfield.model.inputs.radiosity import (
     obstruction_reflectance,
     obstruction_targets,
     patch_sun_lux,
+    shaded_ground_cdm2,
     view_rays,
     view_sun_cdm2,
     window_transfer,
@@ -209,6 +210,9 @@ class CrudeRender:
         binned = self.transfer.binned(self.sky.index_of, self.sky.columns, self._target_column)
         e_per_s = binned @ self._outside  # (P, K+1) irradiance per unit sky vector
         d_sky = self._view @ (self._solve @ e_per_s) / np.pi  # (H·W, K+1)
+        # the response to each obstruction face alone, for the shaded-ground correction
+        faces = binned[:, self.sky.columns :]
+        self._d_faces = (self._view @ (self._solve @ faces) / np.pi).astype(np.float32)
         rays = self.rays
         seen = np.flatnonzero(rays.through)
         if self.window_view == "perez":
@@ -221,6 +225,7 @@ class CrudeRender:
             (rays.tau[seen] / (s * s), (rays.pixel[seen], target)),
             shape=(h * w, self._outside.shape[0]),
         )
+        self._d_faces += (view[:, self.sky.columns :]).toarray().astype(np.float32)
         return (d_sky + view @ self._outside).astype(np.float32)
 
     # ------------------------------------------------------------------- per hour
@@ -254,6 +259,8 @@ class CrudeRender:
             lum = sky @ self.d_sky.T  # (n, H·W)
             lum += self._sun_term(part, self._sun_bounce_pixels)
             lum += self._window_sky(part)
+            if self._targets:
+                lum += self._shaded_ground(part).astype(np.float32) @ self._d_faces.T
             out[start : start + len(part)] = lum.reshape(-1, self.height, self.width)
         return np.maximum(out, 0.0)
 
@@ -279,6 +286,11 @@ class CrudeRender:
         disc = self._disc.sun_disc_many(sun.altitude_deg, sun.azimuth_deg, edn)
         return out + disc.reshape(n, -1)
 
+    def _shaded_ground(self, params: PerezSkyParameters) -> NDArray[np.float64]:
+        """Correction (n, T) [cd/m²] of the obstruction faces that look away from the sun."""
+        ground = ground_view_weight_sr(self.room, self._targets)
+        return shaded_ground_cdm2(self.room, self._targets, params, ground)
+
     def _window_sky(self, params: PerezSkyParameters) -> NDArray[np.float32]:
         """The continuous sky seen straight through the windows, (n, H·W) [cd/m²]."""
         idx = self._window_rays
@@ -300,6 +312,8 @@ class CrudeRender:
         params = self.sky_parameters(hours)
         sky = self.sky_vector(params)  # (n, K+1)
         outside = sky @ self._outside.T  # (n, K+1+T): sky, ground, obstruction faces
+        if self._targets:
+            outside[:, self.sky.columns :] += self._shaded_ground(params)
         tr = self.transfer
         column = self._columns(tr.direction, tr.obstruction, tr.obstruction_face)
         n, count = len(params), len(self.patches)

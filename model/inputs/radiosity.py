@@ -30,10 +30,11 @@ light arriving from outside, so it is computed once per room and camera:
 
 Outside obstruction faces are lit, for the diffuse part, by the unobstructed
 sky and ground their orientation faces (:func:`obstruction_irradiance_weights`,
-:func:`ground_view_weight_sr`: luminance ``ρ E / π``); their sunlit parts are
-traced per ray by the callers.  Light reflected by sunlit
-obstructions into the room, specular reflection and angle-dependent glazing
-transmittance are left out.
+:func:`ground_view_weight_sr`: luminance ``ρ E / π``), less the sunlit ground
+for faces that look away from the sun (:func:`shaded_ground_cdm2`: that ground
+lies in their own shadow); their sunlit parts are traced per ray by the
+callers.  Light reflected by sunlit obstructions into the room, specular
+reflection and angle-dependent glazing transmittance are left out.
 
 All geometry uses the room coordinates of :mod:`ndfield.model.inputs.room`; the
 camera rays follow the panorama convention of :mod:`ndfield.units` (column
@@ -48,7 +49,8 @@ Public objects
 :func:`form_factors`, :func:`radiosity_operator`, :func:`window_transfer`,
 :func:`sun_irradiance_lux`, :func:`patch_sun_lux`, :func:`view_rays`, :func:`view_sun_cdm2`,
 :func:`obstruction_targets`, :func:`obstruction_irradiance_weights`,
-:func:`ground_view_weight_sr`, :func:`obstruction_reflectance`, :func:`face_normal`,
+:func:`ground_view_weight_sr`, :func:`shaded_ground_cdm2`, :func:`obstruction_reflectance`,
+:func:`face_normal`,
 :func:`interior_boxes`, :func:`check_camera`.
 
 References
@@ -68,6 +70,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import sparse
 
 from ndfield.model.inputs.room import Box, RoomModel
+from ndfield.model.inputs.sky_perez1993 import PerezSkyParameters
 from ndfield.model.inputs.sunpatch import _safe, _slab  # the sun-patch tracer's ray/box tests
 
 __all__ = [
@@ -88,6 +91,7 @@ __all__ = [
     "patch_sun_lux",
     "radiosity_operator",
     "room_faces",
+    "shaded_ground_cdm2",
     "sun_irradiance_lux",
     "view_rays",
     "view_sun_cdm2",
@@ -614,6 +618,30 @@ def ground_view_weight_sr(room: RoomModel, targets: list[tuple[int, int]]) -> ND
     """``∫ max(ω · n, 0) dΩ`` over the ground for each target face: ``π (1 − n_z) / 2`` [sr]."""
     n_z = np.array([face_normal(f)[2] for _, f in targets])
     return np.pi * (1.0 - n_z) / 2.0
+
+
+def shaded_ground_cdm2(
+    room: RoomModel,
+    targets: list[tuple[int, int]],
+    params: PerezSkyParameters,
+    ground_weight_sr: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Luminance (n, T) [cd/m²] to take off obstruction faces that turn their back on the sun.
+
+    The ground a face sees is mostly the ground beside it; when the face looks
+    away from the sun (``n · s ≤ 0``) that ground lies in its box's shadow, so
+    the direct sun's part of the ground luminance,
+    ``L_g · E_dn sin(altitude) / E_gh``, does not light it: ``−ρ · g · L_g,sun / π``
+    with ``g`` the face's ground weight [sr] (:func:`ground_view_weight_sr`).
+    """
+    beam = params.direct_normal_lux * np.sin(np.radians(params.sun_altitude_deg))
+    egh = params.global_horizontal_lux
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ground_sun = np.where(egh > 0, params.ground_lum_cdm2 * beam / np.where(egh > 0, egh, 1), 0)
+    normals = room.to_world(np.array([face_normal(f) for _, f in targets]).reshape(-1, 3))
+    away = (params.sun_direction @ normals.T) <= 0.0  # (n, T)
+    rho = obstruction_reflectance(room, targets)
+    return -np.where(away, ground_sun[:, None] * (rho * ground_weight_sr)[None], 0.0) / np.pi
 
 
 def obstruction_reflectance(room: RoomModel, targets: list[tuple[int, int]]) -> NDArray:

@@ -55,6 +55,7 @@ from ndfield.model.inputs.radiosity import (
     obstruction_targets,
     patch_sun_lux,
     radiosity_operator,
+    shaded_ground_cdm2,
     view_rays,
     view_sun_cdm2,
     window_transfer,
@@ -183,7 +184,7 @@ class RoomRenderer:
         # outside irradiance of the patches: direct sun (sub-sampled) + sky through windows
         e_sun_patch = patch_sun_lux(self.room, p, sun_room, edn)
         lookup_lum = sky_luminance_perez1993(params, self._lookup_dirs)  # (n, L)
-        face_lum = self._obstruction_lum(lookup_lum)
+        face_lum = self._obstruction_lum(lookup_lum, params)
         outside = np.concatenate([lookup_lum, face_lum], axis=1)
         e_sky_patch = outside.astype(np.float32) @ self._sky_weights.T  # (n, P)
         exitance = (e_sun_patch + e_sky_patch) @ self._solve_matrix.T  # (n, P)
@@ -208,10 +209,14 @@ class RoomRenderer:
             window_transmittance=self.window_transmittance,
         )
 
-    def _obstruction_lum(self, lookup_lum: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _obstruction_lum(
+        self, lookup_lum: NDArray[np.float64], params: PerezSkyParameters
+    ) -> NDArray[np.float64]:
         """Diffuse luminance (n, T) of every obstruction face [cd/m²], from the sky map."""
         rho = obstruction_reflectance(self.room, self._targets)
-        return (lookup_lum @ self._target_weights) * rho[None] / np.pi
+        lum = (lookup_lum @ self._target_weights) * rho[None] / np.pi
+        ground = self._target_weights[self._lookup_dirs[:, 2] < 0].sum(axis=0)
+        return lum + shaded_ground_cdm2(self.room, self._targets, params, ground)
 
     def _obstruction_diffuse(self, face_lum: NDArray[np.float64]) -> NDArray[np.float32]:
         """Diffuse luminance (n, R') of the obstruction rays, times the glazing [cd/m²]."""
