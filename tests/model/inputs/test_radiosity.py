@@ -13,9 +13,11 @@ import pytest
 from ndfield.model.inputs.crude_render import CrudeRender
 from ndfield.model.inputs.radiosity import (
     form_factors,
+    ground_view_weight_sr,
     interior_boxes,
     make_patches,
     radiosity_operator,
+    shaded_ground_cdm2,
     sun_irradiance_lux,
     window_transfer,
 )
@@ -94,6 +96,7 @@ def test_a_box_crossing_a_wall_is_refused():
 
 WINDOW = Window("front", 1.0, 1.0, 2.0, 1.5, 0.8)
 OBSTACLE = Box((1.0317, 6.0, -1.0), (1.0129, 0.5, 3.0213), reflectance=0.0, name="obstacle")
+GREY_OBSTACLE = dataclasses.replace(OBSTACLE, reflectance=0.3)
 
 
 def test_an_obstruction_darkens_exactly_the_patches_that_see_it():
@@ -200,3 +203,21 @@ def test_furnished_room_radiosity_matches_rtrace_ab4():
     print("median |log10 error| against rtrace -ab 4:", median)
     assert sum(len(e) for e in errors["site"]) > 100
     assert max(median.values()) <= 0.1
+
+
+def test_faces_turned_from_the_sun_lose_the_sunlit_ground():
+    """South sun: the building's north face (toward the room) sees its own shadow, its south
+    face the sunlit ground; with no beam nothing changes."""
+    room = RoomModel(4.0, 5.0, 3.0, 180.0, windows=(WINDOW,), boxes=(GREY_OBSTACLE,))
+    targets = [(0, 2), (0, 3), (0, 5)]  # -y (north, toward the room), +y (south), +z (roof)
+    params = sky_parameters_perez1993([800.0, 0.0], [100.0, 200.0], [40.0, 40.0],
+                                      [180.0, 180.0], [80, 80])  # fmt: skip
+    weight = ground_view_weight_sr(room, targets)
+    np.testing.assert_allclose(weight, [np.pi / 2, np.pi / 2, 0.0])
+    correction = shaded_ground_cdm2(room, targets, params, weight)
+    beam = params.direct_normal_lux[0] * np.sin(np.radians(40.0))
+    ground_sun = params.ground_lum_cdm2[0] * beam / params.global_horizontal_lux[0]
+    expected_north = -GREY_OBSTACLE.reflectance * (np.pi / 2) * ground_sun / np.pi
+    assert correction[0, 0] == pytest.approx(expected_north) and correction[0, 0] <= 0
+    assert correction[0, 1] == 0.0 and correction[0, 2] == 0.0
+    assert np.all(correction[1] == 0.0)
