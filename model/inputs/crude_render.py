@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -272,19 +273,21 @@ class CrudeRender:
         exitance = e_sun[:, lit].astype(np.float32) @ self._sun_bounce[:, lit].T  # (n, P)
         return (self._view @ exitance.T).T.astype(np.float32) / np.float32(np.pi)
 
-    def _sun_term(self, params: PerezSkyParameters, bounce) -> NDArray[np.float32]:
-        """Everything the direct sun adds, (n, H·W) [cd/m²], with its exact direction."""
+    def _sun_term(self, params: PerezSkyParameters, bounce: Callable) -> NDArray:
+        """Everything the direct sun adds, (n, H·W) [cd/m²], with its exact direction.
+
+        ``bounce`` turns the patches' direct-sun illuminance (n, P) [lux] into
+        the pixels' interreflected light (the operator's, or a per-hour solve).
+        """
         sun = sun_disc_perez1993(params)
         sun_room = self.room.to_room(sun.direction)
         edn = sun.direct_normal_lux
-        n = len(params)
-        out = np.zeros((n, self.height * self.width), dtype=np.float32)
+        out = bounce(patch_sun_lux(self.room, self.patches, sun_room, edn))
         if not np.any(edn > 0):
             return out
-        out += bounce(patch_sun_lux(self.room, self.patches, sun_room, edn))
-        out += view_sun_cdm2(self.room, self.rays, sun_room, edn)
+        out = out + view_sun_cdm2(self.room, self.rays, sun_room, edn)
         disc = self._disc.sun_disc_many(sun.altitude_deg, sun.azimuth_deg, edn)
-        return out + disc.reshape(n, -1)
+        return out + disc.reshape(len(params), -1)
 
     def _shaded_ground(self, params: PerezSkyParameters) -> NDArray[np.float64]:
         """Correction (n, T) [cd/m²] of the obstruction faces that look away from the sun."""
@@ -326,17 +329,11 @@ class CrudeRender:
         rho = self.patches.reflectance
         system = np.eye(count) - rho[:, None] * self.form
 
-        def bounce(e_sun: NDArray[np.float64]) -> NDArray[np.float32]:
-            return np.zeros((n, self.height * self.width), dtype=np.float32) + self._read(
-                np.linalg.solve(system, (rho[None] * (e_sky + e_sun)).T).T - rho[None] * e_sun
-            )
+        def bounce(e_sun: NDArray[np.float64]) -> NDArray[np.float64]:
+            exitance = np.linalg.solve(system, (rho[None] * (e_sky + e_sun)).T).T
+            return self._read(exitance - rho[None] * e_sun)  # the sharp sun is added per ray
 
-        sun = sun_disc_perez1993(params)
-        if np.any(sun.direct_normal_lux > 0):
-            lum = self._sun_term(params, bounce).astype(np.float64)
-        else:
-            lum = bounce(np.zeros((n, count))).astype(np.float64)
-        lum += self._read_view(params, sky, outside)
+        lum = self._sun_term(params, bounce) + self._read_view(params, sky, outside)
         return np.maximum(lum, 0.0).reshape(n, self.height, self.width)
 
     def _read(self, exitance: NDArray[np.float64]) -> NDArray[np.float64]:
