@@ -58,17 +58,21 @@ q = 0.65).  Luminance is converted to radiance by ``L/179``.  This is only
 nominal (±30 % between cameras); the grey-card calibration of the calibrate
 stage fixes the absolute scale.
 
+This module runs the ingest (options, the card, the brackets in a pipeline, the
+catalog); its parts are in :mod:`ndfield.capture.pipeline`: the scheduler of threads,
+OpenMP and memory (``scheduler``), one bracket's checked merge (``bracket_merge``)
+and the writing of a capture (``outputs``).  Their public names used here are
+re-exported.
+
 Public objects
 --------------
-ingest, IngestSummary, IngestError, nominal_scale, decode_workers, openmp_threads_per_frame,
-DEFAULT_VIEW,
-EXR_COMPRESSION
+ingest, IngestSummary, IngestError, view_problem, nominal_scale, decode_workers,
+openmp_threads_per_frame, DEFAULT_VIEW, METER_K_CDM2, EXR_COMPRESSION
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import math
 import os
 import threading
@@ -81,11 +85,45 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from ndfield.capture.brackets import DEFAULT_MAX_GAP_S, Bracket, Problem, group_brackets
 from ndfield.capture.exif import ExifError, ShotInfo, file_kind, read_shot
+from ndfield.capture.frame_checks import (
+    Consistency,
+    check_frames,
+    consistency,
+)
+from ndfield.capture.pipeline.bracket_merge import (
+    NON_PHOTOMETRIC,
+    drift_warning,
+    frame_thumbnails,
+    jsonable_shifts,
+    merge_frames,
+    non_photometric_warning,
+    response_for,
+    unmergeable,
+)
+from ndfield.capture.pipeline.outputs import (
+    DEFAULT_VIEW,
+    EXR_COMPRESSION,
+    METER_K_CDM2,
+    camera_name,
+    capture_meta,
+    card_relative,
+    nominal_scale,
+    write_capture,
+)
+from ndfield.capture.pipeline.scheduler import (
+    decode_workers,
+    limit_openmp_threads,
+    openmp_threads_per_frame,
+)
+from ndfield.capture.pipeline.scheduler import estimated_frame_bytes as _estimated_frame_bytes
+from ndfield.capture.response import DRIFT_TOLERANCE, response_drift
 from ndfield.catalog import Catalog
+from ndfield.provenance import sha256_file
+
+_rel = card_relative
 
 __all__ = [
     "ingest",
@@ -97,24 +135,8 @@ __all__ = [
     "EXR_COMPRESSION",
     "decode_workers",
     "openmp_threads_per_frame",
+    "view_problem",
 ]
-
-#: Radiance view of an equidistant 180° fisheye capture.
-DEFAULT_VIEW = "-vta -vh 180 -vv 180"
-#: Reflected-light meter calibration constant K [cd/m²].
-METER_K_CDM2 = 12.5
-#: 8-bit code value of a surface metered as mid-grey.
-MID_GREY_CODE = 118
-#: Raw value (fraction of saturation) of a surface metered as mid-grey:
-#: 0.65·K/78 (ISO 12232 saturation-based speed, q = 0.65).
-RAW_MID_GREY = 0.65 * METER_K_CDM2 / 78.0
-#: OpenEXR compression of the captures: lossless RLE.  On a merged capture ZIP is
-#: 14 % smaller but costs about 4x the CPU time (0.19 s against 0.05 s per
-#: megapixel, a quarter of LibRaw's decode of a 7-frame bracket); PIZ is slower
-#: still at ZIP's size (see ``ndfield.io.exr``).  Set "zip" for smaller archives.
-EXR_COMPRESSION = "rle"
-#: Luminous efficacy used by Radiance for its RGB radiance [lm/W].
-_WHITE_EFFICACY = 179.0
 
 
 class IngestError(ValueError):
@@ -141,6 +163,8 @@ class IngestSummary:
         Files written in this run.
     problems : list of Problem
         Everything that went wrong, with file and reason.
+    consistency : list of (str, Consistency)
+        Each capture merged in this run (output stem) and how well its frames agree.
     seconds : float
         Wall-clock duration [s].
     """
@@ -156,6 +180,7 @@ class IngestSummary:
     brackets_failed: int = 0
     outputs: list[Path] = dataclasses.field(default_factory=list)
     problems: list[Problem] = dataclasses.field(default_factory=list)
+    consistency: list[tuple[str, Consistency]] = dataclasses.field(default_factory=list)
     seconds: float = 0.0
 
     @property
@@ -164,8 +189,28 @@ class IngestSummary:
         return not any(p.fatal for p in self.problems)
 
     @property
+    def nothing_done(self) -> bool:
+        """True if the card gave no capture at all: no images, or every bracket failed."""
+        if self.files_seen == 0:
+            return True
+        done = self.brackets_merged + self.brackets_skipped
+        return self.brackets_found > 0 and done == 0
+
+    @property
     def exit_code(self) -> int:
-        return 0 if self.ok else 1
+        """:data:`~ndfield.exit_status.OK`, ``PROBLEMS`` (some files) or ``FAILED`` (all)."""
+        from ndfield import exit_status
+
+        if self.ok:
+            return exit_status.OK
+        return exit_status.FAILED if self.nothing_done else exit_status.PROBLEMS
+
+    @property
+    def status(self) -> str:
+        """``ok``, ``problems`` or ``failed``: the run's status in the catalog."""
+        if self.ok:
+            return "ok"
+        return "failed" if self.nothing_done else "problems"
 
     def report(self) -> str:
         """Human-readable summary naming every problem with file and reason."""
@@ -176,6 +221,7 @@ class IngestSummary:
             f"{self.brackets_skipped} already done, {self.brackets_failed} failed",
             f"  outputs written: {len(self.outputs)}  ({self.seconds:.1f} s)",
         ]
+        lines.extend(self._consistency_lines())
 
         def by_file(problem: Problem) -> str:
             return problem.path or ""
@@ -188,8 +234,28 @@ class IngestSummary:
         if warn:
             lines.append(f"  warnings ({len(warn)}):")
             lines.extend(f"    {self._show(p)}" for p in warn)
-        lines.append("  status: " + ("ok" if self.ok else "FAILED (see problems above)"))
+        lines.append(
+            "  status: "
+            + {
+                "ok": "ok",
+                "problems": "done, with PROBLEMS in some files (named above)",
+                "failed": "FAILED: nothing ingested (see problems above)",
+            }[self.status]
+        )
         return "\n".join(lines)
+
+    def _consistency_lines(self) -> list[str]:
+        """How far to trust the captures: the frames' agreement, typical and worst."""
+        measured = [(stem, q) for stem, q in self.consistency if q.pixels > 0]
+        if not measured:
+            return []
+        medians = [q.median for _, q in measured]
+        worst_stem, worst = max(measured, key=lambda item: item[1].median)
+        return [
+            f"  frames agree (self-consistency of {len(measured)} captures): median "
+            f"{100 * float(np.median(medians)):.1f} %; least consistent {worst_stem}: "
+            + worst.text()
+        ]
 
     def _show(self, problem: Problem) -> str:
         where = _rel(problem.path, self.card_dir) if problem.path else "(run)"
@@ -205,32 +271,8 @@ class IngestSummary:
             "brackets_failed": self.brackets_failed,
             "outputs": [str(p) for p in self.outputs],
             "problems": [self._show(p) for p in self.problems],
+            "consistency": {stem: dataclasses.asdict(q) for stem, q in self.consistency},
         }
-
-
-def nominal_scale(response: Any | None, linear: bool) -> float:
-    """Factor from merged relative radiance to nominal radiance [W sr⁻¹ m⁻² per unit].
-
-    Parameters
-    ----------
-    response : CameraResponse or None
-        The response used for 8-bit frames (``None`` for raw).
-    linear : bool
-        True for raw (linear) frames.
-
-    Returns
-    -------
-    float
-        ``K / (100 · v_mid · 179)`` where ``v_mid`` is the relative value of a
-        mid-grey pixel: ``exp(g_G(118))`` for 8-bit data, 0.104 for raw.
-    """
-    if linear or response is None:
-        v_mid = RAW_MID_GREY
-    else:
-        v_mid = float(np.exp(np.asarray(response.log_inverse)[1, MID_GREY_CODE]))
-    if not (v_mid > 0 and math.isfinite(v_mid)):
-        raise ValueError(f"bad mid-grey value {v_mid}")
-    return METER_K_CDM2 / (100.0 * v_mid * _WHITE_EFFICACY)
 
 
 def ingest(
@@ -305,6 +347,7 @@ def ingest(
     if project == card or card in project.parents:
         raise IngestError(f"{project_dir}: the project must not be inside the card {card_dir}")
     zone = _zone(tz)
+    _check_options(clock_offset_s, max_gap_s, view)
     show = progress and not quiet
     if color != "srgb":
         raise IngestError(f"color {color!r}: captures are written with sRGB primaries only")
@@ -336,30 +379,26 @@ def ingest(
     with Catalog(project) as cat:
         for sub in ("captures", "responses"):
             remove_partials(project / sub)
+        killed = cat.mark_killed_runs()
         run_id = cat.start_run("ingest", str(card), options)
         summary.run_id = run_id
-
-        shots = _read_card(card, summary, exact_times, f_number, show)
-        if not shots:
+        for dead in killed:
             summary.problems.append(
-                Problem(str(card), "no camera images (JPEG, TIFF or raw) found on the card")
-            )
-        brackets, problems = group_brackets(shots, max_gap_s=max_gap_s)
-        summary.problems.extend(problems)
-        summary.brackets_found = len(brackets)
-        _record_sources(cat, card, shots, problems, run_id)
+                Problem(None, f"{dead['command']} run {dead['run_id']} started "
+                        f"{dead['started_utc']} did not finish (killed); marked killed, "
+                        "and this run completes its work", fatal=False)
+            )  # fmt: skip
 
-        from ndfield.progress import progress as bar
-
-        run = _BracketRun(
-            cat, card, project, zone, clock_offset_s, view, align, color,
-            explicit_response, response_path, run_id, summary, workers=decode_workers(),
-        )  # fmt: skip
-        with run:
-            for _ in bar(run.ingest_all(brackets), total=len(brackets), desc="merging",
-                         unit="bracket", quiet=not show):  # fmt: skip
-                pass
-
+        try:
+            _ingest_card(cat, card, project, run_id, summary, show, exact_times, f_number,
+                         max_gap_s, _BracketRun(
+                cat, card, project, zone, clock_offset_s, view, align, color,
+                explicit_response, response_path, run_id, summary, workers=decode_workers(),
+            ))  # fmt: skip
+        except BaseException as error:  # Ctrl-C or a bug: the run is not left "running"
+            status = "interrupted" if isinstance(error, KeyboardInterrupt) else "crashed"
+            cat.finish_run(run_id, status, summary.to_json())
+            raise
         summary.seconds = time.monotonic() - started
         with cat.transaction():
             for problem in summary.problems:
@@ -370,11 +409,41 @@ def ingest(
                     bracket_id=problem.bracket_id,
                     fatal=problem.fatal,
                 )
-        cat.finish_run(run_id, "ok" if summary.ok else "failed", summary.to_json())
+        cat.finish_run(run_id, summary.status, summary.to_json())
     return summary
 
 
 # --------------------------------------------------------------------------- steps
+
+
+def _ingest_card(
+    cat: Catalog,
+    card: Path,
+    project: Path,
+    run_id: int,
+    summary: IngestSummary,
+    show: bool,
+    exact_times: bool,
+    f_number: float | None,
+    max_gap_s: float,
+    run: _BracketRun,
+) -> None:
+    """Read the card, group its brackets, and ingest each one."""
+    from ndfield.progress import progress as bar
+
+    shots = _read_card(card, summary, exact_times, f_number, show)
+    if not shots:
+        summary.problems.append(
+            Problem(str(card), "no camera images (JPEG, TIFF or raw) found on the card")
+        )
+    brackets, problems = group_brackets(shots, max_gap_s=max_gap_s)
+    summary.problems.extend(problems)
+    summary.brackets_found = len(brackets)
+    _record_sources(cat, card, shots, problems, run_id)
+    with run:
+        for _ in bar(run.ingest_all(brackets), total=len(brackets), desc="merging",
+                     unit="bracket", quiet=not show):  # fmt: skip
+            pass
 
 
 def _library_errors() -> tuple[type[BaseException], ...]:
@@ -382,6 +451,64 @@ def _library_errors() -> tuple[type[BaseException], ...]:
     import cv2
 
     return (OSError, MemoryError, RuntimeError, ArithmeticError, cv2.error)
+
+
+def _check_options(clock_offset_s: float, max_gap_s: float, view: str) -> None:
+    """Refuse a non-finite clock offset, a bad bracket gap or a malformed view."""
+    if not math.isfinite(clock_offset_s):
+        raise IngestError(f"clock offset {clock_offset_s!r} s: give a finite number of seconds")
+    if not (math.isfinite(max_gap_s) and max_gap_s > 0):
+        raise IngestError(f"bracket gap {max_gap_s!r} s: give a positive number of seconds")
+    problem = view_problem(view)
+    if problem:
+        raise IngestError(f"view {view!r}: {problem}")
+
+
+#: Radiance view options and the count of numbers each takes.
+_VIEW_OPTIONS = {
+    "-vp": 3, "-vd": 3, "-vu": 3, "-vh": 1, "-vv": 1, "-vo": 1, "-va": 1, "-vs": 1, "-vl": 1,
+}  # fmt: skip
+_VIEW_TYPES = ("-vtv", "-vtl", "-vta", "-vth", "-vts", "-vtc", "-vtp")
+
+
+def view_problem(view: str) -> str | None:
+    """What is wrong with a Radiance view string, or ``None`` if it is well formed.
+
+    Checks the words only: view types (``-vta`` …), the options ``-vp -vd -vu`` (three
+    numbers) and ``-vh -vv -vo -va -vs -vl`` (one), finite numbers, and fields of view
+    in (0, 360] degrees.  An optional leading ``VIEW=`` or ``rvu`` is allowed.
+
+    >>> view_problem("-vta -vh 180 -vv 180") is None
+    True
+    >>> view_problem("-vta -vh abc")
+    "-vh needs 1 number, got 'abc'"
+    """
+    words = view.replace("VIEW=", " ").split()
+    if words[:1] == ["rvu"]:
+        words = words[1:]
+    if not words:
+        return "empty view"
+    i = 0
+    while i < len(words):
+        word = words[i]
+        if word in _VIEW_TYPES:
+            i += 1
+            continue
+        count = _VIEW_OPTIONS.get(word)
+        if count is None:
+            return f"unknown view option {word!r} (expected -vt?, -vp, -vd, -vu, -vh, -vv ...)"
+        values = words[i + 1 : i + 1 + count]
+        try:
+            numbers = [float(v) for v in values]
+        except ValueError:
+            numbers = []
+        if len(numbers) != count or not all(math.isfinite(v) for v in numbers):
+            plural = "s" if count > 1 else ""
+            return f"{word} needs {count} number{plural}, got {' '.join(values)!r}"
+        if word in ("-vh", "-vv") and not 0 < numbers[0] <= 360:
+            return f"{word} {numbers[0]:g}: a field of view is in (0, 360] degrees"
+        i += 1 + count
+    return None
 
 
 def _zone(tz: str) -> Any:
@@ -393,14 +520,6 @@ def _zone(tz: str) -> Any:
         raise IngestError(
             f"unknown time zone {tz!r} (use an IANA name such as Europe/Zurich)"
         ) from None
-
-
-def _rel(path: str | os.PathLike[str], card: Path) -> str:
-    p = Path(path)
-    try:
-        return p.resolve().relative_to(card).as_posix()
-    except ValueError:
-        return str(p)
 
 
 def _walk(card: Path) -> tuple[list[Path], int]:
@@ -464,7 +583,7 @@ def _record_sources(
             if isinstance(item, ExifError):
                 size = item.path.stat().st_size if item.path.exists() else 0
                 cat.record_source(
-                    _rel(item.path, card), size_bytes=size, sha256=_sha256_file(item.path),
+                    _rel(item.path, card), size_bytes=size, sha256=sha256_file(item.path),
                     kind=file_kind(item.path), exif={}, status="problem", reason=item.reason,
                     run_id=run_id, conn=conn,
                 )  # fmt: skip
@@ -479,15 +598,8 @@ def _record_sources(
             )  # fmt: skip
 
 
-def _sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    try:
-        with open(path, "rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
-    except OSError:
-        return ""
-    return digest.hexdigest()
+#: The SHA-256 of a file (hex; "" if unreadable): kept under its old name for callers.
+_sha256_file = sha256_file
 
 
 def _local_time(camera_time: datetime, zone: Any, clock_offset_s: float) -> datetime:
@@ -519,54 +631,9 @@ def _outputs_intact(cat: Catalog, project: Path, bracket_id: str) -> bool:
         return False
     for row in rows:
         path = project / row["path"]
-        if row["status"] != "done" or not path.is_file() or _sha256_file(path) != row["sha256"]:
+        if row["status"] != "done" or not path.is_file() or sha256_file(path) != row["sha256"]:
             return False
     return True
-
-
-def decode_workers() -> int:
-    """Frames :func:`ingest` decodes at once (threads of its decode pool).
-
-    Returns
-    -------
-    int
-        One frame per core, at most 4.  Each raw frame is decoded with
-        :func:`openmp_threads_per_frame` OpenMP threads, so the frames together
-        fill the cores without oversubscribing them.
-    """
-    return max(1, min(os.cpu_count() or 1, 4))
-
-
-def openmp_threads_per_frame(workers: int, waiting: int | None = None) -> int:
-    """OpenMP threads LibRaw may use for one frame when ``workers`` frames decode at once.
-
-    LibRaw (where built with OpenMP) spreads parts of a frame over the cores.  On two
-    cores that makes one frame 25 % faster for 18 % more CPU: its threads spin at the
-    barriers between parallel parts, and spin against the merge running beside them.
-    Frames decoded side by side on one thread each do the same work with no spinning,
-    so the cores are shared out between the frames: ``cores // workers``, at least 1.
-
-    ``waiting`` is the number of frames queued behind this one.  With fewer than
-    ``workers - 1``, no frame will start beside this one once the frames now running
-    end, so it takes the cores of the workers that will stand idle (the last frame
-    of a card's last bracket: on two cores, both).
-    """
-    beside = max(1, workers) if waiting is None else max(1, min(workers, 1 + waiting))
-    return max(1, (os.cpu_count() or 1) // beside)
-
-
-def _limit_openmp(threads: int) -> None:
-    """At most ``threads`` OpenMP threads for the calling thread's work.
-
-    OpenMP's thread count is a per-thread setting (``omp_set_num_threads`` in the
-    calling thread), so this limits only the decode worker that runs it.
-    """
-    try:
-        import rawpy  # noqa: F401  (loads LibRaw's OpenMP runtime so it can be limited)
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # pragma: no cover - both are dependencies
-        return
-    ThreadpoolController().select(user_api="openmp").limit(limits=threads)
 
 
 #: Brackets decoded ahead of the one being merged (0: decode, merge, write in turn).
@@ -577,16 +644,6 @@ _DECODE_AHEAD = 1
 #: wholly ahead; of a 7 x 24 MP bracket (144 MB a frame) three frames do, so the
 #: cores stay busy while the 1 GB bracket before it merges within its 2 GB.
 _DECODE_AHEAD_MAX_BYTES = 512 * 2**20
-#: Decoded bytes per file byte, to judge a frame before any is decoded
-#: (generous: 16-bit RGB from a compressed raw, 8-bit RGB from a JPEG).
-_DECODED_PER_FILE_BYTE = {"raw": 6.0, "jpeg": 30.0, "tiff": 2.0}
-
-
-def _estimated_frame_bytes(bracket: Bracket) -> float:
-    """Memory the largest decoded frame of a bracket will take [bytes], from file sizes."""
-    return max(
-        shot.size_bytes * _DECODED_PER_FILE_BYTE.get(shot.kind, 6.0) for shot in bracket.shots
-    )
 
 
 @dataclasses.dataclass
@@ -642,6 +699,7 @@ class _BracketRun:
         self.largest_frame_bytes = 0  # decoded size of the largest frame so far
         self.closing = False
         self.gates: list[threading.Event] = []
+        self.non_photometric: set[str] = set()  # cameras already warned about
 
     def __enter__(self) -> _BracketRun:
         return self
@@ -714,8 +772,11 @@ class _BracketRun:
         clock_note = _clock_ambiguity(local)
         if clock_note:
             summary.problems.append(Problem(str(first), clock_note, bracket_id=bid, fatal=False))
+        replaced = [] if row is not None else self._replaced(bracket)
         if row is not None and row["output_stem"]:
             stem = row["output_stem"]
+        elif replaced and replaced[0]["output_stem"]:
+            stem = replaced[0]["output_stem"]  # the card's bracket changed: same capture
         else:
             stem = local.strftime("%Y-%m-%dT%H-%M-%S")
             if stem in self.used_stems or cat.stem_taken(stem, bid):
@@ -723,6 +784,8 @@ class _BracketRun:
         self.used_stems.add(stem)
         members = [(_rel(s.path, self.card), s.sha256) for s in bracket.shots]
         with cat.transaction() as conn:
+            for old in replaced:
+                cat.supersede(old["bracket_id"], bid, self.run_id, conn)
             cat.record_bracket(
                 bid, camera_body=bracket.camera_body, lens_model=bracket.shots[0].lens_model,
                 f_number=bracket.f_number, iso=bracket.iso,
@@ -743,6 +806,19 @@ class _BracketRun:
         ]  # fmt: skip
         return _Job(bracket=bracket, local=local, stem=stem, members=members, decoding=decoding)
 
+    def _replaced(self, bracket: Bracket) -> list[Any]:
+        """Earlier brackets this one replaces (frames changed on the card), each named."""
+        shas = [s.sha256 for s in bracket.shots]
+        replaced = self.cat.superseding(bracket.bracket_id, bracket.camera_body, shas)
+        for old in replaced:
+            note = (
+                f"the card's bracket of {old['capture_time']} changed (a frame deleted, "
+                f"replaced or grouped anew): capture {old['output_stem'] or '(none)'} is "
+                f"updated in place from {len(bracket.shots)} frames"
+            )
+            self._problem(bracket.shots[0].path, note, bracket, fatal=False)
+        return replaced
+
     def _decode(self, shot: ShotInfo, gate: threading.Event | None) -> Any:
         """Decode one frame in a worker thread, once ``gate`` (if any) is set."""
         if gate is not None:
@@ -753,113 +829,168 @@ class _BracketRun:
         if self.closing:
             return None
         if shot.kind == "raw":
-            _limit_openmp(openmp_threads_per_frame(self.workers, waiting))
+            limit_openmp_threads(openmp_threads_per_frame(self.workers, waiting))
         return _decode_shot(shot, self.color)
 
     def _finish(self, job: _Job) -> None:
         """Merge a decoded bracket, write its outputs and mark it done."""
-        from ndfield.capture.decode import DecodeError
-
-        cat, summary, card, project = self.cat, self.summary, self.card, self.project
-        bracket, stem, local, members = job.bracket, job.stem, job.local, job.members
-        bid = bracket.bracket_id
-        first = bracket.shots[0].path
-
-        def fail(reason: str, path: Any = None) -> None:
-            summary.problems.append(Problem(str(path or first), reason, bracket_id=bid))
-            summary.brackets_failed += 1
-            cat.fail_bracket(bid, reason, self.run_id)
-
-        decoded = [future.result() for future in job.decoding]
-        frames, shots = [], []
-        left_out: dict[str, str] = {}
-        for shot, item in zip(bracket.shots, decoded, strict=True):
-            if isinstance(item, DecodeError):
-                summary.problems.append(Problem(str(shot.path), item.reason, bracket_id=bid))
-                left_out[_rel(shot.path, card)] = item.reason
-            else:
-                frames.append(item)
-                shots.append(shot)
-        del decoded
-        self.largest_frame_bytes = max(
-            [self.largest_frame_bytes] + [f.pixels.nbytes for f in frames]
-        )
-        if len(frames) < 2:
-            fail(f"bracket of {len(bracket.shots)} frames has {len(frames)} decodable; not merged")
+        bracket, stem = job.bracket, job.stem
+        frames, shots, left_out = self._decoded(job)
+        reason = unmergeable(bracket, frames)
+        if reason:
+            self._fail(bracket, reason)
             return
-        shapes = {f.pixels.shape for f in frames}
-        if len(shapes) > 1:
-            fail(f"frames of different sizes {sorted(shapes)}; not merged")
-            return
-        linear = {f.linear for f in frames}
-        if len(linear) > 1:
-            fail("bracket mixes raw and 8-bit frames; not merged")
-            return
-        is_linear = linear.pop()
+        is_linear = frames[0].linear
         exposures = [float(s.relative_exposure or 0.0) for s in shots]
-
-        response, response_source = None, "linear raw"
+        names = [Path(s.path).name for s in shots]
+        response, response_source, check = None, "linear raw", None
         if not is_linear:
             try:
-                response, response_source = _response_for(
-                    cat, project, bracket, frames, exposures, self.explicit_response,
-                    self.response_path, self.run_id, summary, align=self.align,
+                response, response_source, check = response_for(
+                    self.cat, self.project, bracket, frames, exposures, names,
+                    self.explicit_response, self.response_path, self.run_id, self.summary.problems,
+                    align=self.align,
                 )  # fmt: skip
             except ValueError as error:
-                fail(f"camera response could not be recovered: {error}")
+                self._fail(bracket, f"camera response could not be recovered: {error}")
                 return
+        if check is None:
+            check = check_frames(frame_thumbnails(frames, None), exposures, names)
+        thumbs = frame_thumbnails(frames, response)
+        for index, why in sorted(check.dropped.items()):
+            self._problem(shots[index].path, why, bracket)
+            left_out[_rel(shots[index].path, self.card)] = why
+        keep = check.keep
+        frames, shots = [frames[i] for i in keep], [shots[i] for i in keep]
+        exposures, thumbs = [exposures[i] for i in keep], [thumbs[i] for i in keep]
+        if len(frames) < 2:
+            self._fail(bracket, f"only {len(frames)} of {len(bracket.shots)} frames agree; "
+                       "not merged")  # fmt: skip
+            return
 
         from ndfield.capture.merge import merge_bracket
 
         try:
-            result = _merge(merge_bracket, frames, exposures, response, self.align)
+            result = merge_frames(merge_bracket, frames, exposures, response, self.align)
         except ValueError as error:
-            fail(f"merge failed: {error}")
+            self._fail(bracket, f"merge failed: {error}")
             return
         del frames  # the merged result is all that is needed from here on
         job.decoding.clear()
+        quality = consistency([thumbs[i] for i in result.order], result.exposures_used)
+        self._judge(bracket, stem, shots, response, response_source, result, quality)
+        self._write(job, shots, result, response, response_source, quality, left_out)
+
+    def _problem(self, path: Any, reason: str, bracket: Bracket, fatal: bool = True) -> None:
+        """Name a problem of a file (``path``), or of the bracket's camera (``None``)."""
+        where = str(path) if path is not None else None
+        self.summary.problems.append(
+            Problem(where, reason, bracket_id=bracket.bracket_id, fatal=fatal)
+        )
+
+    def _fail(self, bracket: Bracket, reason: str) -> None:
+        """Name a bracket that is not merged, and mark it failed."""
+        self._problem(bracket.shots[0].path, reason, bracket)
+        self.summary.brackets_failed += 1
+        self.cat.fail_bracket(bracket.bracket_id, reason, self.run_id)
+
+    def _decoded(self, job: _Job) -> tuple[list[Any], list[ShotInfo], dict[str, str]]:
+        """The frames that decoded, their shots, and the card paths of those that did not."""
+        from ndfield.capture.decode import DecodeError
+
+        frames, shots = [], []
+        left_out: dict[str, str] = {}
+        for shot, future in zip(job.bracket.shots, job.decoding, strict=True):
+            item = future.result()
+            if isinstance(item, DecodeError):
+                self._problem(shot.path, item.reason, job.bracket)
+                left_out[_rel(shot.path, self.card)] = item.reason
+            else:
+                frames.append(item)
+                shots.append(shot)
+        self.largest_frame_bytes = max(
+            [self.largest_frame_bytes] + [f.pixels.nbytes for f in frames]
+        )
+        return frames, shots, left_out
+
+    def _judge(
+        self,
+        bracket: Bracket,
+        stem: str,
+        shots: list[ShotInfo],
+        response: Any,
+        response_source: str,
+        result: Any,
+        quality: Consistency,
+    ) -> None:
+        """Warnings of a merge: its own, a stored response's drift, non-photometric JPEGs."""
+        first = bracket.shots[0].path
+        for warning in result.warnings or []:
+            self._problem(first, f"bracket {stem}: {warning}", bracket, fatal=False)
+        if response is not None and not response_source.startswith("recovered"):
+            drift = response_drift(result.exposures_nominal, result.exposures_measured)
+            if drift is not None and abs(drift) > DRIFT_TOLERANCE:
+                self._problem(first, drift_warning(stem, response_source, drift), bracket,
+                              fatal=False)  # fmt: skip
+        self.summary.consistency.append((stem, quality))
+        camera = camera_name(shots[0])
+        if (
+            response is not None
+            and quality.median > NON_PHOTOMETRIC
+            and camera not in self.non_photometric
+        ):
+            self.non_photometric.add(camera)
+            self._problem(None, non_photometric_warning(camera, stem, quality), bracket,
+                          fatal=False)  # fmt: skip
+
+    def _write(
+        self,
+        job: _Job,
+        shots: list[ShotInfo],
+        result: Any,
+        response: Any,
+        response_source: str,
+        quality: Consistency,
+        left_out: dict[str, str],
+    ) -> None:
+        """Scale and write a merged bracket, then mark it done in one transaction."""
+        bracket, stem, project, card = job.bracket, job.stem, self.project, self.card
+        is_linear = response is None
         scale = nominal_scale(response, is_linear)
         radiance = np.asarray(result.radiance, dtype=np.float32)
         radiance *= np.float32(scale)  # in place: the result is ours
         if not np.isfinite(radiance).all():
-            fail("merge produced NaN or infinite values; not written")
+            self._fail(bracket, "merge produced NaN or infinite values; not written")
             return
         overflow = np.asarray(result.overflow_mask, dtype=bool)
-        for warning in getattr(result, "warnings", []) or []:
-            summary.problems.append(
-                Problem(str(first), f"bracket {stem}: {warning}", bracket_id=bid, fatal=False)
-            )
-
-        measured = getattr(result, "exposures_measured", None)
-        meta = _meta(bracket, shots, card, local, self.view, scale, response_source, is_linear,
-                     self.color)  # fmt: skip
-        written = _write_outputs(project, stem, radiance, overflow, meta)
+        measured = result.exposures_measured
+        meta = capture_meta(bracket, shots, card, job.local, self.view, scale, response_source,
+                     is_linear, self.color, quality)  # fmt: skip
+        written = write_capture(project, stem, radiance, overflow, meta)
         used = {_rel(s.path, card) for s in shots}
         merge_info = {
-            "frames": [m[0] for m in members if m[0] in used],
-            "exposures_rel": exposures,
+            "frames": [m[0] for m in job.members if m[0] in used],
+            "exposures_rel": [float(s.relative_exposure or 0.0) for s in shots],
             "measured_exposures_rel": (
                 [float(v) for v in measured] if measured is not None else None
             ),
             "response": response_source,
             "nominal_scale": scale,
             "overflow_pixels": int(overflow.sum()),
-            "warnings": [str(w) for w in getattr(result, "warnings", []) or []],
+            "warnings": [str(w) for w in result.warnings or []],
             "align": self.align,
-            "shifts": _jsonable_shifts(getattr(result, "shifts", None)),
+            "shifts": jsonable_shifts(result.shifts),
+            "consistency": dataclasses.asdict(quality),
+            "frames_left_out": left_out,
         }
         outputs = [(p.relative_to(project).as_posix(), kind, sha) for p, kind, sha in written]
-        with cat.transaction() as conn:
-            cat.complete_bracket(
-                bid,
-                outputs=outputs,
-                merge_info=merge_info,
-                run_id=self.run_id,
-                conn=conn,
-                left_out=left_out,
-            )
-        summary.outputs.extend(p for p, _, _ in written)
-        summary.brackets_merged += 1
+        with self.cat.transaction() as conn:
+            self.cat.complete_bracket(
+                bracket.bracket_id, outputs=outputs, merge_info=merge_info, run_id=self.run_id,
+                conn=conn, left_out=left_out, consistency=(quality.median, quality.p95),
+            )  # fmt: skip
+        self.summary.outputs.extend(p for p, _, _ in written)
+        self.summary.brackets_merged += 1
 
 
 def _decode_shot(shot: ShotInfo, color: str) -> Any:
@@ -870,190 +1001,3 @@ def _decode_shot(shot: ShotInfo, color: str) -> Any:
         return load_frame(shot.path, shot, color=color, raw_dtype="uint16")
     except DecodeError as error:
         return error
-
-
-def _jsonable_shifts(shifts: Any) -> Any:
-    if shifts is None:
-        return None
-    try:
-        return np.asarray(shifts).tolist()
-    except (TypeError, ValueError):
-        return str(shifts)
-
-
-def _merge(merge_bracket: Any, frames: list[Any], exposures: list[float], response: Any,
-           align: bool) -> Any:  # fmt: skip
-    """Merge decoded frames; raw frames are uint16 with saturated pixels at 65535."""
-    pixels = []
-    for frame in frames:
-        data = frame.pixels
-        if frame.linear and data.dtype != np.uint16 and frame.saturated is not None:
-            data = data.copy()
-            data[frame.saturated] = 1.0  # sensor saturation -> no weight in the merge
-        pixels.append(data)
-    scales = {f.value_scale for f in frames}
-    if len(scales) > 1:  # frames with different white balance: bring them to one scale
-        converted = []
-        for data, frame in zip(pixels, frames, strict=True):
-            if data.dtype == np.uint16:
-                value = data.astype(np.float32) * np.float32(frame.value_scale / 65535.0)
-                value[data.max(axis=-1) >= 65535] = 1.0
-            else:
-                value = data
-            converted.append(value)
-        pixels, scales = converted, {1.0}
-    names = [Path(f.path).name for f in frames]
-    # on all cores: alone for the card's last bracket, else beside the next one's decode
-    workers = max(1, min(os.cpu_count() or 1, 4))
-    result = merge_bracket(
-        pixels, exposures, response=response, align=align, names=names, workers=workers
-    )
-    scale = scales.pop()
-    if scale != 1.0:
-        result.radiance *= np.float32(scale)
-    return result
-
-
-def _response_for(
-    cat: Catalog,
-    project: Path,
-    bracket: Bracket,
-    frames: list[Any],
-    exposures: list[float],
-    explicit: Any,
-    explicit_path: Any,
-    run_id: int,
-    summary: IngestSummary,
-    align: bool = False,
-) -> tuple[Any, str]:
-    from ndfield.capture.debevec1997 import (
-        CameraResponse,
-        ResponseFormatError,
-        response_debevec1997,
-    )
-
-    if explicit is not None:
-        return explicit, f"file {explicit_path}"
-    stored = project / "responses" / f"{bracket.camera_body}.rsp"
-    rel = stored.relative_to(project).as_posix()
-    if stored.is_file():
-        try:
-            return CameraResponse.load(stored), f"stored {rel}"
-        except ResponseFormatError as error:
-            summary.problems.append(
-                Problem(str(stored), f"{error}; recovering a new one", fatal=False)
-            )
-    pixels = [f.pixels for f in frames]
-    if align:  # a handheld bracket: pair the pixels of one scene point, not of one sensor site
-        pixels = _aligned_common(pixels, exposures, [Path(f.path).name for f in frames])
-    response = response_debevec1997(pixels, exposures, camera=bracket.camera_body)
-    response.provenance.setdefault("bracket_id", bracket.bracket_id)
-    if align:
-        response.provenance.setdefault("aligned", True)
-    response.save(stored)
-    cat.record_output(rel, "response", _sha256_file(stored), bracket_id=None, run_id=run_id)
-    # merge with the curve exactly as stored, so a later run reproduces this output
-    return CameraResponse.load(stored), f"recovered {rel} (Debevec 1997)"
-
-
-def _aligned_common(
-    pixels: list[NDArray], exposures: list[float], names: list[str]
-) -> list[NDArray]:
-    """Frames aligned (8-bit proxy, 2.2 gamma) and cropped to the area every frame covers."""
-    from ndfield.capture.align import align_mtb, apply_shifts
-
-    order = np.argsort(np.asarray(exposures, dtype=np.float64), kind="stable")
-    shifts = np.zeros((len(pixels), 2), dtype=np.int64)
-    shifts[order] = align_mtb(
-        [pixels[i] for i in order], exposures=[exposures[i] for i in order],
-        names=[names[i] for i in order],
-    )  # fmt: skip
-    if not np.any(shifts):
-        return pixels
-    moved, _ = apply_shifts(pixels, shifts)
-    h, w = pixels[0].shape[:2]
-    y0, y1 = int(max(shifts[:, 0].max(), 0)), h + int(min(shifts[:, 0].min(), 0))
-    x0, x1 = int(max(shifts[:, 1].max(), 0)), w + int(min(shifts[:, 1].min(), 0))
-    return [np.ascontiguousarray(m[y0:y1, x0:x1]) for m in moved]
-
-
-def _ascii(text: str) -> str:
-    return text.encode("ascii", "replace").decode("ascii").replace("\n", " ").replace("\t", " ")
-
-
-def _meta(
-    bracket: Bracket,
-    shots: list[ShotInfo],
-    card: Path,
-    local: datetime,
-    view: str,
-    scale: float,
-    response_source: str,
-    linear: bool,
-    color: str,
-) -> Any:
-    from ndfield.io import ImageMeta
-
-    first = shots[0]
-    camera = " ".join(p for p in (first.make, first.model) if p) or "unknown"
-    if first.body_serial:
-        camera += f" #{first.body_serial}"
-    extra = {
-        "NDFIELD_BRACKET": bracket.bracket_id,
-        "NDFIELD_CAMERA": _ascii(camera),
-        "NDFIELD_LENS": _ascii(first.lens_model or "unknown"),
-        "NDFIELD_SOURCES": _ascii(",".join(_rel(s.path, card) for s in shots)),
-        "NDFIELD_EXPOSURES": ",".join(f"{s.exposure_s:.10g}" for s in shots),
-        "NDFIELD_FNUMBER": f"{bracket.f_number:g}",
-        "NDFIELD_ISO": f"{bracket.iso:g}",
-        "NDFIELD_CAMERA_TIME": bracket.start_time.isoformat(),
-        "NDFIELD_RESPONSE": _ascii(response_source.split(" ", 1)[-1].split(" (")[0]),
-        "NDFIELD_SCALE": f"nominal K=12.5 factor {scale:.6g}",
-        "NDFIELD_INPUT": "raw-linear" if linear else "8bit",
-    }
-    # 8-bit frames: the camera's output space, taken as sRGB; raw: decoded to linear sRGB
-    return ImageMeta(primaries="srgb", view=view, capdate=local, extra=extra)
-
-
-def _write_outputs(
-    project: Path,
-    stem: str,
-    radiance: NDArray[np.float32],
-    overflow: NDArray[np.bool_],
-    meta: Any,
-) -> list[tuple[Path, str, str]]:
-    import cv2
-
-    from ndfield.io import write_bytes_atomic, write_exr, write_hdr
-
-    captures = project / "captures"
-    captures.mkdir(parents=True, exist_ok=True)
-
-    def exr_hashed() -> tuple[Path, str]:
-        path = write_exr(
-            captures / f"{stem}.exr",
-            radiance,
-            meta,
-            planes={"overflow": overflow.astype(np.float32)},
-            compression=EXR_COMPRESSION,
-        )
-        return path, _sha256_file(path)  # OpenEXR writes to a path: hashed from the file
-
-    # OpenEXR compresses in C++ without the GIL: write it while the RGBE encoder runs
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        exr_job = pool.submit(exr_hashed)
-        hdr_digest = hashlib.sha256()
-        hdr = write_hdr(captures / f"{stem}.hdr", radiance, meta, digest=hdr_digest)
-        exr, exr_sha = exr_job.result()
-    ok, png = cv2.imencode(".png", overflow.view(np.uint8) * np.uint8(255))
-    if not ok:
-        raise RuntimeError("cannot encode the overflow mask as PNG")
-    mask_path = captures / f"{stem}.overflow.png"
-    png_bytes = png.tobytes()
-    write_bytes_atomic(mask_path, png_bytes)
-    # the .hdr and .png are hashed from the bytes written, not read back
-    return [
-        (hdr, "hdr", hdr_digest.hexdigest()),
-        (exr, "exr", exr_sha),
-        (mask_path, "overflow_png", hashlib.sha256(png_bytes).hexdigest()),
-    ]

@@ -112,7 +112,7 @@ def test_pipeline_undecodable_frame_named_and_left_out(card, tmp_path, monkeypat
 
     monkeypatch.setattr(decode_mod, "load_frame", failing)
     summary = ingest(root, tmp_path / "p", quiet=True)
-    assert summary.exit_code == 1  # a frame was lost: the run says so
+    assert summary.exit_code == 3  # a frame was lost: the run says so
     fatal = [p for p in summary.problems if p.fatal]
     assert len(fatal) == 1 and fatal[0].path.endswith(bad.name)
     assert "corrupt data" in fatal[0].reason
@@ -145,7 +145,7 @@ def test_pipeline_library_error_fails_one_bracket_and_resumes(card, tmp_path, mo
     project = tmp_path / "p"
     summary = ingest(root, project, quiet=True)
     assert left_to_start == [0]  # cancelled frames of the failed bracket are not counted
-    assert summary.exit_code == 1
+    assert summary.exit_code == 3
     assert (summary.brackets_merged, summary.brackets_failed) == (2, 1)
     fatal = [p for p in summary.problems if p.fatal]
     assert len(fatal) == 1 and fatal[0].path.endswith(files[0][0].name)
@@ -188,7 +188,7 @@ def test_decode_worker_limits_openmp_in_its_own_thread():
     before = openmp_threads()
     if not before:
         pytest.skip("this LibRaw is built without OpenMP")
-    with ThreadPoolExecutor(1, initializer=ingest_mod._limit_openmp, initargs=(1,)) as pool:
+    with ThreadPoolExecutor(1, initializer=ingest_mod.limit_openmp_threads, initargs=(1,)) as pool:
         assert set(pool.submit(openmp_threads).result()) == {1}
     assert openmp_threads() == before
 
