@@ -12,8 +12,8 @@ The rooms differ in orientation (the window wall's azimuth cycles through
 south, east, west, south-east, south-west, north ...), window size, room
 width, depth and height, and latitude (within 1.5° of the weather station,
 so the station stays a fair description of the climate).  Furniture is not
-varied: the synthetic site renders empty box rooms only
-(:class:`ndfield.synthetic.site.RoomRenderer` refuses boxes).
+varied yet: the rooms are empty, although the synthetic site
+(:class:`ndfield.synthetic.site.RoomRenderer`) now renders ``[room] boxes``.
 
 The panoramas are the synthetic truth of each hour, what a perfectly
 calibrated capture would hold; ``ndfield demo`` shows the full chain from
