@@ -12,6 +12,8 @@ import argparse
 import json
 import shlex
 
+from ndfield.commands.common import Number, fisheye_px, pitch_deg, yaw_deg
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -34,22 +36,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument(
-        "--search-radius", type=float, default=0.2, help="evalglare's -r [rad] (default 0.2)"
+        "--search-radius",
+        type=Number(float, 0.0, 3.1416, "rad", lo_open=True),
+        default=0.2,
+        help="evalglare's -r [rad] (default 0.2)",
     )
     parser.add_argument("--no-peaks", action="store_true", help="no peak extraction (evalglare -x)")
     parser.add_argument(
         "--low-light", action="store_true", help="low-light correction (evalglare -C l+)"
     )
     parser.add_argument(
-        "--views", type=int, default=10, help="panoramas: number of horizontal views (10)"
+        "--views",
+        type=Number(int, 1, 360),
+        default=10,
+        help="panoramas: number of horizontal views (10)",
     )
     parser.add_argument(
-        "--yaw0", type=float, default=0.0, help="panoramas: yaw of the first view [deg E of N]"
+        "--yaw0", type=yaw_deg, default=0.0, help="panoramas: yaw of the first view [deg E of N]"
     )
     parser.add_argument(
-        "--pitch", type=float, default=0.0, help="panoramas: view elevation [deg] (0)"
+        "--pitch", type=pitch_deg, default=0.0, help="panoramas: view elevation [deg] (0)"
     )
-    parser.add_argument("--size", type=int, default=512, help="panoramas: fisheye side [px] (512)")
+    parser.add_argument(
+        "--size", type=fisheye_px, default=512, help="panoramas: fisheye side [px] (512)"
+    )
     parser.set_defaults(handler=run)
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number, fisheye_px, pitch_deg, yaw_deg
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -21,7 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     which.add_argument(
         "--time", nargs="+", help="local times of hours, e.g. 2026-06-21T12:30 (to the minute)"
     )
-    which.add_argument("--index", nargs="+", type=int, help="positions in the store's index.csv")
+    which.add_argument(
+        "--index", nargs="+", type=Number(int, 0), help="positions in the store's index.csv"
+    )
     which.add_argument("--all", action="store_true", help="every hour of the store")
     parser.add_argument("--out", help="output folder (default PROJECT/export)")
     parser.add_argument(
@@ -29,12 +33,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--format", choices=("hdr", "exr"), default="hdr", help="file format")
     parser.add_argument(
-        "--view-yaw", nargs="*", type=float, default=[], help="fisheye view azimuths [deg E of N]"
+        "--view-yaw", nargs="*", type=yaw_deg, default=[], help="fisheye view azimuths [deg E of N]"
     )
-    parser.add_argument("--view-pitch", type=float, default=0.0, help="view elevation [deg]")
-    parser.add_argument("--size", type=int, default=512, help="fisheye side [px] (512)")
+    parser.add_argument("--view-pitch", type=pitch_deg, default=0.0, help="view elevation [deg]")
+    parser.add_argument("--size", type=fisheye_px, default=512, help="fisheye side [px] (512)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:

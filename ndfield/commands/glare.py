@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number, fisheye_px
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -19,19 +21,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("project", help="project folder")
     parser.add_argument(
-        "--views", type=int, default=10, help="horizontal views at equal yaw steps from north (10)"
+        "--views",
+        type=Number(int, 1, 360),
+        default=10,
+        help="horizontal views at equal yaw steps from north (10)",
     )
     parser.add_argument(
-        "--size", type=int, default=256, help="fisheye side [px] (256; larger is slower)"
+        "--size", type=fisheye_px, default=256, help="fisheye side [px] (256; larger is slower)"
     )
     parser.add_argument(
         "--predictions", help="prediction store folder (default PROJECT/predictions)"
     )
     parser.add_argument(
-        "--chunk", type=int, default=16, help="hours evaluated per batch (bounds memory; 16)"
+        "--chunk",
+        type=Number(int, 1, 10000),
+        default=16,
+        help="hours evaluated per batch (bounds memory; 16)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:

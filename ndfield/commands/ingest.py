@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number, f_number
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -36,14 +38,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--clock-offset",
-        type=float,
+        type=Number(float, -31_622_400.0, 31_622_400.0, "s"),
         default=0.0,
         metavar="SECONDS",
         help="seconds to add to the camera clock to get true local time [s]",
     )
     parser.add_argument(
         "--f-number",
-        type=float,
+        type=f_number,
         default=None,
         help="set-up f-number for shots whose EXIF has none (manual lens)",
     )
@@ -55,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--max-gap",
-        type=float,
+        type=Number(float, 0.0, 86_400.0, "s", lo_open=True),
         default=None,
         metavar="SECONDS",
         help="largest pause between frames of one bracket [s] (default 10)",
@@ -69,7 +71,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--align", action="store_true", help="align frames before merging (handheld brackets)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="out", lock_creates=True)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number, positive_int, timeout_s
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -33,10 +35,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(ev_lux|grey_cdm2), value, phase (before|after), note",
     )
     parser.add_argument("--simulate", action="store_true", help="log from simulated meters (demo)")
-    parser.add_argument("--interval", type=float, metavar="S", help="read every S seconds")
-    parser.add_argument("--count", type=int, help="stop after N brackets (or N rounds)")
-    parser.add_argument("--timeout", type=float, default=2.0, help="meter reply timeout [s]")
-    parser.set_defaults(handler=run)
+    parser.add_argument(
+        "--interval",
+        type=Number(float, 0.0, 86_400.0, "s", lo_open=True),
+        metavar="S",
+        help="read every S seconds",
+    )
+    parser.add_argument("--count", type=positive_int, help="stop after N brackets (or N rounds)")
+    parser.add_argument("--timeout", type=timeout_s, default=2.0, help="meter reply timeout [s]")
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from ndfield.commands.common import Number, meter_value, timeout_s
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from ndfield.capture.meters import METER_DRIVERS
@@ -30,9 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     read.add_argument(
         "--simulate", action="store_true", help="read a simulated meter instead of PORT"
     )
-    read.add_argument("--value", type=float, help="reading of the simulated meter")
-    read.add_argument("--timeout", type=float, default=2.0, help="reply timeout [s]")
-    read.add_argument("--retries", type=int, default=3, help="tries per command")
+    read.add_argument("--value", type=meter_value, help="reading of the simulated meter")
+    read.add_argument("--timeout", type=timeout_s, default=2.0, help="reply timeout [s]")
+    read.add_argument("--retries", type=Number(int, 1, 100), default=3, help="tries per command")
     read.add_argument("--json", action="store_true", help="print a JSON object")
     read.set_defaults(handler=run_read)
 
@@ -42,8 +44,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Serve a simulated meter; prints its port path and serves until Ctrl-C.",
     )
     sim.add_argument("--kind", required=True, choices=kinds, help="meter to simulate")
-    sim.add_argument("--value", type=float, help="reading served [lux] or [cd/m²]")
-    sim.add_argument("--seconds", type=float, help="stop after this many seconds")
+    sim.add_argument("--value", type=meter_value, help="reading served [lux] or [cd/m²]")
+    sim.add_argument(
+        "--seconds",
+        type=Number(float, 0.0, 604_800.0, "s", lo_open=True),
+        help="stop after this many seconds",
+    )
     sim.set_defaults(handler=run_simulate)
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number, year
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -18,11 +20,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("--site", help="site file (site.toml)")
-    parser.add_argument("--lat", type=float, help="latitude [deg], north positive")
-    parser.add_argument("--lon", type=float, help="longitude [deg], EAST positive")
+    parser.add_argument(
+        "--lat", type=Number(float, -90.0, 90.0, "deg"), help="latitude [deg], north positive"
+    )
+    parser.add_argument(
+        "--lon", type=Number(float, -180.0, 180.0, "deg"), help="longitude [deg], EAST positive"
+    )
     parser.add_argument("--tz", help="IANA time zone, e.g. America/Los_Angeles")
-    parser.add_argument("--year", type=int, help="year of the captures (default: this year)")
-    parser.add_argument("--month", type=int, help="schedule this month (1-12) instead of the best")
+    parser.add_argument("--year", type=year, help="year of the captures (default: this year)")
+    parser.add_argument(
+        "--month", type=Number(int, 1, 12), help="schedule this month (1-12) instead of the best"
+    )
     parser.add_argument("--png", help="write a sun-path figure to this PNG")
     parser.set_defaults(handler=run)
 

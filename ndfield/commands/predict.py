@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number, year
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -24,12 +26,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--to", dest="end", help="last day YYYY-MM-DD")
     parser.add_argument(
         "--weather-year",
-        type=int,
+        type=year,
         default=None,
         help="calendar year given to the weather records (default: the file's)",
     )
     parser.add_argument("--out", help="prediction folder (default PROJECT/predictions)")
-    parser.add_argument("--chunk", type=int, default=256, help="hours per chunk file")
+    parser.add_argument(
+        "--chunk", type=Number(int, 1, 100_000), default=256, help="hours per chunk file"
+    )
     parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
     parser.add_argument(
         "--precision",
@@ -40,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(default float32)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:

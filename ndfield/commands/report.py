@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number, fisheye_px
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -40,21 +42,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "option or separate times with commas",
     )
     parser.add_argument(
-        "--worst", type=int, default=3, help="falsecolor figures of the N worst hours (3)"
+        "--worst",
+        type=Number(int, 0, 100),
+        default=3,
+        help="falsecolor figures of the N worst hours (3)",
     )
     parser.add_argument("--predictions", help="prediction store (default PROJECT/predictions)")
     parser.add_argument(
         "--captures", help="panorama folder of calibrated captures (default PROJECT/panoramas)"
     )
     parser.add_argument(
-        "--views", type=int, default=10, help="views if the glare table is computed (10)"
+        "--views",
+        type=Number(int, 1, 360),
+        default=10,
+        help="views if the glare table is computed (10)",
     )
-    parser.add_argument("--size", type=int, default=256, help="fisheye side for DGP [px] (256)")
     parser.add_argument(
-        "--fisheye-px", type=int, default=256, help="fisheye side in the figures [px] (256)"
+        "--size", type=fisheye_px, default=256, help="fisheye side for DGP [px] (256)"
+    )
+    parser.add_argument(
+        "--fisheye-px", type=fisheye_px, default=256, help="fisheye side in the figures [px] (256)"
     )
     parser.add_argument("--recompute", action="store_true", help="recompute PROJECT/glare/dgp.csv")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number, f_number
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -32,14 +34,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="camera body key (make_model_serial) when the folder holds several bodies",
     )
     parser.add_argument(
-        "--samples", type=int, default=5000, help="pixels sampled per channel (default 5000)"
+        "--samples",
+        type=Number(int, 10, 1_000_000),
+        default=5000,
+        help="pixels sampled per channel (default 5000)",
     )
     parser.add_argument(
-        "--smoothness", type=float, default=20.0, help="smoothness weight lambda (default 20)"
+        "--smoothness",
+        type=Number(float, 0.0, 1e6),
+        default=20.0,
+        help="smoothness weight lambda (default 20)",
     )
     parser.add_argument(
         "--f-number",
-        type=float,
+        type=f_number,
         help="f-number for frames whose EXIF has none (manual lens) [-]",
     )
     parser.add_argument(

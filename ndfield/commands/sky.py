@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import hour_irradiance, parse_panorama_size
+from ndfield.commands.common import dhi_wm2, dni_wm2, hour_irradiance, parse_panorama_size
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,8 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="ISO 8601 time, e.g. 2026-03-20T12:00:00-05:00 (without an offset, the "
         "site's time zone is used)",
     )
-    parser.add_argument("--dni", type=float, help="direct-normal irradiance [W/m2]")
-    parser.add_argument("--dhi", type=float, help="diffuse-horizontal irradiance [W/m2]")
+    parser.add_argument("--dni", type=dni_wm2, help="direct-normal irradiance [W/m2]")
+    parser.add_argument("--dhi", type=dhi_wm2, help="diffuse-horizontal irradiance [W/m2]")
     parser.add_argument("--size", default="128x64", help="WIDTHxHEIGHT, width = 2 x height")
     parser.add_argument(
         "--sun",

@@ -6,6 +6,8 @@ import argparse
 import re
 from datetime import datetime, timedelta
 
+from ndfield.commands.common import Number, f_number, seed
+
 _DURATION = re.compile(
     r"^(?:(?P<h>\d+(?:\.\d+)?)h)?(?:(?P<m>\d+(?:\.\d+)?)m)?(?:(?P<s>\d+(?:\.\d+)?)s)?$"
 )
@@ -55,7 +57,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("out", help="card folder to create")
-    parser.add_argument("--brackets", type=int, default=3, help="number of brackets (default 3)")
+    parser.add_argument(
+        "--brackets", type=Number(int, 1, 1000), default=3, help="number of brackets (default 3)"
+    )
     parser.add_argument(
         "--start",
         type=_parse_start,
@@ -76,18 +80,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--handheld", action="store_true", help="shift the scene by up to 2 px between frames"
     )
     parser.add_argument(
-        "--size", type=int, default=128, help="fisheye width and height [px] (default 128)"
+        "--size",
+        type=Number(int, 8, 4096, "px", even=True),
+        default=128,
+        help="fisheye width and height [px] (default 128)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--f-number", type=float, default=11.0, help="aperture (default 11)")
-    parser.add_argument("--iso", type=float, default=100.0, help="ISO speed (default 100)")
+    parser.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
+    parser.add_argument("--f-number", type=f_number, default=11.0, help="aperture (default 11)")
+    parser.add_argument(
+        "--iso", type=Number(float, 1.0, 1_000_000.0), default=100.0, help="ISO speed (default 100)"
+    )
     parser.add_argument(
         "--exposure-jitter",
-        type=float,
+        type=Number(float, 0.0, 2.0),
         default=0.0,
         help="random per-frame exposure error, standard deviation in ln units (default 0)",
     )
-    parser.add_argument("--quality", type=int, default=98, help="JPEG quality 1-100 (default 98)")
+    parser.add_argument(
+        "--quality", type=Number(int, 1, 100), default=98, help="JPEG quality 1-100 (default 98)"
+    )
     parser.add_argument(
         "--no-noise", action="store_true", help="noise-free frames (no shot or read noise)"
     )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import parse_panorama_size
+from ndfield.commands.common import Number, parse_panorama_size, year
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,9 +22,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--site", required=True, help="site file (TOML), see docs/site.md")
     parser.add_argument("--from", dest="start", help="first day, YYYY-MM-DD (default: Jan 1)")
     parser.add_argument("--to", dest="end", help="last day, YYYY-MM-DD (default: Dec 31)")
-    parser.add_argument("--year", type=int, default=2026, help="calendar year of the hours")
+    parser.add_argument("--year", type=year, default=2026, help="calendar year of the hours")
     parser.add_argument("--size", default="128x64", help="panorama size WxH (W = 2H)")
-    parser.add_argument("--supersample", type=int, default=3, help="rays per pixel per axis")
+    parser.add_argument(
+        "--supersample", type=Number(int, 1, 16), default=3, help="rays per pixel per axis"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 

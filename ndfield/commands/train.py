@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import re
 
+from ndfield.commands.common import Number, seed
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -24,7 +26,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     choose.add_argument(
         "--set", dest="selection", help="training hours: month:M, 9day, 12day, 4day or kmeans:N"
     )
-    choose.add_argument("--kmeans", type=int, metavar="N", help="k-means over sun and sky, N hours")
+    choose.add_argument(
+        "--kmeans",
+        type=Number(int, 1, 100_000),
+        metavar="N",
+        help="k-means over sun and sky, N hours",
+    )
     parser.add_argument("--from", dest="start", help="first day YYYY-MM-DD")
     parser.add_argument("--to", dest="end", help="last day YYYY-MM-DD")
     parser.add_argument(
@@ -35,13 +42,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--resolution", default="128x64", help="panorama size WxH (W = 2H)")
     parser.add_argument("--budget", help="wall-clock budget, e.g. 600s, 10m, 1h")
-    parser.add_argument("--epochs", type=int, help="at most this many epochs (default: preset)")
+    parser.add_argument(
+        "--epochs",
+        type=Number(int, 1, 1_000_000),
+        help="at most this many epochs (default: preset)",
+    )
     parser.add_argument("--out", help="model file (default PROJECT/model.ndmodel)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=seed, default=0)
     parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
     parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def parse_budget(text: str | None) -> float | None:
