@@ -78,6 +78,7 @@ from ndfield.io import (
     write_exr,
     write_hdr,
 )
+from ndfield.io.radiance_view import fisheye_view, parse_view
 
 __all__ = [
     "calibrate_project",
@@ -108,8 +109,6 @@ CREATE TABLE IF NOT EXISTS calibrations (
     updated_utc TEXT NOT NULL
 );
 """
-
-_VIEW_TYPES = {"-vta": "equidistant", "-vth": "orthographic", "-vts": "stereographic"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -202,25 +201,24 @@ def _ascii(text: str) -> str:
 def lens_from_view(view: str | None) -> tuple[str, float] | None:
     """(projection, field of view [deg]) of a Radiance fisheye ``VIEW`` string, or None.
 
+    None for no view or a view that is not a fisheye; the field of view is
+    ``-vh`` (else ``-vv``, else 180°).
+
+    Raises
+    ------
+    ndfield.io.radiance_view.RadianceViewError
+        For a view string Radiance would not accept (names the word).
+
     >>> lens_from_view("-vta -vh 190 -vv 190")
     ('equidistant', 190.0)
     """
     if not view:
         return None
-    tokens = view.split()
-    projection = next((_VIEW_TYPES[t] for t in tokens if t in _VIEW_TYPES), None)
-    if projection is None:
+    parsed = parse_view(view)
+    if parsed.projection is None:
         return None
-    fov = 180.0
-    for key in ("-vh", "-vv"):
-        if key in tokens:
-            index = tokens.index(key)
-            try:
-                fov = float(tokens[index + 1])
-            except (IndexError, ValueError):
-                return None
-            break
-    return projection, fov
+    fov = next((getattr(parsed, key) for key in ("vh", "vv") if key in parsed.given), 180.0)
+    return parsed.projection, float(fov)
 
 
 def _parse_time(text: str | None, what: str) -> datetime:
@@ -400,9 +398,14 @@ def _read_capture(info: CaptureInfo) -> tuple[NDArray[np.float32], ImageMeta, ND
 
 def _lens_of(setup: CameraSetup, meta: ImageMeta) -> tuple[str, float, str]:
     """The set-up's [lens] when given, else the capture's VIEW, else the default."""
-    from_view = lens_from_view(meta.view)
-    if setup.lens_given or from_view is None:
-        return setup.projection, setup.fov_deg, "set-up file" if setup.lens_given else "default"
+    if setup.lens_given:
+        return setup.projection, setup.fov_deg, "set-up file"
+    try:
+        from_view = lens_from_view(meta.view)
+    except ValueError as error:
+        raise _CaptureError(f"VIEW header: {error}; give the lens in the set-up file") from None
+    if from_view is None:
+        return setup.projection, setup.fov_deg, "default"
     return from_view[0], from_view[1], f"capture VIEW {meta.view!r}"
 
 
@@ -577,11 +580,9 @@ def _header_extra(prov: dict[str, Any]) -> dict[str, str]:
 
 
 def _write_fisheye(project: Path, cal: _Calibrated) -> list[Path]:
-    from ndfield.projections import radiance_view
-
     extra = {**cal.meta.extra, **_header_extra(cal.provenance)}
     extra["NDFIELD_SOURCE_CAPTURE"] = _ascii(cal.capture.path.name)
-    view = radiance_view(cal.projection, cal.fov_deg) or cal.meta.view  # type: ignore[arg-type]
+    view = fisheye_view(cal.projection, cal.fov_deg) or cal.meta.view
     extra["NDFIELD_PROJECTION"] = cal.projection
     extra["NDFIELD_FOV_DEG"] = f"{cal.fov_deg:g}"
     meta = ImageMeta(primaries=cal.meta.primaries, view=view, capdate=cal.capture.time, extra=extra)

@@ -52,6 +52,7 @@ __all__ = [
     "parse_local_time",
     "hour_irradiance",
     "annotate_limits",
+    "radiance_view_option",
 ]
 
 #: Largest accepted direct-normal irradiance [W/m²].
@@ -149,6 +150,21 @@ seed = Number(int, 0, 2**32 - 1)
 timeout_s = Number(float, 0.0, 600.0, "s", lo_open=True)
 #: A meter reading: the LS-100 reads to 999 900 cd/m², the T-10A to 299 900 lux.
 meter_value = Number(float, 0.0, 1e6)
+
+
+def radiance_view_option(text: str) -> str:
+    """An argparse ``type=`` for Radiance view options (``--view '-vta -vh 180 -vv 180'``).
+
+    Returns the text unchanged once :func:`ndfield.io.radiance_view.parse_view`
+    accepts it; anything Radiance would refuse is a usage error naming the word.
+    """
+    from ndfield.io.radiance_view import parse_view
+
+    try:
+        parse_view(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text.strip()
 
 
 def annotate_limits(parser: argparse.ArgumentParser) -> None:

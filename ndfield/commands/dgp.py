@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
+import math
 
 from ndfield.commands.common import Number, fisheye_px, pitch_deg, yaw_deg
 
@@ -70,58 +70,21 @@ def _parse_threshold(text: str) -> dict:
     try:
         if value.endswith("x"):
             factor = float(value[:-1])
-            if factor <= 0:
+            if not (math.isfinite(factor) and 0 < factor <= 100):
                 raise ValueError
             return {"threshold_factor": factor}
         fixed = float(value)
-        if fixed <= 0:
+        if not (math.isfinite(fixed) and 0 < fixed <= 1e9):
             raise ValueError
         return {"threshold_cdm2": fixed}
     except ValueError:
         raise CliError(
-            f"--threshold {text!r}: expected a luminance in cd/m² (e.g. 2000) or a factor "
-            "of the average luminance (e.g. 5x)"
+            f"--threshold {text!r}: expected a luminance in cd/m² (0 to 1e9, e.g. 2000) or "
+            "a factor of the average luminance (0 to 100, e.g. 5x)"
         ) from None
 
 
-def parse_view(view: str) -> dict:
-    """Type, angles and vectors of a Radiance view string (``-vta -vh 180 ...``)."""
-    words = shlex.split(view)
-    out = {"type": None, "vh": None, "vv": None, "vd": (0.0, 1.0, 0.0), "vu": (0.0, 0.0, 1.0)}
-    out.update({"vs": 0.0, "vl": 0.0})
-    i = 0
-    while i < len(words):
-        w = words[i]
-        if w.startswith("-vt") and len(w) == 4:
-            out["type"] = w[3]
-        elif w in ("-vh", "-vv", "-vs", "-vl") and i + 1 < len(words):
-            out[w[1:]] = float(words[i + 1])
-            i += 1
-        elif w in ("-vd", "-vu", "-vp") and i + 3 < len(words):
-            out[w[1:]] = tuple(float(x) for x in words[i + 1 : i + 4])
-            i += 3
-        i += 1
-    return out
-
-
-def _view_up_in_frame(vd, vu):
-    import numpy as np
-
-    vdir = np.asarray(vd, float)
-    vdir = vdir / np.linalg.norm(vdir)
-    up = np.asarray(vu, float)
-    up = up / np.linalg.norm(up)
-    hvec = np.cross(vdir, up)
-    if np.linalg.norm(hvec) < 1e-9:
-        raise ValueError("view up is parallel to the view direction")
-    hvec /= np.linalg.norm(hvec)
-    vvec = np.cross(hvec, vdir)
-    return np.array([up @ hvec, up @ vvec, up @ vdir])
-
-
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from ndfield.cli import CliError
     from ndfield.io import ExrFormatError, HdrFormatError, read_image
     from ndfield.model.glare.dgp import (
@@ -129,8 +92,8 @@ def run(args: argparse.Namespace) -> int:
         default_view_yaws_deg,
         dgp_batch_wienold2006,
         dgp_panoramas,
-        fisheye_geometry_radiance,
     )
+    from ndfield.model.glare.picture_view import fisheye_geometry_of_view
     from ndfield.units import luminance_cdm2
 
     try:
@@ -153,8 +116,6 @@ def run(args: argparse.Namespace) -> int:
         if is_pano:
             if width != 2 * height:
                 raise CliError(f"{args.image}: equirect panorama must be 2:1, is {width}x{height}")
-            if args.views < 1 or args.size < 8:
-                raise CliError("--views must be >= 1 and --size >= 8")
             yaws = default_view_yaws_deg(args.views, args.yaw0)
             batch = dgp_panoramas(
                 lum, yaws, args.pitch, args.size, hour_labels=[args.image], **options
@@ -169,27 +130,7 @@ def run(args: argparse.Namespace) -> int:
                     f"{args.image}: no VIEW= line in the header (a fisheye needs one, e.g. "
                     "'-vta -vh 180 -vv 180'), and it is not a 2:1 panorama"
                 )
-            view = parse_view(meta.view)
-            if view["type"] not in ("a", "h"):
-                raise CliError(
-                    f"{args.image}: view type -vt{view['type']} is not supported "
-                    "(angular -vta or hemispherical -vth fisheyes)"
-                )
-            if view["vh"] is None or view["vv"] is None or view["vh"] != view["vv"]:
-                raise CliError(f"{args.image}: fisheye needs equal -vh and -vv, got {meta.view!r}")
-            if view["vs"] or view["vl"]:
-                raise CliError(f"{args.image}: shifted views (-vs/-vl) are not supported")
-            if height != width:
-                raise CliError(f"{args.image}: fisheye must be square, is {width}x{height}")
-            try:
-                geo = fisheye_geometry_radiance(width, view["type"], view["vh"])
-                vup = _view_up_in_frame(view["vd"], view["vu"])
-            except ValueError as error:
-                raise CliError(f"{args.image}: {error}") from None
-            if not np.allclose(vup, geo.vup):
-                import dataclasses
-
-                geo = dataclasses.replace(geo, vup=vup)
+            geo = fisheye_geometry_of_view(meta.view, width, height, args.image)
             batch = dgp_batch_wienold2006(lum[None], geo, labels=[args.image], **options)
             rec = batch.result(0).as_dict()
             rec.update(view=meta.view, size_px=width)

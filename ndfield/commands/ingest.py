@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import Number, f_number
+from ndfield.commands.common import Number, f_number, radiance_view_option
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -64,6 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--view",
+        type=radiance_view_option,
         default=None,
         help="Radiance VIEW of the captures (default: '-vta -vh 180 -vv 180')",
     )

@@ -5,6 +5,11 @@ flushed to disk and then renamed over the final name (``os.replace`` is atomic
 on POSIX and Windows).  A process killed at any moment leaves either the old
 file, the new file, or a stray ``.*.partial`` file that :func:`remove_partials`
 cleans up - never a truncated output under the real name.
+
+The temporary file is created private (mode 0600); before the rename it is given
+the mode a plain ``open()`` would have given the final file (0666 less the
+process umask), so colleagues reading a shared project drive see outputs as
+readable as any other file the user writes.
 """
 
 from __future__ import annotations
@@ -12,12 +17,40 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_bytes_atomic", "remove_partials", "PARTIAL_SUFFIX"]
+__all__ = [
+    "atomic_path",
+    "write_bytes_atomic",
+    "remove_partials",
+    "file_mode",
+    "PARTIAL_SUFFIX",
+]
 
 PARTIAL_SUFFIX = ".partial"
+_UMASK_LOCK = threading.Lock()
+
+
+def file_mode() -> int:
+    """Mode of a new file under the current umask: ``0o666 & ~umask``.
+
+    Read from ``/proc/self/status`` where the kernel reports it (no change to the
+    process state, safe in threads); elsewhere the umask is set and restored
+    under a lock.
+    """
+    try:
+        with open("/proc/self/status") as handle:
+            for line in handle:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    with _UMASK_LOCK:
+        umask = os.umask(0o022)
+        os.umask(umask)
+    return 0o666 & ~umask
 
 
 @contextlib.contextmanager
@@ -36,6 +69,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp = Path(tmp_name)
     try:
         yield tmp
+        os.chmod(tmp, file_mode())
         with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
         os.replace(tmp, final)

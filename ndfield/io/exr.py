@@ -9,6 +9,7 @@ beside ``R``, ``G`` and ``B``.
 from __future__ import annotations
 
 import os
+import struct
 from datetime import datetime
 from pathlib import Path
 
@@ -37,6 +38,17 @@ _COMPRESSIONS = {
 
 class ExrFormatError(ValueError):
     """A file is not a readable OpenEXR image (the message names the file)."""
+
+
+#: Largest picture read [pixels] (a 32768 x 32768 float32 RGB image is 12 GiB).
+MAX_PIXELS = 1 << 30
+#: Largest ratio of decoded pixel bytes to file bytes accepted: zlib cannot
+#: compress by more than about 1032:1, RLE by 64:1.
+MAX_COMPRESSION_RATIO = 2000
+_MAGIC = b"\x76\x2f\x31\x01"
+#: Scanlines per chunk of each compression code (OpenEXR file layout document).
+_LINES_PER_CHUNK = {0: 1, 1: 1, 2: 1, 3: 16, 4: 32, 5: 16, 6: 32, 7: 32, 8: 32, 9: 256}
+_BYTES_PER_SAMPLE = {0: 4, 1: 2, 2: 4}  # UINT, HALF, FLOAT
 
 
 def write_exr(
@@ -93,6 +105,7 @@ def read_exr(
 ) -> tuple[NDArray[np.float32], ImageMeta, dict[str, NDArray[np.float32]]]:
     """Read an OpenEXR image: RGB float32 (H, W, 3), its metadata, and extra planes."""
     source = Path(path)
+    _check_header(source)
     try:
         with OpenEXR.File(str(source), separate_channels=True) as exr_file:
             header = dict(exr_file.header())
@@ -102,9 +115,16 @@ def read_exr(
     missing = [name for name in ("R", "G", "B") if name not in channels]
     if missing:
         raise ExrFormatError(f"{source}: missing channels {', '.join(missing)}")
+    shapes = {np.shape(plane) for plane in channels.values()}
+    if len(shapes) != 1:
+        raise ExrFormatError(f"{source}: channels differ in size (subsampled planes are not read)")
     rgb = np.stack([channels.pop(name) for name in ("R", "G", "B")], axis=-1).astype(np.float32)
     planes = {name: np.asarray(plane, dtype=np.float32) for name, plane in channels.items()}
-    return rgb, _meta_from_attributes(header), planes
+    try:
+        meta = _meta_from_attributes(header)
+    except ValueError as error:
+        raise ExrFormatError(f"{source}: bad ndfield attribute ({error})") from None
+    return rgb, meta, planes
 
 
 def _meta_attributes(meta: ImageMeta) -> dict[str, str]:
@@ -134,3 +154,81 @@ def _meta_from_attributes(header: dict[str, object]) -> ImageMeta:
         elif name.startswith("extra_"):
             meta.extra[name[len("extra_") :]] = text
     return meta
+
+
+def _check_header(source: Path) -> None:
+    """Refuse a header whose picture the file cannot hold, before any pixel is allocated.
+
+    Reads the first part's header only (attributes up to the null byte): the data
+    window gives the size, the channel list and compression the decoded bytes and
+    the number of chunks whose offsets must fit in the file.
+    """
+    try:
+        size = source.stat().st_size
+        with open(source, "rb") as handle:
+            head = handle.read(1 << 16)
+    except OSError:
+        return  # OpenEXR names the problem (missing file, permission) itself
+    if head[:4] != _MAGIC:
+        raise ExrFormatError(f"{source}: not an OpenEXR file (no magic number)")
+    tiled = bool(head[5] & 0x02)
+    attributes = _header_attributes(source, head)
+    window = attributes.get("dataWindow")
+    channels = attributes.get("channels")
+    if window is None or channels is None or len(window) != 16:
+        raise ExrFormatError(f"{source}: header has no data window or channel list")
+    x0, y0, x1, y1 = struct.unpack("<4i", window)
+    width, height = x1 - x0 + 1, y1 - y0 + 1
+    if width < 1 or height < 1:
+        raise ExrFormatError(f"{source}: data window {width}x{height} px is empty or negative")
+    if width * height > MAX_PIXELS:
+        raise ExrFormatError(
+            f"{source}: header claims {width}x{height} px, more than the {MAX_PIXELS} px read"
+        )
+    raw = width * height * _bytes_per_pixel(source, channels)
+    compression = attributes.get("compression", b"\x00")[0]
+    chunks = -(-height // _LINES_PER_CHUNK.get(compression, 1))
+    if raw > MAX_COMPRESSION_RATIO * size or (not tiled and 8 * chunks > size):
+        raise ExrFormatError(
+            f"{source}: header claims {width}x{height} px, more than the {size}-byte file can "
+            "hold: truncated or a corrupt header"
+        )
+
+
+def _header_attributes(source: Path, head: bytes) -> dict[str, bytes]:
+    """``name -> value bytes`` of the first header's attributes."""
+    attributes: dict[str, bytes] = {}
+    position = 8
+    while True:
+        end = head.find(b"\x00", position)
+        if end < 0:
+            raise ExrFormatError(f"{source}: header is truncated or longer than 64 KiB")
+        if end == position:
+            return attributes
+        name = head[position:end].decode("latin-1")
+        type_end = head.find(b"\x00", end + 1)
+        if type_end < 0 or type_end + 5 > len(head):
+            raise ExrFormatError(f"{source}: header is truncated (attribute {name!r})")
+        (length,) = struct.unpack("<i", head[type_end + 1 : type_end + 5])
+        start = type_end + 5
+        if length < 0 or start + length > len(head):
+            raise ExrFormatError(f"{source}: attribute {name!r} has a bad size ({length} bytes)")
+        attributes[name] = head[start : start + length]
+        position = start + length
+
+
+def _bytes_per_pixel(source: Path, channels: bytes) -> int:
+    """Sum of the sample sizes of a ``chlist`` attribute [bytes]."""
+    total, position = 0, 0
+    while position < len(channels) and channels[position] != 0:
+        end = channels.find(b"\x00", position)
+        if end < 0 or end + 17 > len(channels):
+            raise ExrFormatError(f"{source}: corrupt channel list")
+        (pixel_type,) = struct.unpack("<i", channels[end + 1 : end + 5])
+        if pixel_type not in _BYTES_PER_SAMPLE:
+            raise ExrFormatError(f"{source}: channel pixel type {pixel_type} is not 0, 1 or 2")
+        total += _BYTES_PER_SAMPLE[pixel_type]
+        position = end + 17
+    if total == 0:
+        raise ExrFormatError(f"{source}: the channel list is empty")
+    return total

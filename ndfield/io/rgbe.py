@@ -48,6 +48,10 @@ _MINRUN = 4  # shortest run a decoder must accept as a run code (Radiance's colo
 _RUN_WORTH_CODING = 8
 _CAPDATE_FORMAT = "%Y:%m:%d %H:%M:%S"
 _KEY_PATTERN = re.compile(r"^[A-Z][A-Z0-9_]*$")
+#: ``-Y 512 +X 768``: two signed axes (one X, one Y) and their sizes in pixels.
+_RESOLUTION = re.compile(
+    r"^(?P<s1>[-+])(?P<a1>[XY]) +(?P<n1>\d{1,9}) +(?P<s2>[-+])(?P<a2>[XY]) +(?P<n2>\d{1,9})$"
+)
 #: Bytes of RGBE pixels run-length encoded at a time.
 _BLOCK_BYTES = 1 << 20
 
@@ -247,9 +251,12 @@ def _parse_header(data: bytes) -> tuple[ImageMeta, int, int, tuple[str, str], in
             file_format = value
         elif key == "EXPOSURE":
             try:
-                meta.exposure *= float(value)
+                factor = float(value)
             except ValueError:
                 raise HdrFormatError(f"bad EXPOSURE line {line!r}") from None
+            if not (np.isfinite(factor) and factor > 0):
+                raise HdrFormatError(f"bad EXPOSURE line {line!r} (must be a positive number)")
+            meta.exposure *= factor
         elif key == "VIEW":
             meta.view = f"{meta.view} {value}".strip() if meta.view else value
         elif key == "CAPDATE":
@@ -258,7 +265,10 @@ def _parse_header(data: bytes) -> tuple[ImageMeta, int, int, tuple[str, str], in
             except ValueError:
                 raise HdrFormatError(f"bad CAPDATE line {line!r}") from None
         elif key == "NDFIELD_CAPTIME":
-            captime = datetime.fromisoformat(value)
+            try:
+                captime = datetime.fromisoformat(value)
+            except ValueError:
+                raise HdrFormatError(f"bad NDFIELD_CAPTIME line {line!r}") from None
         elif key == "NDFIELD_PRIMARIES":
             meta.primaries = value
         elif key.startswith("NDFIELD_"):
@@ -270,18 +280,37 @@ def _parse_header(data: bytes) -> tuple[ImageMeta, int, int, tuple[str, str], in
     newline = data.find(b"\n", offset)
     if newline < 0:
         raise HdrFormatError("missing resolution line (truncated?)")
-    parts = data[offset:newline].decode("latin-1").split()
-    if len(parts) != 4 or parts[0][1] != "Y" and parts[0][1] != "X":
-        raise HdrFormatError(f"bad resolution line {data[offset:newline]!r}")
-    try:
-        first, second = int(parts[1]), int(parts[3])
-    except ValueError:
-        raise HdrFormatError(f"bad resolution line {data[offset:newline]!r}") from None
-    if parts[0][1] == "Y":
+    text = data[offset:newline].decode("latin-1")
+    match = _RESOLUTION.match(text.strip())
+    if match is None or match["a1"] == match["a2"]:
+        raise HdrFormatError(f"bad resolution line {text[:80]!r}")
+    first, second = int(match["n1"]), int(match["n2"])
+    parts = [match["s1"] + match["a1"], "", match["s2"] + match["a2"]]
+    if match["a1"] == "Y":
         height, width = first, second
     else:
         width, height = first, second
+    _check_size(height, width, len(data) - (newline + 1))
     return meta, height, width, (parts[0], parts[2]), newline + 1
+
+
+def _check_size(height: int, width: int, pixel_bytes: int) -> None:
+    """Refuse a resolution the file's pixel data cannot hold, before anything is allocated.
+
+    A run-length encoded scanline takes at least 4 bytes of header and, per byte
+    plane, one 2-byte run code per 127 pixels; a flat one 4 bytes per pixel.
+    """
+    if height < 1 or width < 1:
+        raise HdrFormatError(f"resolution {width}x{height} px is empty or negative")
+    if 8 <= width <= 0x7FFF:
+        least = height * (4 + 4 * 2 * -(-width // 127))
+    else:
+        least = height * width * 4
+    if pixel_bytes < least:
+        raise HdrFormatError(
+            f"header claims {width}x{height} px, but the file holds only {pixel_bytes} bytes "
+            f"of pixels (at least {least} needed): truncated or a corrupt resolution line"
+        )
 
 
 def _to_standard_orientation(
