@@ -70,7 +70,8 @@ GLARE_COLUMNS = ("hour", "time", "yaw_deg", "dgp", "ev_lux", "glare_class", "ext
 
 
 class GlareTableError(ValueError):
-    """A malformed ``dgp.csv`` (names the file, the line and the problem)."""
+    """A ``dgp.csv`` that cannot be read (names the file, the line and the problem) or a
+    table that must not be written (empty, non-finite values)."""
 
 
 @dataclasses.dataclass
@@ -177,6 +178,8 @@ def glare_for_store(
     """
     if not isinstance(store, PredictionStore):
         store = PredictionStore(store)
+    if len(store) == 0:
+        raise GlareTableError(f"{store.root}: the prediction store holds no hours; nothing to do")
     if chunk < 1:
         raise ValueError(f"chunk must be at least 1 hour, got {chunk}")
     yaws = default_view_yaws_deg() if yaw_deg is None else np.atleast_1d(np.asarray(yaw_deg, float))
@@ -274,9 +277,15 @@ def glare_for_project(
 
 
 def write_glare_csv(table: GlareTable, path: str | os.PathLike[str]) -> Path:
-    """Write a :class:`GlareTable` as CSV (one row per hour and view), atomically."""
+    """Write a :class:`GlareTable` as CSV (one row per hour and view), atomically.
+
+    The file is replaced only by a complete table: an empty table, or one with
+    non-finite values, raises :class:`GlareTableError` and leaves it untouched.
+    """
+    if table.n_hours == 0 or table.n_views == 0:
+        raise GlareTableError(f"{path}: refusing to replace the table with an empty one")
     if not (np.isfinite(table.dgp).all() and np.isfinite(table.ev_lux).all()):
-        raise ValueError(f"{path}: refusing to write non-finite DGP or Ev values")
+        raise GlareTableError(f"{path}: refusing to write non-finite DGP or Ev values")
     classes = table.glare_class
     out = Path(path)
     with atomic_path(out) as tmp:

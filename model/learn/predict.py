@@ -13,16 +13,30 @@ Prediction store layout (a folder)::
 
 Chunks are plain ``.npy`` files (``numpy.load(..., mmap_mode="r")`` reads
 them lazily); ``ndfield export`` (:mod:`ndfield.model.glare.export`) writes any hour
-as a Radiance ``.hdr`` panorama or fisheye view for Radiance tools.  Each chunk
-is written atomically and the index last, so an interrupted run resumes at the
-first missing chunk; memory stays bounded by one chunk whatever the period.
+as a Radiance ``.hdr`` panorama or fisheye view for Radiance tools.  Memory stays
+bounded by one chunk whatever the period.
+
+A store is only ever replaced by a complete new one.  The new store is built
+beside the old, in ``.PRED.building/`` (each chunk written atomically, the index
+last), then swapped in: the old store is renamed to ``.PRED.old/``, the new one
+to ``PRED/``, and the old one removed.  A run killed while building leaves the
+old store untouched, and the next run resumes the build at the first missing
+chunk (a build for other hours or another model is discarded); a run killed
+between the two renames is repaired when the store is next opened (the old store
+comes back).  Chunks that a store already holds for the same model, hours and
+settings are hard-linked into the new build instead of being predicted again.
+A request with no hours raises :class:`PredictionError` before anything is
+touched.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import hashlib
 import json
 import os
+import shutil
 from collections.abc import Callable, Iterator
 from datetime import datetime
 from pathlib import Path
@@ -32,18 +46,20 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from ndfield.io.atomic import atomic_path, write_bytes_atomic
+from ndfield.io.atomic import atomic_path, fsync_dir, write_bytes_atomic
 from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.learn.dataset import build_feature_table
 from ndfield.model.learn.model_file import TrainedModel
 from ndfield.model.learn.train import predict_table
 
 __all__ = [
+    "PredictionError",
     "predict_hours",
     "predict_arrays",
     "PredictionStore",
     "InputsFunction",
     "INDEX_COLUMNS",
+    "recover_store",
 ]
 
 #: ``inputs(conditions) -> (skymap_cdm2, sunpatch_cdm2)``, each (n, H, W) [cd/m²].
@@ -64,6 +80,10 @@ INDEX_COLUMNS = (
     "offset",
 )
 LAYOUT_VERSION = 1
+
+
+class PredictionError(ValueError):
+    """A prediction that would produce nothing, or an ``out_dir`` that is not a store."""
 
 
 def predict_hours(
@@ -99,7 +119,12 @@ def predict_hours(
         the prediction, never learned; :meth:`ModelInputs.sun_disc`).
     """
     root = Path(out_dir)
-    (root / "chunks").mkdir(parents=True, exist_ok=True)
+    if len(conditions) == 0:
+        raise PredictionError(
+            f"{root}: no hours to predict (no daylight hours in the period asked for); "
+            "nothing was written and any existing store is kept"
+        )
+    _check_replaceable(root)
     width, height = model.resolution
     meta = {
         "layout_version": LAYOUT_VERSION,
@@ -113,20 +138,22 @@ def predict_hours(
         "hours": len(conditions),
         "chunk_hours": chunk_hours,
         "precision": precision,
+        "inputs_sha256": _inputs_fingerprint(model, conditions, sun_disc is not None),
     }
-    write_bytes_atomic(root / "meta.json", json.dumps(meta, indent=2).encode())
+    building = _start_build(root, meta)
     ok, png = cv2.imencode(".png", model.valid.astype(np.uint8) * 255)
     if not ok:
         raise RuntimeError("could not encode the validity mask")
-    write_bytes_atomic(root / "valid.png", png.tobytes())
+    write_bytes_atomic(building / "valid.png", png.tobytes())
+    previous = root if _same_build(root, meta) else None
     distance, flag = model.coverage.assess(conditions, model.ranges)
     net_mask = model.network_pixels
     rows: list[dict[str, object]] = []
     total = len(conditions)
     for chunk_id, start in enumerate(range(0, total, chunk_hours)):
         index = np.arange(start, min(start + chunk_hours, total))
-        chunk_path = root / "chunks" / f"lum_{chunk_id:05d}.npy"
-        if not _chunk_complete(chunk_path, len(index), height, width):
+        chunk_path = building / "chunks" / f"lum_{chunk_id:05d}.npy"
+        if not _reuse_chunk(chunk_path, previous, len(index), height, width):
             part = conditions.subset(index)
             skymap, sunpatch = inputs(part)
             disc = None if sun_disc is None else sun_disc(part)
@@ -134,29 +161,143 @@ def predict_hours(
             with atomic_path(chunk_path) as tmp:
                 with open(tmp, "wb") as handle:
                     np.save(handle, lum)
-        for offset, hour in enumerate(index):
-            rows.append(
-                {
-                    "hour": int(hour),
-                    "time": conditions.times[hour].isoformat(),
-                    "altitude_deg": f"{conditions.altitude_deg[hour]:.4f}",
-                    "azimuth_deg": f"{conditions.azimuth_deg[hour]:.4f}",
-                    "dni_wm2": f"{conditions.dni_wm2[hour]:.2f}",
-                    "dhi_wm2": f"{conditions.dhi_wm2[hour]:.2f}",
-                    "distance": f"{distance[hour]:.5f}",
-                    "extrapolated": int(flag[hour]),
-                    "chunk": chunk_path.name,
-                    "offset": offset,
-                }
-            )
+        rows += _index_rows(conditions, index, distance, flag, chunk_path.name)
         if on_chunk is not None:
             on_chunk(int(index[-1]) + 1, total)
-    with atomic_path(root / "index.csv") as tmp:
+    with atomic_path(building / "index.csv") as tmp:
         with open(tmp, "w", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=INDEX_COLUMNS)
             writer.writeheader()
             writer.writerows(rows)
+    _swap_in(building, root)
     return PredictionStore(root)
+
+
+def _index_rows(
+    conditions: HourConditions,
+    index: NDArray[np.int64],
+    distance: NDArray[np.float64],
+    flag: NDArray[np.bool_],
+    chunk_name: str,
+) -> list[dict[str, object]]:
+    """``index.csv`` rows of the hours ``index`` stored in chunk ``chunk_name``."""
+    return [
+        {
+            "hour": int(hour),
+            "time": conditions.times[hour].isoformat(),
+            "altitude_deg": f"{conditions.altitude_deg[hour]:.4f}",
+            "azimuth_deg": f"{conditions.azimuth_deg[hour]:.4f}",
+            "dni_wm2": f"{conditions.dni_wm2[hour]:.2f}",
+            "dhi_wm2": f"{conditions.dhi_wm2[hour]:.2f}",
+            "distance": f"{distance[hour]:.5f}",
+            "extrapolated": int(flag[hour]),
+            "chunk": chunk_name,
+            "offset": offset,
+        }
+        for offset, hour in enumerate(index)
+    ]
+
+
+def _inputs_fingerprint(model: TrainedModel, conditions: HourConditions, disc: bool) -> str:
+    """SHA-256 of what decides the chunks: the network weights and the hours' conditions."""
+    digest = hashlib.sha256()
+    for name, tensor in sorted(model.net.state_dict().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    digest.update(",".join(t.isoformat() for t in conditions.times).encode())
+    for values in (
+        conditions.altitude_deg,
+        conditions.azimuth_deg,
+        conditions.dni_wm2,
+        conditions.dhi_wm2,
+        conditions.window_sky_lux,
+        conditions.window_sun_lux,
+    ):
+        if values is not None:
+            digest.update(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+    digest.update(b"sun disc" if disc else b"no sun disc")
+    return digest.hexdigest()
+
+
+def _sibling(root: Path, what: str) -> Path:
+    return root.parent / f".{root.name}.{what}"
+
+
+def _check_replaceable(root: Path) -> None:
+    """Refuse an ``out_dir`` that holds something other than a prediction store."""
+    recover_store(root)
+    if root.exists() and not root.is_dir():
+        raise PredictionError(f"{root}: exists and is not a folder; give another output folder")
+    if root.is_dir() and any(root.iterdir()) and not (root / "meta.json").is_file():
+        raise PredictionError(
+            f"{root}: holds files but is not a prediction store (no meta.json); refusing to "
+            "replace it - give another output folder"
+        )
+
+
+def _read_meta(folder: Path) -> dict | None:
+    try:
+        meta = json.loads((folder / "meta.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return meta if isinstance(meta, dict) else None
+
+
+def _same_build(folder: Path, meta: dict) -> bool:
+    """Whether ``folder`` holds (part of) a store with exactly these settings."""
+    return folder.is_dir() and _read_meta(folder) == json.loads(json.dumps(meta))
+
+
+def _start_build(root: Path, meta: dict) -> Path:
+    """The build folder beside ``root``: a killed build with the same settings, or a new one."""
+    building = _sibling(root, "building")
+    if building.exists() and not _same_build(building, meta):
+        shutil.rmtree(building)
+    (building / "chunks").mkdir(parents=True, exist_ok=True)
+    write_bytes_atomic(building / "meta.json", json.dumps(meta, indent=2).encode())
+    return building
+
+
+def _reuse_chunk(path: Path, previous: Path | None, hours: int, height: int, width: int) -> bool:
+    """Whether ``path`` holds a complete chunk: already built, or linked from ``previous``."""
+    if _chunk_complete(path, hours, height, width):
+        return True
+    if previous is None:
+        return False
+    source = previous / "chunks" / path.name
+    if not _chunk_complete(source, hours, height, width):
+        return False
+    with contextlib.suppress(FileNotFoundError):
+        path.unlink()
+    try:
+        os.link(source, path)
+    except OSError:
+        shutil.copy2(source, path)
+    return True
+
+
+def _swap_in(building: Path, root: Path) -> None:
+    """Replace ``root`` by the complete store ``building`` (two renames, then clean up)."""
+    old = _sibling(root, "old")
+    if old.exists():
+        shutil.rmtree(old)
+    if root.exists():
+        os.rename(root, old)
+    os.rename(building, root)
+    fsync_dir(root.parent)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def recover_store(root: str | os.PathLike[str]) -> None:
+    """Repair a swap cut between its two renames: bring the old store back to ``root``."""
+    root = Path(root)
+    old = _sibling(root, "old")
+    if not old.is_dir():
+        return
+    if root.exists():
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(old, root)
 
 
 def _chunk_complete(path: Path, hours: int, height: int, width: int) -> bool:
@@ -238,6 +379,8 @@ class PredictionStore:
 
     def __init__(self, root: str | os.PathLike[str]) -> None:
         self.root = Path(root)
+        with contextlib.suppress(OSError):
+            recover_store(self.root)
         try:
             self.meta = json.loads((self.root / "meta.json").read_text())
             with open(self.root / "index.csv", newline="") as handle:

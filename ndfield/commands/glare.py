@@ -48,8 +48,6 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.glare.dgp import GlareViewError
     from ndfield.progress import should_show_progress
 
-    if args.views < 1 or args.size < 8 or args.chunk < 1:
-        raise CliError("--views and --chunk must be >= 1 and --size >= 8")
     bar = None
     if should_show_progress(args.quiet):
         from tqdm import tqdm

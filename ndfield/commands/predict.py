@@ -67,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
         end = date.fromisoformat(args.end) if args.end else None
     except ValueError as error:
         raise CliError(f"--from/--to: {error}") from None
+    if start and end and start > end:
+        raise CliError(f"--from {start} is after --to {end}: no hours to predict")
     bar = tqdm(unit="h", desc="predict", disable=not should_show_progress(args.quiet))
 
     def on_chunk(done: int, total: int) -> None:

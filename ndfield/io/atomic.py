@@ -26,6 +26,7 @@ __all__ = [
     "write_bytes_atomic",
     "remove_partials",
     "file_mode",
+    "fsync_dir",
     "PARTIAL_SUFFIX",
 ]
 
@@ -77,7 +78,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
-    _fsync_dir(final.parent)
+    fsync_dir(final.parent)
 
 
 def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
@@ -102,7 +103,7 @@ def remove_partials(folder: str | os.PathLike[str]) -> int:
     return removed
 
 
-def _fsync_dir(folder: Path) -> None:
+def fsync_dir(folder: Path) -> None:
     """Make a rename durable (no-op where directories cannot be opened)."""
     try:
         fd = os.open(folder, os.O_RDONLY)
