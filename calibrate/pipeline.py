@@ -66,6 +66,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from ndfield import exit_status
 from ndfield.calibrate.setup import CameraSetup, setup_to_dict
 from ndfield.catalog import Catalog
 from ndfield.io import (
@@ -89,6 +90,13 @@ __all__ = [
     "CALIBRATIONS_TABLE",
     "PIPELINE_VERSION",
 ]
+
+#: Grey-card factors beyond these fail the capture: the camera's exposure scale, after
+#: the ND factor and EXIF exposure, is good to a stop or so, so a factor beyond 10 x
+#: (3.3 stops) means the region or the reading is wrong, not the camera.
+GREY_FACTOR_LIMITS = (0.1, 10.0)
+#: Largest share of a grey-card region allowed outside the fisheye's image circle.
+GREY_OUTSIDE_CIRCLE_MAX = 0.1
 
 #: Version of the calibration procedure; part of every input signature.
 PIPELINE_VERSION = "ndfield-calibrate-1"
@@ -160,10 +168,17 @@ class CalibrationSummary:
     warnings: list[tuple[str, str]] = dataclasses.field(default_factory=list)
     outputs: list[Path] = dataclasses.field(default_factory=list)
 
+    #: Why nothing could be calibrated (no captures), when that is the case.
+    nothing: str | None = None
+
     @property
     def exit_code(self) -> int:
-        """1 if anything failed, else 0."""
-        return 1 if self.failed else 0
+        """:data:`~ndfield.exit_status.FAILED` when no panorama is calibrated or current,
+        :data:`~ndfield.exit_status.PROBLEMS` when some failed, else
+        :data:`~ndfield.exit_status.OK`."""
+        if not (self.calibrated or self.up_to_date):
+            return exit_status.FAILED
+        return exit_status.PROBLEMS if self.failed else exit_status.OK
 
     def report(self) -> str:
         """Human-readable summary."""
@@ -171,6 +186,8 @@ class CalibrationSummary:
             f"calibrated {len(self.calibrated)} panorama(s), {len(self.up_to_date)} already "
             f"up to date, {len(self.failed)} failed"
         ]
+        if self.nothing:
+            lines.append(f"  nothing calibrated: {self.nothing}")
         lines += [f"  warning: {name}: {message}" for name, message in self.warnings]
         lines += [f"  FAILED: {name}: {reason}" for name, reason in self.failed]
         return "\n".join(lines)
@@ -497,12 +514,14 @@ def _calibrate_capture(
         after = readings.grey_after_cdm2
         first, second = (before, after) if before is not None else (after, None)
         valid = None if overflow is None else ~overflow
+        _check_grey_region(setup.grey_card, image.shape, centre, radius)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", GreyCardWarning)
             try:
                 result = grey_card_factor(image, setup.grey_card, first, second, valid=valid)
             except ValueError as error:
                 raise _CaptureError(f"grey card: {error}") from None
+        _check_grey_factor(result.factor, result.image_cdm2, result.meter_cdm2)
         notes += [str(w.message) for w in caught if issubclass(w.category, GreyCardWarning)]
         image = apply_grey_card(image, result)
         grey_factor = result.factor
@@ -517,6 +536,47 @@ def _calibrate_capture(
     return _Calibrated(
         info, image, overflow, meta, projection, fov, centre, radius, prov, grey_factor, notes
     )
+
+
+def _check_grey_region(
+    region: Any,
+    shape: tuple[int, ...],
+    centre: tuple[float, float] | None,
+    radius: float | None,
+) -> None:
+    """Fail a grey-card region that lies outside the fisheye's image circle.
+
+    More than :data:`GREY_OUTSIDE_CIRCLE_MAX` of its pixels outside the circle
+    (the black corners of the picture) means the region misses the card.
+    """
+    height, width = shape[:2]
+    cx, cy = centre if centre is not None else (width / 2.0, height / 2.0)
+    r = radius if radius is not None else min(width, height) / 2.0
+    from ndfield.calibrate.grey_card import region_mask
+
+    try:
+        mask = region_mask(region, shape)
+    except ValueError as error:
+        raise _CaptureError(f"grey card: {error}") from None
+    rows, cols = np.nonzero(mask)
+    outside = (cols + 0.5 - cx) ** 2 + (rows + 0.5 - cy) ** 2 > r**2
+    if outside.mean() > GREY_OUTSIDE_CIRCLE_MAX:
+        raise _CaptureError(
+            f"grey card: {100 * outside.mean():.0f} % of the region {region} lies outside "
+            f"the image circle (centre {cx:.0f}, {cy:.0f}, radius {r:.0f} px): it cannot hold "
+            "the card; fix [grey_card] in the set-up"
+        )
+
+
+def _check_grey_factor(factor: float, image_cdm2: float, meter_cdm2: float) -> None:
+    """Fail a grey-card factor no exposure error explains (outside :data:`GREY_FACTOR_LIMITS`)."""
+    lo, hi = GREY_FACTOR_LIMITS
+    if not lo <= factor <= hi:
+        raise _CaptureError(
+            f"grey card: factor x{factor:.3g} (meter {meter_cdm2:g} / picture {image_cdm2:.3g} "
+            f"cd/m2) is outside {lo:g}-{hi:g}: the region misses the card, or the reading "
+            "belongs to another target; the capture is not scaled"
+        )
 
 
 def _overflow_step(cal: _Calibrated, setup: CameraSetup, readings: Any) -> None:
@@ -816,6 +876,11 @@ def calibrate_project(
     summary = CalibrationSummary()
     captures, problems = list_captures(root)
     summary.failed += problems
+    if not captures and not problems:
+        summary.nothing = (
+            f"no captures in {root / 'captures'} (run 'ndfield ingest CARD --out {root}' first)"
+        )
+        return summary
     sets, set_problems = _group_sets(captures, setup.shots_per_set, setup.set_max_gap_s)
     summary.failed += set_problems
     readings = load_readings(root) if captures else []

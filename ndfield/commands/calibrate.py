@@ -20,7 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "PROJECT/calibrated/<time>.hdr/.exr, PROJECT/panoramas/<time>.hdr/.exr with "
             "a .valid.png mask and PROJECT/panoramas/index.csv, and records provenance in "
             "PROJECT/catalog.sqlite.  Re-running redoes nothing that is up to date.  Exit "
-            "status 1 if any capture failed (the others are still calibrated)."
+            "status 1 if nothing could be calibrated (no captures, or every one failed), 3 "
+            "if some failed (each is named; the others are still calibrated)."
         ),
     )
     parser.add_argument("project", help="project folder written by ndfield ingest")
@@ -53,5 +54,7 @@ def run(args: argparse.Namespace) -> int:
         summary = calibrate_project(args.project, args.setup, width_px=args.width, quiet=args.quiet)
     except (FileNotFoundError, SetupError) as error:
         raise CliError(str(error)) from None
+    if summary.nothing:
+        raise CliError(summary.nothing)
     print(summary.report())
     return summary.exit_code

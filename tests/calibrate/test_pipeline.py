@@ -20,6 +20,7 @@ from ndfield.capture.meter_log import (
 )
 from ndfield.catalog import Catalog
 from ndfield.cli import main
+from ndfield.exit_status import PROBLEMS
 from ndfield.io import ImageMeta, read_exr, read_hdr, write_exr
 from ndfield.io.panorama_folder import read_index
 from ndfield.projections import fisheye_directions
@@ -210,7 +211,7 @@ def test_calibrate_is_idempotent(project, tmp_path):
 def test_bad_capture_is_named_and_the_rest_go_on(project, tmp_path):
     (project / "captures" / "D.exr").write_bytes(b"not an exr")
     code = main(["calibrate", str(project), "--setup", _setup_file(tmp_path), "--quiet"])
-    assert code == 1
+    assert code == PROBLEMS  # done, with a problem in one file
     summary = calibrate_project(project, _setup_file(tmp_path), quiet=True)
     assert any("D.exr" in name for name, _ in summary.failed)
     assert sorted(summary.up_to_date) == ["A", "B", "C"]
