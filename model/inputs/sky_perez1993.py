@@ -101,6 +101,7 @@ __all__ = [
     "sky_parameters_perez1993",
     "sky_luminance_perez1993",
     "sun_disc_perez1993",
+    "direct_normal_lux_perez1990",
     "sky_maps_perez1993",
     "iter_sky_maps_perez1993",
     "directions_from_angles",
@@ -865,3 +866,36 @@ def sky_maps_perez1993(
     for part, maps in iter_sky_maps_perez1993(params, width, height, sun=sun):
         out[part] = maps
     return out
+
+
+def direct_normal_lux_perez1990(
+    dni_wm2: ArrayLike,
+    dhi_wm2: ArrayLike,
+    altitude_deg: ArrayLike,
+    azimuth_deg: ArrayLike,
+    day_of_year: ArrayLike,
+) -> NDArray[np.float64]:
+    """Direct-normal illuminance [lux] of N hours through the Perez (1990) direct efficacy.
+
+    The same E_dn as the sun discs of :func:`sun_disc_perez1993` (0 where the sun
+    is below the horizon), for renderers that need the direct sun alone.
+
+    Parameters
+    ----------
+    dni_wm2, dhi_wm2 : array_like, shape (N,)
+        Direct-normal and diffuse-horizontal irradiance [W/m²].
+    altitude_deg, azimuth_deg : array_like, shape (N,)
+        Sun altitude [deg] and azimuth [deg east of north].
+    day_of_year : array_like, shape (N,)
+        Day of the year (1-366) [-].
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        Direct-normal illuminance [lux].
+
+    >>> float(direct_normal_lux_perez1990([0.0], [100.0], [30.0], [180.0], [172])[0])
+    0.0
+    """
+    params = sky_parameters_perez1993(dni_wm2, dhi_wm2, altitude_deg, azimuth_deg, day_of_year)
+    return np.where(params.sun_visible, params.direct_normal_lux, 0.0)

@@ -48,8 +48,6 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.calibrate.setup import SetupError
     from ndfield.cli import CliError
 
-    if args.width is not None and (args.width < 4 or args.width % 2):
-        raise CliError(f"--width {args.width}: must be an even number >= 4")
     try:
         summary = calibrate_project(args.project, args.setup, width_px=args.width, quiet=args.quiet)
     except (FileNotFoundError, SetupError) as error:

@@ -26,8 +26,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from collections.abc import Callable
 from datetime import datetime
+from pathlib import Path
 from typing import Any
 
 __all__ = [
@@ -53,6 +55,10 @@ __all__ = [
     "hour_irradiance",
     "annotate_limits",
     "radiance_view_option",
+    "output_folder",
+    "output_file",
+    "picture_file",
+    "png_file",
 ]
 
 #: Largest accepted direct-normal irradiance [W/m²].
@@ -165,6 +171,61 @@ def radiance_view_option(text: str) -> str:
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
     return text.strip()
+
+
+def output_folder(text: str) -> str:
+    """An argparse ``type=`` for a folder to write into (created when missing).
+
+    Refuses a path naming an existing file, and a folder (or the nearest existing
+    parent of a new one) the user cannot write in.
+    """
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a file; a folder is wanted here")
+    _check_writable(text, path)
+    return text
+
+
+def output_file(text: str) -> str:
+    """An argparse ``type=`` for a file to write (its folder is created when missing)."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; give a file name")
+    if path.parent.exists() and not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: {path.parent} is a file, not a folder")
+    _check_writable(text, path.parent)
+    return text
+
+
+def picture_file(text: str) -> str:
+    """An argparse ``type=`` for an output picture: :func:`output_file` with a known extension.
+
+    The extension decides the format (``.hdr``/``.pic`` RGBE, ``.exr`` OpenEXR).
+    """
+    from ndfield.io import image_format
+
+    try:
+        image_format(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return output_file(text)
+
+
+def png_file(text: str) -> str:
+    """An argparse ``type=`` for an output PNG figure."""
+    if Path(text).suffix.lower() != ".png":
+        raise argparse.ArgumentTypeError(f"{text!r}: the figure is written as PNG; name it .png")
+    return output_file(text)
+
+
+def _check_writable(text: str, folder: Path) -> None:
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if existing.exists() and not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: {existing} is a file, not a folder")
+    if existing.exists() and not os.access(existing, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{text!r}: cannot write in {existing} (read-only)")
 
 
 def annotate_limits(parser: argparse.ArgumentParser) -> None:

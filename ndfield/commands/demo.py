@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield import exit_status
+from ndfield.commands.common import output_folder
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -16,7 +19,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument(
-        "--out", default="ndfield-demo", help="output folder (default ./ndfield-demo)"
+        "--out",
+        type=output_folder,
+        default="ndfield-demo",
+        help="output folder (default ./ndfield-demo)",
     )
     parser.add_argument("--budget", default="4m", help="training time budget (e.g. 4m, 10m)")
     parser.set_defaults(handler=run)
@@ -39,4 +45,4 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
     report = Path(args.out) / "project" / "report" / "index.html"
     print(f"[demo] report: {report.resolve()}")
-    return 0
+    return exit_status.OK

@@ -12,6 +12,7 @@ import argparse
 import json
 import math
 
+from ndfield import exit_status
 from ndfield.commands.common import Number, fisheye_px, pitch_deg, yaw_deg
 
 
@@ -147,4 +148,4 @@ def run(args: argparse.Namespace) -> int:
                 f"{args.image} [{where}]: DGP {rec['dgp']:.4f} ({rec['glare_class']}), "
                 f"Ev {rec['ev_lux']:.1f} lux, {len(rec['sources'])} glare sources"
             )
-    return 0
+    return exit_status.OK

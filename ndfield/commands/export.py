@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import Number, fisheye_px, pitch_deg, yaw_deg
+from ndfield import exit_status
+from ndfield.commands.common import Number, fisheye_px, output_folder, pitch_deg, yaw_deg
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--index", nargs="+", type=Number(int, 0), help="positions in the store's index.csv"
     )
     which.add_argument("--all", action="store_true", help="every hour of the store")
-    parser.add_argument("--out", help="output folder (default PROJECT/export)")
+    parser.add_argument("--out", type=output_folder, help="output folder (default PROJECT/export)")
     parser.add_argument(
         "--predictions", help="prediction store folder (default PROJECT/predictions)"
     )
@@ -82,4 +83,4 @@ def run(args: argparse.Namespace) -> int:
     except (ExportError, FileNotFoundError, OSError, ValueError) as error:
         raise CliError(str(error)) from None
     print(f"{len(written)} pictures of {len(hours)} hours written to {written[0].parent}")
-    return 0
+    return exit_status.OK

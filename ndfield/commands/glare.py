@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield import exit_status
 from ndfield.commands.common import Number, fisheye_px
 
 
@@ -76,4 +77,4 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     print(f"{path}: {table.n_hours} hours x {table.n_views} views")
-    return 0
+    return exit_status.OK

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from ndfield import exit_status
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -20,7 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ndfield.cli import CliError
+    import sys
+
+    from ndfield.cli import CliError, describe_error
     from ndfield.io import ExrFormatError, HdrFormatError, read_image
     from ndfield.units import luminance_cdm2
 
@@ -29,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             rgb, meta = read_image(path)
         except (OSError, HdrFormatError, ExrFormatError) as error:
-            print(f"{path}: {error}")
+            print(f"ndfield info: {describe_error(error)}", file=sys.stderr)
             failed += 1
             continue
         lum = luminance_cdm2(rgb, "radiance" if meta.primaries == "radiance" else "srgb")
@@ -55,4 +59,4 @@ def run(args: argparse.Namespace) -> int:
                 print(f"  {key}: {value}")
     if failed and failed == len(args.images):
         raise CliError(f"none of the {failed} images could be read")
-    return 1 if failed else 0
+    return exit_status.PROBLEMS if failed else exit_status.OK

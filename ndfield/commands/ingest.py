@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import Number, f_number, radiance_view_option
+from ndfield.commands.common import Number, f_number, output_folder, radiance_view_option
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,7 +21,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("card", help="card folder (or a copy of it); only read")
     parser.add_argument(
-        "--out", default="ndfield-project", help="project folder (default: %(default)s)"
+        "--out",
+        type=output_folder,
+        default="ndfield-project",
+        help="project folder (default: %(default)s)",
     )
     parser.add_argument(
         "--response",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield import exit_status
 from ndfield.commands.common import Number, positive_int, timeout_s
 
 
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(str(error)) from error
         print(f"{args.import_csv}: {added} readings imported, {skipped} already present")
         if not (args.illuminance or args.luminance or args.simulate):
-            return 0
+            return exit_status.OK
 
     sims = []
     illuminance, luminance = args.illuminance, args.luminance
@@ -105,4 +106,4 @@ def run(args: argparse.Namespace) -> int:
             sim.stop()
     failed = sum(1 for r in records if not r.ok)
     print(f"{len(records)} readings stored in {project / 'catalog.sqlite'} ({failed} not valid)")
-    return 0
+    return exit_status.OK

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from ndfield import exit_status
 from ndfield.commands.common import Number, meter_value, timeout_s
 
 
@@ -99,7 +100,7 @@ def run_read(args: argparse.Namespace) -> int:
             f"{reading.time.isoformat(timespec='seconds')} {reading.quantity} no value: "
             f"{reading.status} ({reading.message})"
         )
-    return 0 if reading.ok else 1
+    return exit_status.OK if reading.ok else exit_status.FAILED
 
 
 def run_simulate(args: argparse.Namespace) -> int:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import Number, year
+from ndfield import exit_status
+from ndfield.commands.common import Number, png_file, year
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--month", type=Number(int, 1, 12), help="schedule this month (1-12) instead of the best"
     )
-    parser.add_argument("--png", help="write a sun-path figure to this PNG")
+    parser.add_argument("--png", type=png_file, help="write a sun-path figure to this PNG")
     parser.set_defaults(handler=run)
 
 
@@ -58,4 +59,4 @@ def run(args: argparse.Namespace) -> int:
     print(format_plan(plan), end="")
     if args.png:
         print(f"sun path: {plot_sun_path(plan, args.png)}")
-    return 0
+    return exit_status.OK

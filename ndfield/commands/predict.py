@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import Number, year
+from ndfield import exit_status
+from ndfield.commands.common import Number, output_folder, year
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,7 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="calendar year given to the weather records (default: the file's)",
     )
-    parser.add_argument("--out", help="prediction folder (default PROJECT/predictions)")
+    parser.add_argument(
+        "--out", type=output_folder, help="prediction folder (default PROJECT/predictions)"
+    )
     parser.add_argument(
         "--chunk", type=Number(int, 1, 100_000), default=256, help="hours per chunk file"
     )
@@ -108,4 +111,4 @@ def run(args: argparse.Namespace) -> int:
         f"{len(store)} hours predicted into {out}; {flagged} flagged as extrapolated "
         f"({100 * flagged / max(len(store), 1):.0f} %)"
     )
-    return 0
+    return exit_status.OK

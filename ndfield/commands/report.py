@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import Number, fisheye_px
+from ndfield import exit_status
+from ndfield.commands.common import Number, fisheye_px, output_folder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("project", help="project folder")
-    parser.add_argument("--out", help="report folder (default PROJECT/report)")
+    parser.add_argument("--out", type=output_folder, help="report folder (default PROJECT/report)")
     parser.add_argument(
         "--schedule",
         default="mon-fri 8-18",
@@ -76,8 +77,6 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.glare.report import site_time_zone, write_report
     from ndfield.model.glare.summary import parse_schedule
 
-    if args.views < 1 or args.size < 8 or args.fisheye_px < 8 or args.worst < 0:
-        raise CliError("--views must be >= 1, --size and --fisheye-px >= 8, --worst >= 0")
     zone = args.time_zone or site_time_zone(Path(args.project))
     try:
         schedule = parse_schedule(args.schedule, zone)
@@ -100,4 +99,4 @@ def run(args: argparse.Namespace) -> int:
     except (FileNotFoundError, PanoramaFolderError, GlareViewError, ValueError) as error:
         raise CliError(str(error)) from None
     print(index)
-    return 0
+    return exit_status.OK

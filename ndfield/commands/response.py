@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import Number, f_number
+from ndfield.commands.common import Number, f_number, output_file
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("source", help="folder holding a bracket, or a whole card (recursive)")
-    parser.add_argument("--out", required=True, help="output .rsp file")
+    parser.add_argument("--out", type=output_file, required=True, help="output .rsp file")
     parser.add_argument(
         "--camera",
         help="camera body key (make_model_serial) when the folder holds several bodies",

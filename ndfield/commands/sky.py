@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import dhi_wm2, dni_wm2, hour_irradiance, parse_panorama_size
+from ndfield import exit_status
+from ndfield.commands.common import (
+    dhi_wm2,
+    dni_wm2,
+    hour_irradiance,
+    parse_local_time,
+    parse_panorama_size,
+    picture_file,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -41,13 +49,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="exact",
         help="scale the sky to the exact diffuse illuminance (default) or as gendaylit does",
     )
-    parser.add_argument("--out", required=True, help="output picture (.hdr or .exr)")
+    parser.add_argument(
+        "--out", type=picture_file, required=True, help="output picture (.hdr or .exr)"
+    )
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    import datetime as dt
-
     from ndfield.cli import CliError
     from ndfield.io import ImageMeta, write_image
     from ndfield.model.inputs.site import SiteError, read_site
@@ -63,10 +71,7 @@ def run(args: argparse.Namespace) -> int:
         site = read_site(args.site)
     except SiteError as error:
         raise CliError(str(error)) from None
-    try:
-        time = site.localize(dt.datetime.fromisoformat(args.time))
-    except ValueError:
-        raise CliError(f"--time {args.time!r}: not an ISO 8601 time") from None
+    time = parse_local_time(args.time, site.localize)
     dni, dhi, source = hour_irradiance(args, site, time)
 
     sun = site.sun_position([time])
@@ -113,4 +118,4 @@ def run(args: argparse.Namespace) -> int:
         f"{sun.azimuth_deg[0]:.2f} deg, DNI {dni:g} DHI {dhi:g} W/m2 ({source}), "
         f"epsilon {params.epsilon[0]:.3f} delta {params.delta[0]:.3f}"
     )
-    return 0
+    return exit_status.OK

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield import exit_status
 from ndfield.commands.common import (
     Number,
     dhi_wm2,
     dni_wm2,
     edn_lux,
     hour_irradiance,
+    parse_local_time,
     parse_panorama_size,
+    picture_file,
 )
 
 
@@ -48,35 +51,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=2,
         help="k: trace k x k rays per pixel for anti-aliased shadow edges (default 2)",
     )
-    parser.add_argument("--out", required=True, help="output picture (.hdr or .exr)")
+    parser.add_argument(
+        "--out", type=picture_file, required=True, help="output picture (.hdr or .exr)"
+    )
     parser.set_defaults(handler=run)
 
 
-def _direct_normal_lux(args: argparse.Namespace, site, time, sun) -> tuple[float, str]:
+def _direct_normal_lux(args: argparse.Namespace, site, time, sun) -> tuple[float, str]:  # noqa: ANN001
     """E_dn [lux] and a note on where it came from."""
-    import numpy as np
-
     from ndfield.cli import CliError
-    from ndfield.model.inputs.sky_perez1993 import sky_parameters_perez1993, sun_disc_perez1993
+    from ndfield.model.inputs.sky_perez1993 import direct_normal_lux_perez1990
 
     if args.edn is not None:
         if args.dni is not None or args.dhi is not None:
             raise CliError("give either --edn or --dni/--dhi, not both")
-        if not (np.isfinite(args.edn) and args.edn >= 0):
-            raise CliError(f"--edn must be >= 0 lux, got {args.edn}")
         return float(args.edn), "command line (--edn)"
     dni, dhi, source = hour_irradiance(args, site, time, "give --dni and --dhi or --edn")
-    params = sky_parameters_perez1993(
+    edn = direct_normal_lux_perez1990(
         [dni], [dhi], sun.altitude_deg, sun.azimuth_deg, sun.day_of_year
     )
-    disc = sun_disc_perez1993(params, sun_altitude_deg=sun.altitude_deg)
-    edn = float(disc.direct_normal_lux[0])
-    return edn, f"DNI {dni:g} DHI {dhi:g} W/m2 ({source})"
+    return float(edn[0]), f"DNI {dni:g} DHI {dhi:g} W/m2 ({source})"
 
 
 def run(args: argparse.Namespace) -> int:
-    import datetime as dt
-
     from ndfield.cli import CliError
     from ndfield.io import ImageMeta, write_image
     from ndfield.model.inputs.room import RoomModelError
@@ -85,8 +82,6 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.units import radiance_from_luminance
 
     width, height = parse_panorama_size(args.size)
-    if args.supersample < 1:
-        raise CliError(f"--supersample must be >= 1, got {args.supersample}")
     try:
         site = read_site(args.site)
         room = site.room()
@@ -94,10 +89,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(error)) from None
     if site.camera_position_m is None:
         raise CliError(f"{site.source}: key 'camera.position': missing (room coordinates, m)")
-    try:
-        time = site.localize(dt.datetime.fromisoformat(args.time))
-    except ValueError:
-        raise CliError(f"--time {args.time!r}: not an ISO 8601 time") from None
+    time = parse_local_time(args.time, site.localize)
     sun = site.sun_position([time])
     edn_lux, source = _direct_normal_lux(args, site, time, sun)
     try:
@@ -131,4 +123,4 @@ def run(args: argparse.Namespace) -> int:
         f"{written}: {width}x{height} sun patch, sun {alt:.2f}/{az:.2f} deg, "
         f"E_dn {edn_lux:.6g} lux from {source}, {lit} lit pixels, max {float(lum.max()):.4g} cd/m2"
     )
-    return 0
+    return exit_status.OK

@@ -6,7 +6,8 @@ import argparse
 import re
 from datetime import datetime, timedelta
 
-from ndfield.commands.common import Number, f_number, seed
+from ndfield import exit_status
+from ndfield.commands.common import Number, f_number, output_folder, seed
 
 _DURATION = re.compile(
     r"^(?:(?P<h>\d+(?:\.\d+)?)h)?(?:(?P<m>\d+(?:\.\d+)?)m)?(?:(?P<s>\d+(?:\.\d+)?)s)?$"
@@ -56,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "bracket: 7 exposures 1/8000 s ... 1/2 s in 2-EV steps at f/11, ISO 100."
         ),
     )
-    parser.add_argument("out", help="card folder to create")
+    parser.add_argument("out", type=output_folder, help="card folder to create")
     parser.add_argument(
         "--brackets", type=Number(int, 1, 1000), default=3, help="number of brackets (default 3)"
     )
@@ -109,12 +110,6 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.cli import CliError
     from ndfield.synthetic.card import write_card
 
-    if args.brackets < 1:
-        raise CliError(f"--brackets must be at least 1, got {args.brackets}")
-    if args.size < 8 or args.size % 2:
-        raise CliError(f"--size must be an even number of pixels ≥ 8, got {args.size}")
-    if not 1 <= args.quality <= 100:
-        raise CliError(f"--quality must be 1 to 100, got {args.quality}")
     if args.raw_plus_jpeg and not args.raw:
         raise CliError("--raw-plus-jpeg needs --raw")
     try:
@@ -141,4 +136,4 @@ def run(args: argparse.Namespace) -> int:
         f"{args.out}: {len(manifest.brackets)} brackets, {len(files)} files "
         f"({args.size}x{args.size} px); truth in {manifest.path}"
     )
-    return 0
+    return exit_status.OK

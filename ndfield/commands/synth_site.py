@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import Number, parse_panorama_size, year
+from ndfield import exit_status
+from ndfield.commands.common import Number, output_folder, parse_panorama_size, year
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -18,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "panorama folder with an index.csv."
         ),
     )
-    parser.add_argument("out", help="output folder")
+    parser.add_argument("out", type=output_folder, help="output folder")
     parser.add_argument("--site", required=True, help="site file (TOML), see docs/site.md")
     parser.add_argument("--from", dest="start", help="first day, YYYY-MM-DD (default: Jan 1)")
     parser.add_argument("--to", dest="end", help="last day, YYYY-MM-DD (default: Dec 31)")
@@ -83,4 +84,4 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(f"{len(hours)} hours rendered; index: {index}")
-    return 0
+    return exit_status.OK

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import re
 
-from ndfield.commands.common import Number, seed
+from ndfield import exit_status
+from ndfield.commands.common import Number, output_file, seed
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -47,7 +48,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=Number(int, 1, 1_000_000),
         help="at most this many epochs (default: preset)",
     )
-    parser.add_argument("--out", help="model file (default PROJECT/model.ndmodel)")
+    parser.add_argument(
+        "--out", type=output_file, help="model file (default PROJECT/model.ndmodel)"
+    )
     parser.add_argument("--seed", type=seed, default=0)
     parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
     parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
@@ -148,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
         f"{info['sky_pixels']} sky pixels from the sky map"
     )
     print(f"model: {out}")
-    return 0
+    return exit_status.OK
 
 
 def _default_panoramas(project):  # noqa: ANN001, ANN202 - Path in, Path out

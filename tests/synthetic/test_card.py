@@ -397,8 +397,9 @@ def test_synth_card_cli(tmp_path, capsys):
 
 
 def test_synth_card_cli_errors(tmp_path, capsys):
-    assert main(["synth-card", str(tmp_path / "a"), "--size", "7"]) == 1
-    assert "--size" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:  # the parser refuses it: a usage error
+        main(["synth-card", str(tmp_path / "a"), "--size", "7"])
+    assert exit_info.value.code == 2 and "--size" in capsys.readouterr().err
     assert main(["synth-card", str(tmp_path / "b"), "--raw-plus-jpeg"]) == 1
     with pytest.raises(SystemExit):
         main(["synth-card", str(tmp_path / "c"), "--every", "soon"])
