@@ -433,7 +433,7 @@ def _calibrate_capture(
 ) -> _Calibrated:
     from ndfield.calibrate.grey_card import GreyCardWarning, apply_grey_card, grey_card_factor
     from ndfield.calibrate.vignetting import correct_vignetting, load_profile
-    from ndfield.projections import detect_image_circle
+    from ndfield.geometry import detect_image_circle
 
     image, meta, overflow = _read_capture(info)
     notes: list[str] = []

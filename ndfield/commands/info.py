@@ -20,9 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
     import sys
+
+    import numpy as np
 
     from ndfield.cli import CliError, describe_error
     from ndfield.io import ExrFormatError, HdrFormatError, read_image

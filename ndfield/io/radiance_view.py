@@ -48,7 +48,7 @@ __all__ = [
     "FISHEYE_PROJECTIONS",
 ]
 
-#: Radiance fisheye view types and the lens projections of :mod:`ndfield.projections`.
+#: Radiance fisheye view types and the lens projections of :mod:`ndfield.geometry`.
 FISHEYE_PROJECTIONS = {"a": "equidistant", "h": "orthographic", "s": "stereographic"}
 _TYPES = "vlahsc"
 #: Largest field of view of each type [deg] (inclusive where ``True``).
