@@ -325,6 +325,8 @@ def read_setup(path: str | os.PathLike[str]) -> CameraSetup:
         raise SetupError(f"{file_path}: cannot read the set-up file: {error.strerror}") from None
     except tomllib.TOMLDecodeError as error:
         raise SetupError(f"{file_path}: not valid TOML: {error}") from None
+    except UnicodeDecodeError as error:
+        raise SetupError(f"{file_path}: not UTF-8 text (TOML files are UTF-8): {error}") from None
     return setup_from_dict(table, file_path)
 
 

@@ -788,6 +788,6 @@ class LS100Meter(Meter):
             return Reading(
                 None, self.unit, when, "error", raw, self.kind, f"no luminance in reply {raw!r}"
             )
-        if not math.isfinite(value):
+        if not math.isfinite(value) or value < 0:  # a luminance is never negative
             return Reading(None, self.unit, when, "error", raw, self.kind, f"bad value {raw!r}")
         return Reading(value, self.unit, when, status, raw, self.kind, message)

@@ -359,4 +359,6 @@ def read_site(path: str | os.PathLike[str]) -> Site:
         raise SiteError(f"{file_path}: cannot read the site file: {error.strerror}") from None
     except tomllib.TOMLDecodeError as error:
         raise SiteError(f"{file_path}: not valid TOML: {error}") from None
+    except UnicodeDecodeError as error:
+        raise SiteError(f"{file_path}: not UTF-8 text (TOML files are UTF-8): {error}") from None
     return site_from_dict(table, file_path)

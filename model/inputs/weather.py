@@ -123,6 +123,9 @@ class WeatherData:
     direct_normal_lux: NDArray[np.float64] | None = None
     diffuse_lux: NDArray[np.float64] | None = None
 
+    def __post_init__(self) -> None:
+        _check_physical(self)
+
     def __len__(self) -> int:
         return len(self.times)
 
@@ -231,6 +234,49 @@ def _missing(values: list[float], sentinel: float | None) -> NDArray[np.float64]
     return np.where(bad, np.nan, array)
 
 
+#: Largest hourly irradiance accepted [W/m²]: DNI cannot exceed the extraterrestrial
+#: 1412 W/m², and cloud-enhanced hourly GHI stays well below this.
+IRRADIANCE_MAX_WM2 = 1500.0
+#: Largest hourly illuminance accepted [lux] (the extraterrestrial E_dn is 138 klx).
+ILLUMINANCE_MAX_LUX = 200_000.0
+
+
+def _check_physical(data: WeatherData) -> None:
+    """Refuse values no hour at the ground can have (a typing or unit mistake).
+
+    Missing values (NaN) pass; the message names the file, the record and the column.
+    """
+    columns = [
+        ("ghi_wm2", "GHI", IRRADIANCE_MAX_WM2, "W/m2"),
+        ("dni_wm2", "DNI", IRRADIANCE_MAX_WM2, "W/m2"),
+        ("dhi_wm2", "DHI", IRRADIANCE_MAX_WM2, "W/m2"),
+        ("global_lux", "global illuminance", ILLUMINANCE_MAX_LUX, "lux"),
+        ("direct_normal_lux", "direct-normal illuminance", ILLUMINANCE_MAX_LUX, "lux"),
+        ("diffuse_lux", "diffuse illuminance", ILLUMINANCE_MAX_LUX, "lux"),
+    ]
+    for attribute, name, limit, unit in columns:
+        values = getattr(data, attribute)
+        if values is None:
+            continue
+        above = np.flatnonzero(values > limit)
+        if above.size:
+            k = int(above[0])
+            raise WeatherFormatError(
+                f"{data.meta.path}: record {data.times[k].isoformat()} "
+                f"({data.month[k]:02d}-{data.day[k]:02d} hour {data.hour[k]}): {name} "
+                f"{values[k]:g} {unit} is above {limit:g} {unit}, more than any hour at the "
+                "ground has (a unit or typing mistake?)"
+            )
+
+
+def _same_width(path: Path, line: int, row: list[str], expected: int, what: str) -> None:
+    """Every record of a file has the same number of fields (a lost comma shifts columns)."""
+    if len(row) != expected:
+        raise _fail(
+            path, line, f"{len(row) + 1}", f"record has {len(row)} fields, {what} {expected}"
+        )
+
+
 # EPW data dictionary: 0-based field index and name of the columns read.
 _EPW_FIELDS = {
     "year": 0,
@@ -300,6 +346,7 @@ def read_epw(path: str | os.PathLike[str], year: int | None = None) -> WeatherDa
                 f"{len(row) + 1}",
                 f"record has {len(row)} fields, an EPW record has 35 (at least 19 are needed)",
             )
+        _same_width(path, row_index, row, len(rows[8]), "the first record has")
         lines.append(row_index)
         years.append(_integer(path, row_index, "1 (year)", row[0], 1, 9999))
         months.append(_integer(path, row_index, "2 (month)", row[1], 1, 12))
@@ -448,6 +495,7 @@ def read_tmy3(path: str | os.PathLike[str], year: int | None = None) -> WeatherD
                 f"{len(row) + 1}",
                 f"record has {len(row)} fields, the header has {len(header)}",
             )
+        _same_width(path, row_index, row, len(header), "the header has")
         date_text, time_text = row[index["date"]], row[index["time"]]
         parts = date_text.split("/")
         if len(parts) != 3:
@@ -460,8 +508,14 @@ def read_tmy3(path: str | os.PathLike[str], year: int | None = None) -> WeatherD
         lines.append(row_index)
         for key in columns:
             columns[key].append(_number(path, row_index, wanted[key], row[index[key]]))
-    if not lines:
-        raise _fail(path, 3, "records", "no hourly records")
+    if len(lines) not in (8760, 8784):
+        last = lines[-1] if lines else 3
+        raise _fail(
+            path,
+            last,
+            "records",
+            f"{len(lines)} hourly records: a TMY3 file holds one whole year (8760; truncated?)",
+        )
     ghi = _missing(columns["ghi"], None)
     lux = {
         k: _missing(columns[k], None) for k in ("global_lux", "direct_normal_lux", "diffuse_lux")

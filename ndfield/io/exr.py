@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from ndfield.io.atomic import atomic_path
 from ndfield.io.meta import ImageMeta
+from ndfield.units import PRIMARIES_CHROMATICITIES
 
 __all__ = ["read_exr", "write_exr", "ExrFormatError"]
 
@@ -119,6 +120,9 @@ def read_exr(
     if len(shapes) != 1:
         raise ExrFormatError(f"{source}: channels differ in size (subsampled planes are not read)")
     rgb = np.stack([channels.pop(name) for name in ("R", "G", "B")], axis=-1).astype(np.float32)
+    bad = int(np.count_nonzero(~np.isfinite(rgb)))
+    if bad:
+        raise ExrFormatError(f"{source}: {bad} NaN or infinite pixel values (corrupt data?)")
     planes = {name: np.asarray(plane, dtype=np.float32) for name, plane in channels.items()}
     try:
         meta = _meta_from_attributes(header)
@@ -127,25 +131,41 @@ def read_exr(
     return rgb, meta, planes
 
 
-def _meta_attributes(meta: ImageMeta) -> dict[str, str]:
-    attributes = {f"{_PREFIX}primaries": meta.primaries}
+def _meta_attributes(meta: ImageMeta) -> dict[str, object]:
+    attributes: dict[str, object] = {f"{_PREFIX}primaries": meta.primaries}
     if meta.view:
         attributes[f"{_PREFIX}view"] = meta.view
     if meta.capdate is not None:
         attributes[f"{_PREFIX}capdate"] = meta.capdate.isoformat()
+        # OpenEXR's standard capDate (local time) and utcOffset (UTC - local [s]) repeat
+        # the time, so a corrupt attribute is caught on reading
+        attributes["capDate"] = meta.capdate.strftime("%Y:%m:%d %H:%M:%S")
+        offset = meta.capdate.utcoffset()
+        if offset is not None:
+            attributes["utcOffset"] = float(-offset.total_seconds())
     for key, value in meta.extra.items():
         attributes[f"{_PREFIX}extra_{key}"] = str(value)
     return attributes
 
 
 def _meta_from_attributes(header: dict[str, object]) -> ImageMeta:
+    """Metadata from ``ndfield_*`` attributes, checked against OpenEXR's capDate/utcOffset.
+
+    Raises ``ValueError`` for an unknown ``ndfield_`` attribute, unknown primaries,
+    ``ndfield_*`` attributes without primaries, or times that disagree.
+    """
     meta = ImageMeta()
+    names = {key[len(_PREFIX) :] for key in header if key.startswith(_PREFIX)}
+    if names and "primaries" not in names:
+        raise ValueError("ndfield attributes without ndfield_primaries (corrupt header)")
     for key, value in header.items():
         if not key.startswith(_PREFIX):
             continue
         name = key[len(_PREFIX) :]
         text = value.decode() if isinstance(value, bytes) else str(value)
         if name == "primaries":
+            if text not in PRIMARIES_CHROMATICITIES:
+                raise ValueError(f"unknown primaries {text!r}")
             meta.primaries = text
         elif name == "view":
             meta.view = text
@@ -153,7 +173,26 @@ def _meta_from_attributes(header: dict[str, object]) -> ImageMeta:
             meta.capdate = datetime.fromisoformat(text)
         elif name.startswith("extra_"):
             meta.extra[name[len("extra_") :]] = text
+        else:
+            raise ValueError(f"unknown attribute {key!r}")
+    _check_capdate(meta.capdate, header.get("capDate"), header.get("utcOffset"))
     return meta
+
+
+def _check_capdate(capdate: datetime | None, local: object, utc_offset: object) -> None:
+    if capdate is None or local is None:
+        return
+    text = local.decode() if isinstance(local, bytes) else str(local)
+    if capdate.strftime("%Y:%m:%d %H:%M:%S") != text:
+        raise ValueError(f"ndfield_capdate {capdate.isoformat()} disagrees with capDate {text}")
+    offset = capdate.utcoffset()
+    if offset is not None and utc_offset is not None:
+        try:
+            disagree = abs(float(utc_offset) + offset.total_seconds()) > 0.5  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            disagree = True
+        if disagree:
+            raise ValueError(f"ndfield_capdate {capdate.isoformat()} disagrees with utcOffset")
 
 
 def _check_header(source: Path) -> None:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import os
 import re
 from concurrent.futures import ThreadPoolExecutor
-from datetime import datetime, timezone
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,8 @@ _MINRUN = 4  # shortest run a decoder must accept as a run code (Radiance's colo
 _RUN_WORTH_CODING = 8
 _CAPDATE_FORMAT = "%Y:%m:%d %H:%M:%S"
 _KEY_PATTERN = re.compile(r"^[A-Z][A-Z0-9_]*$")
+#: Control bytes other than tab and newline never occur in a Radiance text header.
+_BINARY = re.compile(rb"[\x00-\x08\x0b-\x1f\x7f]")
 #: ``-Y 512 +X 768``: two signed axes (one X, one Y) and their sizes in pixels.
 _RESOLUTION = re.compile(
     r"^(?P<s1>[-+])(?P<a1>[XY]) +(?P<n1>\d{1,9}) +(?P<s2>[-+])(?P<a2>[XY]) +(?P<n2>\d{1,9})$"
@@ -237,10 +239,12 @@ def _parse_header(data: bytes) -> tuple[ImageMeta, int, int, tuple[str, str], in
     end = data.find(b"\n\n")
     if end < 0:
         raise HdrFormatError("header is not terminated by a blank line (truncated?)")
+    if _BINARY.search(data[:end]):
+        raise HdrFormatError("binary bytes in the text header (corrupt file)")
     meta = ImageMeta(exposure=1.0)
     file_format = "32-bit_rle_rgbe"
-    capdate_local: datetime | None = None
-    captime: datetime | None = None
+    times: dict[str, str] = {}
+    primaries_line: str | None = None
     for raw_line in data[:end].split(b"\n")[1:]:
         line = raw_line.decode("latin-1").strip()
         if not line or line.startswith("#") or "=" not in line:
@@ -250,32 +254,21 @@ def _parse_header(data: bytes) -> tuple[ImageMeta, int, int, tuple[str, str], in
         if key == "FORMAT":
             file_format = value
         elif key == "EXPOSURE":
-            try:
-                factor = float(value)
-            except ValueError:
-                raise HdrFormatError(f"bad EXPOSURE line {line!r}") from None
-            if not (np.isfinite(factor) and factor > 0):
-                raise HdrFormatError(f"bad EXPOSURE line {line!r} (must be a positive number)")
-            meta.exposure *= factor
+            meta.exposure *= _exposure(line, value)
         elif key == "VIEW":
             meta.view = f"{meta.view} {value}".strip() if meta.view else value
-        elif key == "CAPDATE":
-            try:
-                capdate_local = datetime.strptime(value, _CAPDATE_FORMAT)
-            except ValueError:
-                raise HdrFormatError(f"bad CAPDATE line {line!r}") from None
-        elif key == "NDFIELD_CAPTIME":
-            try:
-                captime = datetime.fromisoformat(value)
-            except ValueError:
-                raise HdrFormatError(f"bad NDFIELD_CAPTIME line {line!r}") from None
+        elif key in ("CAPDATE", "GMT", "NDFIELD_CAPTIME"):
+            times[key] = value
+        elif key == "PRIMARIES":
+            primaries_line = value
         elif key == "NDFIELD_PRIMARIES":
             meta.primaries = value
         elif key.startswith("NDFIELD_"):
             meta.extra[key] = value
     if file_format != "32-bit_rle_rgbe":
         raise HdrFormatError(f"unsupported pixel format {file_format!r} (only RGBE is read)")
-    meta.capdate = captime or capdate_local
+    meta.primaries = _primaries(meta.primaries, primaries_line, b"NDFIELD_PRIMARIES=" in data[:end])
+    meta.capdate = _capture_time(times)
     offset = end + 2
     newline = data.find(b"\n", offset)
     if newline < 0:
@@ -311,6 +304,71 @@ def _check_size(height: int, width: int, pixel_bytes: int) -> None:
             f"header claims {width}x{height} px, but the file holds only {pixel_bytes} bytes "
             f"of pixels (at least {least} needed): truncated or a corrupt resolution line"
         )
+
+
+def _exposure(line: str, value: str) -> float:
+    try:
+        factor = float(value)
+    except ValueError:
+        raise HdrFormatError(f"bad EXPOSURE line {line!r}") from None
+    if not (np.isfinite(factor) and factor > 0):
+        raise HdrFormatError(f"bad EXPOSURE line {line!r} (must be a positive number)")
+    return factor
+
+
+def _primaries(named: str, line: str | None, has_named: bool) -> str:
+    """The primaries: ``NDFIELD_PRIMARIES=`` checked against ``PRIMARIES=`` (either alone)."""
+    if has_named and named not in PRIMARIES_CHROMATICITIES:
+        raise HdrFormatError(f"unknown NDFIELD_PRIMARIES={named!r}")
+    if line is None:
+        return named
+    try:
+        values = tuple(float(v) for v in line.split())
+    except ValueError:
+        raise HdrFormatError(f"bad PRIMARIES line {line[:80]!r}") from None
+    found = next(
+        (
+            name
+            for name, chroma in PRIMARIES_CHROMATICITIES.items()
+            if len(values) == 8 and np.allclose(values, chroma, atol=5e-4)
+        ),
+        None,
+    )
+    if has_named and found != named:
+        raise HdrFormatError(f"PRIMARIES= {line[:80]} disagrees with NDFIELD_PRIMARIES={named}")
+    if found is None and len(values) != 8:
+        raise HdrFormatError(f"bad PRIMARIES line {line[:80]!r} (8 numbers expected)")
+    return found or named
+
+
+def _capture_time(times: dict[str, str]) -> datetime | None:
+    """The capture time from ``NDFIELD_CAPTIME``, ``CAPDATE`` and ``GMT``, checked against
+    each other; local ``CAPDATE`` and ``GMT`` alone give the UTC offset."""
+    parsed: dict[str, datetime] = {}
+    for key, value in times.items():
+        try:
+            if key == "NDFIELD_CAPTIME":
+                parsed[key] = datetime.fromisoformat(value)
+            else:
+                parsed[key] = datetime.strptime(value, _CAPDATE_FORMAT)
+        except ValueError:
+            raise HdrFormatError(f"bad {key} line {value[:80]!r}") from None
+    captime, local, gmt = (parsed.get(k) for k in ("NDFIELD_CAPTIME", "CAPDATE", "GMT"))
+    if captime is not None and captime.tzinfo is not None:
+        if local is not None and captime.replace(tzinfo=None, microsecond=0) != local:
+            raise HdrFormatError(f"NDFIELD_CAPTIME {captime} disagrees with CAPDATE {local}")
+        utc = captime.astimezone(timezone.utc).replace(tzinfo=None, microsecond=0)
+        if gmt is not None and utc != gmt:
+            raise HdrFormatError(f"NDFIELD_CAPTIME {captime} disagrees with GMT {gmt}")
+        return captime
+    if captime is not None:
+        return captime
+    if local is not None and gmt is not None:
+        offset = local - gmt
+        if abs(offset) > timedelta(hours=14) or offset.total_seconds() % 900:
+            raise HdrFormatError(f"CAPDATE {local} and GMT {gmt} differ by {offset}")
+        return local.replace(tzinfo=timezone(offset))
+    return local
 
 
 def _to_standard_orientation(
