@@ -125,6 +125,8 @@ class Number:
         unit = f" {self.unit}" if self.unit else ""
         even = "an even number " if self.even else ""
         lo, hi = self._text(self.lo), self._text(self.hi)
+        if self.lo is not None and self.hi is not None and self.lo_open:
+            return f"{even}> {lo} and <= {hi}{unit}"
         if self.lo is not None and self.hi is not None:
             return f"{even}{lo} to {hi}{unit}"
         if self.lo is not None:
@@ -204,11 +206,12 @@ def picture_file(text: str) -> str:
     """
     from ndfield.io import image_format
 
+    checked = output_file(text)
     try:
         image_format(text)
     except ValueError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
-    return output_file(text)
+    return checked
 
 
 def png_file(text: str) -> str:

@@ -99,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         rgb, meta = read_image(args.image)
-    except (OSError, HdrFormatError, ExrFormatError) as error:
-        raise CliError(f"{args.image}: {error}") from None
+    except (HdrFormatError, ExrFormatError) as error:
+        raise CliError(str(error)) from None
     lum = luminance_cdm2(rgb, "radiance" if meta.primaries == "radiance" else "srgb")
     options = _parse_threshold(args.threshold)
     options.update(

@@ -78,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.glare.summary import parse_schedule
 
     zone = args.time_zone or site_time_zone(Path(args.project))
+    if args.time_zone:
+        _check_time_zone(args.time_zone)
     try:
         schedule = parse_schedule(args.schedule, zone)
     except (ValueError, KeyError) as error:
@@ -100,3 +102,17 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(error)) from None
     print(index)
     return exit_status.OK
+
+
+def _check_time_zone(name: str) -> None:
+    """Refuse an ``--time-zone`` that is not an IANA zone name."""
+    from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+    from ndfield.cli import CliError
+
+    try:
+        ZoneInfo(name)
+    except (ZoneInfoNotFoundError, ValueError):
+        raise CliError(
+            f"--time-zone {name!r}: not an IANA time zone (e.g. Europe/Zurich)"
+        ) from None
