@@ -333,16 +333,25 @@ def list_captures(
                     raise _CaptureError("no capture time in the header")
                 if meta.capdate.tzinfo is None or meta.capdate.utcoffset() is None:
                     raise _CaptureError("the header's capture time has no UTC offset")
+                exposures = _header_exposures_s(meta.extra.get("NDFIELD_EXPOSURES", ""))
             except (OSError, HdrFormatError, ExrFormatError, _CaptureError) as error:
                 problems.append((str(path), str(error)))
                 continue
-            exposures = [
-                float(v) for v in meta.extra.get("NDFIELD_EXPOSURES", "").split(",") if v.strip()
-            ]
             end = meta.capdate + timedelta(seconds=float(sum(exposures)))
             captures.append(CaptureInfo(path.stem, path, meta.capdate, end))
     captures.sort(key=lambda c: c.time)
     return captures, problems
+
+
+def _header_exposures_s(text: str) -> list[float]:
+    """Exposure times [s] of an ``NDFIELD_EXPOSURES`` header value (comma separated)."""
+    try:
+        exposures = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise _CaptureError(f"NDFIELD_EXPOSURES {text[:80]!r} is not a list of numbers") from None
+    if not all(math.isfinite(e) and 0 < e <= 3600 for e in exposures):
+        raise _CaptureError(f"NDFIELD_EXPOSURES {text[:80]!r}: exposures must be 0-3600 s")
+    return exposures
 
 
 def _group_sets(

@@ -57,3 +57,29 @@ def test_garbage_view_header_is_a_named_problem(tmp_path, view):
     summary = calibrate_project(root, _setup_file(tmp_path, lens=None), quiet=True)
     assert summary.exit_code == FAILED
     assert "VIEW header" in summary.failed[0][1] and "set-up" in summary.failed[0][1]
+
+
+@pytest.mark.parametrize(
+    ("attribute", "value", "message"),
+    [
+        ("capdate", "yesterday", "bad ndfield attribute"),
+        ("exposures", "0.001,fast,0.1", "NDFIELD_EXPOSURES"),
+        ("exposures", "0.001,nan", "NDFIELD_EXPOSURES"),
+    ],
+)
+def test_garbage_capture_headers_are_named_problems(tmp_path, attribute, value, message):
+    root, _ = _single_capture_project(tmp_path, 1.0, _readings())
+    good = root / "captures" / "X.exr"
+    rgb, meta, planes = read_exr(good)
+    meta.extra["NDFIELD_EXPOSURES"] = value if attribute == "exposures" else "0.01"
+    write_exr(root / "captures" / "Y.exr", rgb, meta, planes=planes)
+    if attribute == "capdate":
+        data = (root / "captures" / "Y.exr").read_bytes()
+        stamp = meta.capdate.isoformat().encode()
+        (root / "captures" / "Y.exr").write_bytes(
+            data.replace(stamp, value.encode().ljust(len(stamp)))
+        )
+    summary = calibrate_project(root, _setup_file(tmp_path), quiet=True)
+    assert [name for name, _ in summary.failed] == [str(root / "captures" / "Y.exr")]
+    assert message in summary.failed[0][1]
+    assert summary.calibrated == ["X"]
