@@ -22,6 +22,7 @@ from ndfield.cli import main
 from ndfield.io import read_exr, read_hdr
 from tests.capture.exif_fixtures import (
     BRACKET_LABELS,
+    bracket_codes,
     truth_luminance,
     write_dng_card,
     write_jpeg_card,
@@ -166,7 +167,7 @@ def test_ingest_faulty_card_names_every_problem(tmp_path, rsp):
     write_tagged_image(d / "IMG_0900.JPG", when="2026:03:01 12:00:00")
     (d / "IMG_0901.JPG").write_bytes(b"\xff\xd8garbage")
     summary = ingest(card, project, response_path=rsp, quiet=True)
-    assert summary.exit_code == 1
+    assert summary.exit_code == 3  # done, with problems in some files
     assert (summary.brackets_found, summary.brackets_merged) == (4, 4)
     report = summary.report()
     expected = {
@@ -191,14 +192,16 @@ def test_ingest_faulty_card_names_every_problem(tmp_path, rsp):
 def test_cli_ingest_exit_codes(tmp_path, capsys, rsp):
     card = tmp_path / "card"
     write_jpeg_card(card, brackets=1)
-    args = ["--out", str(tmp_path / "p"), "--response", str(rsp), "--quiet"]
+    args = ["--out", str(tmp_path / "p"), "--response", str(rsp), "--quiet", "--tz", "UTC"]
     assert main(["ingest", str(card), *args]) == 0
     out = capsys.readouterr().out
     assert "1 found, 1 merged" in out and "status: ok" in out
     write_tagged_image(card / "DCIM" / "100NDCAM" / "IMG_0500.JPG", when="2026:03:02 10:00:00")
-    assert main(["ingest", str(card), *args]) == 1
-    assert "IMG_0500.JPG: lone shot" in capsys.readouterr().out
-    assert main(["ingest", str(tmp_path / "missing"), "--out", str(tmp_path / "q")]) == 1
+    assert main(["ingest", str(card), *args]) == 3  # a lone shot is a problem, not a failure
+    out = capsys.readouterr().out
+    assert "IMG_0500.JPG: lone shot" in out and "PROBLEMS" in out
+    missing = ["ingest", str(tmp_path / "missing"), "--out", str(tmp_path / "q"), "--tz", "UTC"]
+    assert main(missing) == 1
     err = capsys.readouterr().err
     assert "does not exist" in err and "Traceback" not in err
 
@@ -248,6 +251,7 @@ def test_nominal_scale_mid_grey():
 def _run_cli(card: Path, project: Path, rsp: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     args = ["ingest", str(card), "--out", str(project), "--response", str(rsp), "--quiet"]
+    args += ["--tz", "UTC"]
     return subprocess.Popen(
         [sys.executable, "-m", "ndfield", *args],
         env=env,
@@ -278,6 +282,7 @@ def test_ingest_killed_mid_run_is_completed_by_next_run(tmp_path, rsp):
             read_hdr(captures / name)
     resumed = ingest(card, killed, response_path=rsp, quiet=True)
     assert resumed.ok and resumed.brackets_merged >= 1
+    assert any("did not finish (killed)" in p.reason for p in resumed.problems)
     assert not list(captures.glob(".*.partial"))
     clean = tmp_path / "clean"
     ingest(card, clean, response_path=rsp, quiet=True)
@@ -285,6 +290,7 @@ def test_ingest_killed_mid_run_is_completed_by_next_run(tmp_path, rsp):
     assert len(_captures(clean)) == 3 * n_brackets
     with Catalog(killed) as cat:
         assert {r["status"] for r in cat.brackets()} == {"done"}
+        assert [r["status"] for r in cat.runs()] == ["killed", "ok"]
 
 
 def test_ingest_dng_card_matches_truth(tmp_path):
@@ -367,7 +373,7 @@ def test_ingest_synthetic_faulty_card(tmp_path, raw):
 
     manifest = write_faulty_card(tmp_path / "card", raw=raw, size_px=64)
     summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
-    assert summary.exit_code == 1
+    assert summary.exit_code == 3
     # sound, truncated (6 frames left), missing time, mixed f, mixed ISO, unordered, sound
     assert summary.brackets_merged == 7 and summary.brackets_failed == 0
     fatal = {Path(p.path).name: p.reason for p in summary.problems if p.fatal}
@@ -422,7 +428,7 @@ def _run_on_terminal(args: list[str]) -> str:
 def test_progress_bar_on_a_terminal_and_quiet(tmp_path, rsp):
     card = tmp_path / "card"
     write_jpeg_card(card, brackets=2)
-    common = ["ingest", str(card), "--response", str(rsp)]
+    common = ["ingest", str(card), "--response", str(rsp), "--tz", "UTC"]
     shown = _run_on_terminal([*common, "--out", str(tmp_path / "a")])
     assert "merging" in shown and "2/2" in shown and "reading" in shown and "14/14" in shown
     quiet = _run_on_terminal([*common, "--out", str(tmp_path / "b"), "--quiet"])
@@ -434,7 +440,7 @@ def test_unwritable_output_fails_one_bracket_only(tmp_path, rsp):
     write_jpeg_card(card, brackets=2)
     (project / "captures" / "2026-03-01T08-00-00.hdr").mkdir(parents=True)  # blocks the rename
     summary = ingest(card, project, response_path=rsp, quiet=True)
-    assert summary.exit_code == 1
+    assert summary.exit_code == 3
     assert (summary.brackets_merged, summary.brackets_failed) == (1, 1)
     failed = [p for p in summary.problems if p.fatal]
     assert len(failed) == 1 and "IMG_0001.JPG" in failed[0].path
@@ -470,3 +476,153 @@ def test_two_cameras_same_second_get_distinct_names(tmp_path, rsp):
     assert summary.ok and summary.brackets_merged == 2
     names = sorted(p.name for p in summary.outputs if p.suffix == ".hdr")
     assert names[0] == "2026-03-01T08-00-00.hdr" and names[1].startswith("2026-03-01T08-00-00_")
+
+
+def test_cli_ingest_refuses_to_guess_the_time_zone(tmp_path, capsys, rsp):
+    card = tmp_path / "card"
+    write_jpeg_card(card, brackets=1)
+    project = tmp_path / "p"
+    assert main(["ingest", str(card), "--out", str(project), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "--tz" in err and "time zone" in err and "Traceback" not in err
+    assert not (project / "captures").exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "code"),
+    [
+        ("--clock-offset", "nan", 2),
+        ("--clock-offset", "inf", 2),
+        ("--bracket-gap", "0", 2),
+        ("--bracket-gap", "-5", 2),
+        ("--view", "garbage", 1),
+        ("--view", "-vta -vh abc -vv 180", 1),
+        ("--view", "-vta -vh 400", 1),
+    ],
+)
+def test_cli_ingest_bad_option_values_are_clear_errors(tmp_path, capsys, rsp, option, value, code):
+    card = tmp_path / "card"
+    write_jpeg_card(card, brackets=1)
+    project = tmp_path / "p"
+    args = ["ingest", str(card), "--out", str(project), "--tz", "UTC", "--quiet"]
+    if code == 2:  # argparse refuses the value
+        with pytest.raises(SystemExit) as caught:
+            main([*args, f"{option}={value}"])
+        assert caught.value.code == 2
+    else:
+        assert main([*args, f"{option}={value}"]) == code
+    err = capsys.readouterr().err
+    assert option.lstrip("-").split("-")[0] in err and "Traceback" not in err
+    assert not (project / "captures").exists()
+
+
+# -- nothing lost at re-ingest --------------------------------------------------------
+
+
+def _done_stems(project: Path) -> list[str]:
+    with Catalog(project) as cat:
+        return [r["output_stem"] for r in cat.done_brackets()]
+
+
+@pytest.mark.parametrize("edit", ["deleted", "replaced"])
+def test_reingest_after_a_frame_changed_updates_the_capture_in_place(tmp_path, rsp, edit):
+    card, project = tmp_path / "card", tmp_path / "proj"
+    files = write_jpeg_card(card, brackets=2)
+    assert ingest(card, project, response_path=rsp, quiet=True).exit_code == 0
+    before = _captures(project)
+    victim = files[0][6]
+    os.chmod(victim, 0o644)
+    if edit == "deleted":
+        victim.unlink()
+    else:  # another shot under the same name (same time and exposure, another scene)
+        write_tagged_image(
+            victim,
+            exposure=(1, 2),
+            when="2026:03:01 08:00:06",
+            pixels=np.full((24, 48, 3), 60, np.uint8),
+        )
+    summary = ingest(card, project, response_path=rsp, quiet=True)
+    assert summary.brackets_merged == 1 and summary.brackets_skipped == 1
+    assert any("updated in place" in p.reason for p in summary.problems)
+    assert _done_stems(project) == ["2026-03-01T08-00-00", "2026-03-01T09-00-00"]
+    after = _captures(project)
+    assert sorted(after) == sorted(before)  # the same files, no "_<id>" twin
+    assert after["2026-03-01T08-00-00.hdr"] != before["2026-03-01T08-00-00.hdr"]
+    assert after["2026-03-01T09-00-00.hdr"] == before["2026-03-01T09-00-00.hdr"]
+    _, meta = read_hdr(project / "captures" / "2026-03-01T08-00-00.hdr")
+    sources = meta.extra["NDFIELD_SOURCES"].split(",")
+    assert victim.relative_to(card).as_posix() not in sources or edit == "replaced"
+    with Catalog(project) as cat:
+        statuses = sorted(r["status"] for r in cat.brackets())
+        assert statuses == ["done", "done", "superseded"]
+    again = ingest(card, project, response_path=rsp, quiet=True)  # and now it is stable
+    assert again.brackets_skipped == 2 and _captures(project) == after
+
+
+def test_another_card_reusing_file_names_is_not_an_edit(tmp_path, rsp):
+    first, second, project = tmp_path / "a", tmp_path / "b", tmp_path / "proj"
+    from datetime import datetime as dt
+
+    write_jpeg_card(first, brackets=1)
+    write_jpeg_card(second, brackets=1, start=dt(2026, 3, 2, 8, 0, 0))  # same IMG_0001...
+    ingest(first, project, response_path=rsp, quiet=True)
+    summary = ingest(second, project, response_path=rsp, quiet=True)
+    assert not any("updated in place" in p.reason for p in summary.problems)
+    assert _done_stems(project) == ["2026-03-01T08-00-00", "2026-03-02T08-00-00"]
+
+
+def test_run_of_a_dead_process_is_marked_killed(tmp_path, rsp):
+    card, project = tmp_path / "card", tmp_path / "proj"
+    write_jpeg_card(card, brackets=1)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    with Catalog(project) as cat:
+        cat.connect().execute(
+            "INSERT INTO runs(command, started_utc, options_json, pid) "
+            "VALUES ('ingest', '2026-03-01T07:00:00+00:00', '{}', ?)",
+            (dead.pid,),
+        )
+        live = (
+            cat.connect()
+            .execute(
+                "INSERT INTO runs(command, started_utc, options_json, pid, host) "
+                "VALUES ('ingest', '2026-03-01T07:00:00+00:00', '{}', ?, 'another-machine')",
+                (dead.pid,),
+            )
+            .lastrowid
+        )
+    summary = ingest(card, project, response_path=rsp, quiet=True)
+    assert summary.exit_code == 0
+    assert any("run 1 started" in p.reason and "killed" in p.reason for p in summary.problems)
+    with Catalog(project) as cat:
+        status = {r["run_id"]: r["status"] for r in cat.runs()}
+    assert status[1] == "killed" and status[live] == "running" and status[summary.run_id] == "ok"
+
+
+def test_card_of_one_lone_frame_is_a_problem_not_a_failure(tmp_path, capsys):
+    card = tmp_path / "card"
+    write_tagged_image(card / "DCIM" / "100NDCAM" / "IMG_0001.JPG")
+    args = ["ingest", str(card), "--out", str(tmp_path / "p"), "--tz", "UTC", "--quiet"]
+    assert main(args) == 3
+    out = capsys.readouterr().out
+    assert "IMG_0001.JPG: lone shot" in out and "PROBLEMS" in out
+
+
+def test_tone_mapped_jpegs_name_the_camera_and_recommend_raw(tmp_path, rsp):
+    card = tmp_path / "card"
+    lum = truth_luminance(48, 96)
+    yy, xx = np.mgrid[0:48, 0:96]
+    for i, label in enumerate(BRACKET_LABELS):  # a phone: local gain differs per frame
+        gain = np.exp(0.5 * np.sin(2 * np.pi * (xx / 96 + 0.37 * i) + yy / 48))[..., None]
+        codes = np.clip(bracket_codes(lum, 2.0 ** (-13 + 2 * i)) * gain, 0, 255).astype(np.uint8)
+        write_tagged_image(
+            card / "DCIM" / "100APPLE" / f"IMG_{i + 1:04d}.JPG", exposure=label,
+            when=f"2026:03:01 08:00:{2 * i:02d}", pixels=codes,
+        )  # fmt: skip
+    summary = ingest(card, tmp_path / "p", response_path=rsp, quiet=True)
+    assert summary.brackets_merged == 1
+    warning = [p for p in summary.problems if "not photometric" in p.reason]
+    assert len(warning) == 1 and not warning[0].fatal and warning[0].path is None
+    assert "(run): camera NDcam Fisheye One #0042" in summary.report()
+    assert "NDcam Fisheye One #0042" in warning[0].reason and "RAW" in warning[0].reason
+    assert summary.consistency[0][1].median > 0.10
