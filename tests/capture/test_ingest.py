@@ -495,9 +495,10 @@ def test_cli_ingest_refuses_to_guess_the_time_zone(tmp_path, capsys, rsp):
         ("--clock-offset", "inf", 2),
         ("--bracket-gap", "0", 2),
         ("--bracket-gap", "-5", 2),
-        ("--view", "garbage", 1),
-        ("--view", "-vta -vh abc -vv 180", 1),
-        ("--view", "-vta -vh 400", 1),
+        # the parser checks --view with ndfield.io.radiance_view: a usage error
+        ("--view", "garbage", 2),
+        ("--view", "-vta -vh abc -vv 180", 2),
+        ("--view", "-vta -vh 400", 2),
     ],
 )
 def test_cli_ingest_bad_option_values_are_clear_errors(tmp_path, capsys, rsp, option, value, code):
