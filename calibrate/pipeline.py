@@ -67,6 +67,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from ndfield import exit_status
 from ndfield.calibrate.setup import CameraSetup, setup_to_dict
 from ndfield.catalog import Catalog
 from ndfield.geometry import FisheyeLens
@@ -80,6 +81,7 @@ from ndfield.io import (
     write_exr,
     write_hdr,
 )
+from ndfield.io.radiance_view import fisheye_view, parse_view
 from ndfield.provenance import sha256_file
 
 __all__ = [
@@ -91,10 +93,15 @@ __all__ = [
     "PIPELINE_VERSION",
 ]
 
+#: Grey-card factors beyond these fail the capture: the camera's exposure scale, after
+#: the ND factor and EXIF exposure, is good to a stop or so, so a factor beyond 10 x
+#: (3.3 stops) means the region or the reading is wrong, not the camera.
+GREY_FACTOR_LIMITS = (0.1, 10.0)
+#: Largest share of a grey-card region allowed outside the fisheye's image circle.
+GREY_OUTSIDE_CIRCLE_MAX = 0.1
+
 #: Version of the calibration procedure; part of every input signature.
 PIPELINE_VERSION = "ndfield-calibrate-1"
-
-_VIEW_TYPES = {"-vta": "equidistant", "-vth": "orthographic", "-vts": "stereographic"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,10 +153,17 @@ class CalibrationSummary:
     warnings: list[tuple[str, str]] = dataclasses.field(default_factory=list)
     outputs: list[Path] = dataclasses.field(default_factory=list)
 
+    #: Why nothing could be calibrated (no captures), when that is the case.
+    nothing: str | None = None
+
     @property
     def exit_code(self) -> int:
-        """1 if anything failed, else 0."""
-        return 1 if self.failed else 0
+        """:data:`~ndfield.exit_status.FAILED` when no panorama is calibrated or current,
+        :data:`~ndfield.exit_status.PROBLEMS` when some failed, else
+        :data:`~ndfield.exit_status.OK`."""
+        if not (self.calibrated or self.up_to_date):
+            return exit_status.FAILED
+        return exit_status.PROBLEMS if self.failed else exit_status.OK
 
     def report(self) -> str:
         """Human-readable summary."""
@@ -157,6 +171,8 @@ class CalibrationSummary:
             f"calibrated {len(self.calibrated)} panorama(s), {len(self.up_to_date)} already "
             f"up to date, {len(self.failed)} failed"
         ]
+        if self.nothing:
+            lines.append(f"  nothing calibrated: {self.nothing}")
         lines += [f"  warning: {name}: {message}" for name, message in self.warnings]
         lines += [f"  FAILED: {name}: {reason}" for name, reason in self.failed]
         return "\n".join(lines)
@@ -180,25 +196,24 @@ def _ascii(text: str) -> str:
 def lens_from_view(view: str | None) -> tuple[str, float] | None:
     """(projection, field of view [deg]) of a Radiance fisheye ``VIEW`` string, or None.
 
+    None for no view or a view that is not a fisheye; the field of view is
+    ``-vh`` (else ``-vv``, else 180°).
+
+    Raises
+    ------
+    ndfield.io.radiance_view.RadianceViewError
+        For a view string Radiance would not accept (names the word).
+
     >>> lens_from_view("-vta -vh 190 -vv 190")
     ('equidistant', 190.0)
     """
     if not view:
         return None
-    tokens = view.split()
-    projection = next((_VIEW_TYPES[t] for t in tokens if t in _VIEW_TYPES), None)
-    if projection is None:
+    parsed = parse_view(view)
+    if parsed.projection is None:
         return None
-    fov = 180.0
-    for key in ("-vh", "-vv"):
-        if key in tokens:
-            index = tokens.index(key)
-            try:
-                fov = float(tokens[index + 1])
-            except (IndexError, ValueError):
-                return None
-            break
-    return projection, fov
+    fov = next((getattr(parsed, key) for key in ("vh", "vv") if key in parsed.given), 180.0)
+    return parsed.projection, float(fov)
 
 
 def _parse_time(text: str | None, what: str) -> datetime:
@@ -289,16 +304,25 @@ def list_captures(
                     raise _CaptureError("no capture time in the header")
                 if meta.capdate.tzinfo is None or meta.capdate.utcoffset() is None:
                     raise _CaptureError("the header's capture time has no UTC offset")
+                exposures = _header_exposures_s(meta.extra.get("NDFIELD_EXPOSURES", ""))
             except (OSError, HdrFormatError, ExrFormatError, _CaptureError) as error:
                 problems.append((str(path), str(error)))
                 continue
-            exposures = [
-                float(v) for v in meta.extra.get("NDFIELD_EXPOSURES", "").split(",") if v.strip()
-            ]
             end = meta.capdate + timedelta(seconds=float(sum(exposures)))
             captures.append(CaptureInfo(path.stem, path, meta.capdate, end))
     captures.sort(key=lambda c: c.time)
     return captures, problems
+
+
+def _header_exposures_s(text: str) -> list[float]:
+    """Exposure times [s] of an ``NDFIELD_EXPOSURES`` header value (comma separated)."""
+    try:
+        exposures = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise _CaptureError(f"NDFIELD_EXPOSURES {text[:80]!r} is not a list of numbers") from None
+    if not all(math.isfinite(e) and 0 < e <= 3600 for e in exposures):
+        raise _CaptureError(f"NDFIELD_EXPOSURES {text[:80]!r}: exposures must be 0-3600 s")
+    return exposures
 
 
 def _group_sets(
@@ -371,9 +395,14 @@ def _read_capture(info: CaptureInfo) -> tuple[NDArray[np.float32], ImageMeta, ND
 
 def _lens_of(setup: CameraSetup, meta: ImageMeta) -> tuple[str, float, str]:
     """The set-up's [lens] when given, else the capture's VIEW, else the default."""
-    from_view = lens_from_view(meta.view)
-    if setup.lens_given or from_view is None:
-        return setup.projection, setup.fov_deg, "set-up file" if setup.lens_given else "default"
+    if setup.lens_given:
+        return setup.projection, setup.fov_deg, "set-up file"
+    try:
+        from_view = lens_from_view(meta.view)
+    except ValueError as error:
+        raise _CaptureError(f"VIEW header: {error}; give the lens in the set-up file") from None
+    if from_view is None:
+        return setup.projection, setup.fov_deg, "default"
     return from_view[0], from_view[1], f"capture VIEW {meta.view!r}"
 
 
@@ -465,12 +494,14 @@ def _calibrate_capture(
         after = readings.grey_after_cdm2
         first, second = (before, after) if before is not None else (after, None)
         valid = None if overflow is None else ~overflow
+        _check_grey_region(setup.grey_card, image.shape, centre, radius)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", GreyCardWarning)
             try:
                 result = grey_card_factor(image, setup.grey_card, first, second, valid=valid)
             except ValueError as error:
                 raise _CaptureError(f"grey card: {error}") from None
+        _check_grey_factor(result.factor, result.image_cdm2, result.meter_cdm2)
         notes += [str(w.message) for w in caught if issubclass(w.category, GreyCardWarning)]
         image = apply_grey_card(image, result)
         grey_factor = result.factor
@@ -485,6 +516,47 @@ def _calibrate_capture(
     return _Calibrated(
         info, image, overflow, meta, projection, fov, centre, radius, prov, grey_factor, notes
     )
+
+
+def _check_grey_region(
+    region: Any,
+    shape: tuple[int, ...],
+    centre: tuple[float, float] | None,
+    radius: float | None,
+) -> None:
+    """Fail a grey-card region that lies outside the fisheye's image circle.
+
+    More than :data:`GREY_OUTSIDE_CIRCLE_MAX` of its pixels outside the circle
+    (the black corners of the picture) means the region misses the card.
+    """
+    height, width = shape[:2]
+    cx, cy = centre if centre is not None else (width / 2.0, height / 2.0)
+    r = radius if radius is not None else min(width, height) / 2.0
+    from ndfield.calibrate.grey_card import region_mask
+
+    try:
+        mask = region_mask(region, shape)
+    except ValueError as error:
+        raise _CaptureError(f"grey card: {error}") from None
+    rows, cols = np.nonzero(mask)
+    outside = (cols + 0.5 - cx) ** 2 + (rows + 0.5 - cy) ** 2 > r**2
+    if outside.mean() > GREY_OUTSIDE_CIRCLE_MAX:
+        raise _CaptureError(
+            f"grey card: {100 * outside.mean():.0f} % of the region {region} lies outside "
+            f"the image circle (centre {cx:.0f}, {cy:.0f}, radius {r:.0f} px): it cannot hold "
+            "the card; fix [grey_card] in the set-up"
+        )
+
+
+def _check_grey_factor(factor: float, image_cdm2: float, meter_cdm2: float) -> None:
+    """Fail a grey-card factor no exposure error explains (outside :data:`GREY_FACTOR_LIMITS`)."""
+    lo, hi = GREY_FACTOR_LIMITS
+    if not lo <= factor <= hi:
+        raise _CaptureError(
+            f"grey card: factor x{factor:.3g} (meter {meter_cdm2:g} / picture {image_cdm2:.3g} "
+            f"cd/m2) is outside {lo:g}-{hi:g}: the region misses the card, or the reading "
+            "belongs to another target; the capture is not scaled"
+        )
 
 
 def _overflow_step(cal: _Calibrated, setup: CameraSetup, readings: Any) -> None:
@@ -547,11 +619,9 @@ def _header_extra(prov: dict[str, Any]) -> dict[str, str]:
 
 
 def _write_fisheye(project: Path, cal: _Calibrated) -> list[Path]:
-    from ndfield.geometry import radiance_view
-
     extra = {**cal.meta.extra, **_header_extra(cal.provenance)}
     extra["NDFIELD_SOURCE_CAPTURE"] = _ascii(cal.capture.path.name)
-    view = radiance_view(cal.projection, cal.fov_deg) or cal.meta.view  # type: ignore[arg-type]
+    view = fisheye_view(cal.projection, cal.fov_deg) or cal.meta.view
     extra["NDFIELD_PROJECTION"] = cal.projection
     extra["NDFIELD_FOV_DEG"] = f"{cal.fov_deg:g}"
     meta = ImageMeta(primaries=cal.meta.primaries, view=view, capdate=cal.capture.time, extra=extra)
@@ -782,6 +852,11 @@ def calibrate_project(
     summary = CalibrationSummary()
     captures, problems = list_captures(root)
     summary.failed += problems
+    if not captures and not problems:
+        summary.nothing = (
+            f"no captures in {root / 'captures'} (run 'ndfield ingest CARD --out {root}' first)"
+        )
+        return summary
     sets, set_problems = _group_sets(captures, setup.shots_per_set, setup.set_max_gap_s)
     summary.failed += set_problems
     readings = load_readings(root) if captures else []

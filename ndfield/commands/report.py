@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield import exit_status
+from ndfield.commands.common import Number, fisheye_px, output_folder
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -19,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("project", help="project folder")
-    parser.add_argument("--out", help="report folder (default PROJECT/report)")
+    parser.add_argument("--out", type=output_folder, help="report folder (default PROJECT/report)")
     parser.add_argument(
         "--schedule",
         default="mon-fri 8-18",
@@ -40,21 +43,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "option or separate times with commas",
     )
     parser.add_argument(
-        "--worst", type=int, default=3, help="falsecolor figures of the N worst hours (3)"
+        "--worst",
+        type=Number(int, 0, 100),
+        default=3,
+        help="falsecolor figures of the N worst hours (3)",
     )
     parser.add_argument("--predictions", help="prediction store (default PROJECT/predictions)")
     parser.add_argument(
         "--captures", help="panorama folder of calibrated captures (default PROJECT/panoramas)"
     )
     parser.add_argument(
-        "--views", type=int, default=10, help="views if the glare table is computed (10)"
+        "--views",
+        type=Number(int, 1, 360),
+        default=10,
+        help="views if the glare table is computed (10)",
     )
-    parser.add_argument("--size", type=int, default=256, help="fisheye side for DGP [px] (256)")
     parser.add_argument(
-        "--fisheye-px", type=int, default=256, help="fisheye side in the figures [px] (256)"
+        "--size", type=fisheye_px, default=256, help="fisheye side for DGP [px] (256)"
+    )
+    parser.add_argument(
+        "--fisheye-px", type=fisheye_px, default=256, help="fisheye side in the figures [px] (256)"
     )
     parser.add_argument("--recompute", action="store_true", help="recompute PROJECT/glare/dgp.csv")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,9 +77,9 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.glare.report import site_time_zone, write_report
     from ndfield.model.glare.summary import parse_schedule
 
-    if args.views < 1 or args.size < 8 or args.fisheye_px < 8 or args.worst < 0:
-        raise CliError("--views must be >= 1, --size and --fisheye-px >= 8, --worst >= 0")
     zone = args.time_zone or site_time_zone(Path(args.project))
+    if args.time_zone:
+        _check_time_zone(args.time_zone)
     try:
         schedule = parse_schedule(args.schedule, zone)
     except (ValueError, KeyError) as error:
@@ -90,4 +101,18 @@ def run(args: argparse.Namespace) -> int:
     except (FileNotFoundError, PanoramaFolderError, GlareViewError, ValueError) as error:
         raise CliError(str(error)) from None
     print(index)
-    return 0
+    return exit_status.OK
+
+
+def _check_time_zone(name: str) -> None:
+    """Refuse an ``--time-zone`` that is not an IANA zone name."""
+    from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+    from ndfield.cli import CliError
+
+    try:
+        ZoneInfo(name)
+    except (ZoneInfoNotFoundError, ValueError):
+        raise CliError(
+            f"--time-zone {name!r}: not an IANA time zone (e.g. Europe/Zurich)"
+        ) from None

@@ -59,9 +59,6 @@ PROJECTIONS: dict[str, float] = {
 }
 
 
-_RADIANCE_VIEW_TYPE = {"equidistant": "-vta", "orthographic": "-vth", "stereographic": "-vts"}
-
-
 def _check_projection(projection: str, fov_deg: float) -> None:
     if projection not in PROJECTIONS:
         raise ValueError(
@@ -183,11 +180,10 @@ def radiance_view(projection: Projection = "equidistant", fov_deg: float = 180.0
     >>> radiance_view("equidistant", 180)
     '-vta -vh 180 -vv 180'
     """
+    from ndfield.io.radiance_view import fisheye_view
+
     _check_projection(projection, fov_deg)
-    view_type = _RADIANCE_VIEW_TYPE.get(projection)
-    if view_type is None:
-        return None
-    return f"{view_type} -vh {fov_deg:g} -vv {fov_deg:g}"
+    return fisheye_view(projection, fov_deg)
 
 
 def _shape(size_px: int | tuple[int, int]) -> tuple[int, int]:
