@@ -563,7 +563,12 @@ def render(room_name: str, work: Path, limit: int | None, shard: tuple[int, int]
     truth, hours, wanted = _truth(room_name, work)
     folder = _work_folder(work, room_name)
     wanted = wanted[shard[0] :: shard[1]]
-    todo = [int(i) for i in wanted if not (folder / f"{i:05d}.npy").exists()]
+    packed = set(packed_records(room_name))
+    todo = [
+        int(i)
+        for i in wanted
+        if not (folder / f"{i:05d}.npy").exists() and int(hours.record[i]) not in packed
+    ]
     todo = todo[:limit] if limit is not None else todo
     began = time.perf_counter()
     for n, i in enumerate(todo, 1):
@@ -596,6 +601,15 @@ def check(room_name: str, work: Path, n_hours: int) -> None:
             f"total flux ratio {np.sum(fast) / np.sum(full):.3f}, {fast_s:.1f} s",
             flush=True,
         )
+
+
+def packed_records(room_name: str) -> list[int]:
+    """Weather records of the hours already packed in the repository."""
+    path = DATA / room_name / "renders.npz"
+    if not path.exists():
+        return []
+    with np.load(path) as data:
+        return data["record"].tolist()
 
 
 def pack(room_name: str, work: Path) -> Path | None:
@@ -649,8 +663,9 @@ def _weather_name(room: ValidationRoom) -> str:
 def status(work: Path) -> None:
     for name, room in ROOMS.items():
         site = read_site(write_site(room, "exact", _work_folder(work, name)))
-        _, train, test = room_hours(site)
-        done = len(list((work / name).glob("*.npy")))
+        hours, train, test = room_hours(site)
+        files = {int(hours.record[int(f.stem)]) for f in (work / name).glob("*.npy")}
+        done = len(files | set(packed_records(name)))
         print(f"{name}: {done} of {len(train) + len(test)} hours rendered ({len(train)} in March)")
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -21,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
-        type=int,
+        type=Number(int, 1, 10_000),
         help="LocalCluster worker processes (default: one per core, at most one per room)",
     )
     where.add_argument(
@@ -29,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--task-threads",
-        type=int,
+        type=Number(int, 1, 1024),
         help="threads per task (default: the cores of a worker's host / its task slots)",
     )
     parser.set_defaults(handler=run)

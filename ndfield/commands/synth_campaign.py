@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import parse_panorama_size
+from ndfield.commands.common import Number, parse_panorama_size
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,12 +20,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("out", help="output folder")
-    parser.add_argument("--rooms", type=int, required=True, help="number of rooms")
+    parser.add_argument(
+        "--rooms", type=Number(int, 1, 10_000), required=True, help="number of rooms"
+    )
     parser.add_argument("--size", default="128x64", help="panorama size WxH (W = 2H)")
     parser.add_argument("--from", dest="start", default="2026-03-01", help="first day YYYY-MM-DD")
     parser.add_argument("--to", dest="end", default="2026-03-31", help="last day YYYY-MM-DD")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the room parameters")
-    parser.add_argument("--epochs", type=int, help="epochs written to the campaign's defaults")
+    parser.add_argument(
+        "--seed", type=Number(int, 0, 2**32 - 1), default=0, help="seed of the room parameters"
+    )
+    parser.add_argument(
+        "--epochs", type=Number(int, 1, 100_000), help="epochs written to the campaign's defaults"
+    )
     parser.set_defaults(handler=run)
 
 
@@ -36,10 +42,6 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.synthetic.campaign import write_synthetic_campaign
 
     width, _ = parse_panorama_size(args.size)
-    if args.rooms < 1:
-        raise CliError(f"--rooms must be at least 1, got {args.rooms}")
-    if args.epochs is not None and args.epochs < 1:
-        raise CliError(f"--epochs must be at least 1, got {args.epochs}")
     try:
         start, end = date.fromisoformat(args.start), date.fromisoformat(args.end)
     except ValueError as error:

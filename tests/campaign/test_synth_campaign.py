@@ -44,7 +44,6 @@ def test_synth_campaign_writes_projects_ready_to_train(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--rooms", "0"], "--rooms must be at least 1"),
         (["--rooms", "1", "--size", "16x16"], "width = 2 x height"),
         (["--rooms", "1", "--from", "2026-03-05", "--to", "2026-03-01"], "before --from"),
         (["--rooms", "1", "--from", "March"], "--from/--to"),
@@ -53,3 +52,12 @@ def test_synth_campaign_writes_projects_ready_to_train(tmp_path, capsys):
 def test_synth_campaign_bad_options(tmp_path, capsys, extra, message):
     assert main(["synth-campaign", str(tmp_path / "c"), *extra]) == 1
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra", [["--rooms", "0"], ["--rooms", "2", "--epochs", "0"]])
+def test_synth_campaign_counts_are_checked_by_the_parser(tmp_path, capsys, extra):
+    with pytest.raises(SystemExit) as stop:
+        main(["synth-campaign", str(tmp_path / "c"), *extra])
+    assert stop.value.code == 2
+    assert "must be" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
