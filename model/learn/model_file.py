@@ -5,7 +5,9 @@ A ``.ndmodel`` file (a torch ``save`` of plain Python and tensors, loaded with
 ranges, luminance floor and maximum, the chosen gamma), the resolution, the
 valid-pixel mask, which pixels are taken from the sky map instead of the
 network, the per-pixel training average, the site, the training period and the
-sun-position/sky coverage of the training data.
+sun-position/sky coverage of the training data, and what the network predicts
+(``target``: absolute luminance, or the log10 ratio to the crude render,
+:mod:`ndfield.model.learn.crude_base`; a file without it is absolute).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from numpy.typing import NDArray
 
 from ndfield.io.atomic import atomic_path
 from ndfield.model.learn.coverage import TrainingCoverage
+from ndfield.model.learn.crude_base import TARGETS, LogRatioTarget
 from ndfield.model.learn.network import NetworkShape, TwoBranchDense
 from ndfield.model.learn.preprocess import FeatureRanges, LuminanceTransform
 
@@ -58,6 +61,11 @@ class TrainedModel:
         Conditions the training hours covered (extrapolation flags).
     info : dict
         Site, training period, preset, losses - free-form provenance.
+    target : {"absolute", "log_ratio"}
+        What the network predicts: ``transform``-scaled luminance, or the
+        log10 ratio to the crude render (``ratio``).
+    ratio : LogRatioTarget
+        Floor [cd/m²] and span [decades] of the log-ratio target.
     """
 
     net: TwoBranchDense
@@ -69,6 +77,12 @@ class TrainedModel:
     avg_cdm2: NDArray[np.float32]
     coverage: TrainingCoverage
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
+    target: str = "absolute"
+    ratio: LogRatioTarget = LogRatioTarget()
+
+    def __post_init__(self) -> None:
+        if self.target not in TARGETS:
+            raise ValueError(f"target must be one of {', '.join(TARGETS)}; got {self.target!r}")
 
     @property
     def resolution(self) -> tuple[int, int]:
@@ -95,6 +109,8 @@ class TrainedModel:
             "avg_cdm2": torch.from_numpy(self.avg_cdm2.astype(np.float32)),
             "coverage": self.coverage.to_dict(),
             "info": self.info,
+            "target": self.target,
+            "ratio": dataclasses.asdict(self.ratio),
         }
         final = Path(path)
         with atomic_path(final) as tmp:
@@ -118,6 +134,9 @@ class TrainedModel:
         if device is not None:
             net.to(device)
         ranges = FeatureRanges(**{k: tuple(v) for k, v in payload["ranges"].items()})
+        target = payload.get("target", "absolute")  # files before the log-ratio target
+        if target not in TARGETS:
+            raise ModelFileError(f"{source}: unknown target {target!r}")
         return cls(
             net=net,
             transform=LuminanceTransform(**payload["transform"]),
@@ -128,4 +147,6 @@ class TrainedModel:
             avg_cdm2=payload["avg_cdm2"].numpy(),
             coverage=TrainingCoverage.from_dict(payload["coverage"]),
             info=payload["info"],
+            target=target,
+            ratio=LogRatioTarget(**payload.get("ratio", {})),
         )

@@ -77,6 +77,7 @@ def predict_hours(
     on_chunk: Callable[[int, int], None] | None = None,
     precision: str = "float32",
     sun_disc: SunDiscFunction | None = None,
+    crude_base: SunDiscFunction | None = None,
 ) -> PredictionStore:
     """Predict every hour of ``conditions`` into a prediction store at ``out_dir``.
 
@@ -97,6 +98,9 @@ def predict_hours(
     sun_disc : callable, optional
         The sun disc seen through the windows of a chunk of hours (added to
         the prediction, never learned; :meth:`ModelInputs.sun_disc`).
+    crude_base : callable, optional
+        The crude render of a chunk of hours [cd/m²], needed by a log-ratio
+        model (:class:`~ndfield.model.learn.crude_base.CrudeBase`).
     """
     root = Path(out_dir)
     (root / "chunks").mkdir(parents=True, exist_ok=True)
@@ -130,7 +134,10 @@ def predict_hours(
             part = conditions.subset(index)
             skymap, sunpatch = inputs(part)
             disc = None if sun_disc is None else sun_disc(part)
-            lum = _predict_chunk(model, part, skymap, sunpatch, net_mask, device, precision, disc)
+            base = None if crude_base is None else crude_base(part)
+            lum = _predict_chunk(
+                model, part, skymap, sunpatch, net_mask, device, precision, disc, base
+            )
             with atomic_path(chunk_path) as tmp:
                 with open(tmp, "wb") as handle:
                     np.save(handle, lum)
@@ -177,13 +184,17 @@ def predict_arrays(
     device: torch.device | None = None,
     precision: str = "float32",
     sun_disc_cdm2: NDArray[np.float32] | None = None,
+    crude_cdm2: NDArray[np.float32] | None = None,
 ) -> NDArray[np.float32]:
     """Predicted luminance (N, H, W) [cd/m²] of hours whose inputs are in memory.
 
-    ``sun_disc_cdm2`` (N, H, W), the sun disc seen through the windows, is added.
+    ``sun_disc_cdm2`` (N, H, W), the sun disc seen through the windows, is added;
+    ``crude_cdm2`` (N, H, W), the crude render without it, is the base a
+    log-ratio model corrects.
     """
+    net_mask = model.network_pixels
     return _predict_chunk(
-        model, conditions, skymap, sunpatch, model.network_pixels, device, precision, sun_disc_cdm2
+        model, conditions, skymap, sunpatch, net_mask, device, precision, sun_disc_cdm2, crude_cdm2
     )
 
 
@@ -196,6 +207,7 @@ def _predict_chunk(
     device: torch.device | None,
     precision: str = "float32",
     sun_disc_cdm2: NDArray[np.float32] | None = None,
+    crude_cdm2: NDArray[np.float32] | None = None,
 ) -> NDArray[np.float32]:
     n = len(part)
     height, width = model.valid.shape
@@ -222,7 +234,7 @@ def _predict_chunk(
     )
     units = predict_table(model.net, table, device, precision=precision)
     lum = np.zeros((n, height * width), dtype=np.float32)
-    lum[:, table.pixel_index] = model.transform.inverse(units)
+    lum[:, table.pixel_index] = _network_luminance(model, units, crude_cdm2, table.pixel_index)
     lum = lum.reshape(n, height, width)
     if model.sky_pixels.any():
         lum[:, model.sky_pixels] = (skymap * model.sky_transmittance[None])[:, model.sky_pixels]
@@ -231,6 +243,26 @@ def _predict_chunk(
             raise ValueError(f"sun disc must be {lum.shape}; got {sun_disc_cdm2.shape}")
         lum += np.where(model.valid[None], sun_disc_cdm2, 0.0).astype(np.float32)
     return lum
+
+
+def _network_luminance(
+    model: TrainedModel,
+    units: NDArray[np.float32],
+    crude_cdm2: NDArray[np.float32] | None,
+    pixel_index: NDArray[np.int64],
+) -> NDArray[np.float32]:
+    """(N, P) luminance [cd/m²] of the network's output at the flat ``pixel_index``."""
+    if model.target == "absolute":
+        return model.transform.inverse(units)
+    n = units.shape[0]
+    height, width = model.valid.shape
+    if crude_cdm2 is None or crude_cdm2.shape != (n, height, width):
+        got = None if crude_cdm2 is None else crude_cdm2.shape
+        raise ValueError(
+            f"a log-ratio model needs the crude render ({n}, {height}, {width}); got {got}"
+        )
+    base = crude_cdm2.reshape(n, height * width)[:, pixel_index]
+    return model.ratio.apply(units, base)
 
 
 class PredictionStore:

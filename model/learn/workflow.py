@@ -7,7 +7,11 @@
   learns only the room;
 * the sun-patch branch is dropped when the crude model says direct sun never
   enters the room in any daylight hour of the weather year;
-* invalid pixels (no data in the captures) are never trained on or predicted.
+* invalid pixels (no data in the captures) are never trained on or predicted;
+* ``target="log_ratio"`` trains the network on the log10 ratio of the captures
+  to the crude model's full render of each hour and predicts that render times
+  the learned correction (:mod:`ndfield.model.learn.crude_base`); the sky and
+  sun-disc pixels above still bypass the network.
 
 ``benchmarks/model.py`` measures what each choice saves and costs.
 """
@@ -32,6 +36,7 @@ from ndfield.model.inputs.site import Site
 from ndfield.model.inputs.sunpatch import direct_sun_reaches_room
 from ndfield.model.inputs.weather import WeatherData
 from ndfield.model.learn.coverage import TrainingCoverage
+from ndfield.model.learn.crude_base import TARGETS, CrudeBase, LogRatioTarget
 from ndfield.model.learn.dataset import (
     HourConditions,
     TrainingSet,
@@ -44,7 +49,14 @@ from ndfield.model.learn.selection import select_hours
 from ndfield.model.learn.train import PRESETS, TrainingLog, choose_device, train_network
 from ndfield.model.learn.training_set import build_training_set, hour_irradiance
 
-__all__ = ["TrainOptions", "train_from_folder", "train_model", "predict_site", "sun_disc_pixels"]
+__all__ = [
+    "TrainOptions",
+    "crude_base",
+    "train_from_folder",
+    "train_model",
+    "predict_site",
+    "sun_disc_pixels",
+]
 
 
 @dataclasses.dataclass
@@ -65,6 +77,8 @@ class TrainOptions:
     validation_fraction: float = 0.2
     device: str | None = None
     checkpoint: Path | None = None
+    #: "absolute" (log luminance) or "log_ratio" (the correction of the crude render)
+    target: str = "absolute"
 
 
 def sun_disc_pixels(sun_disc_cdm2: NDArray[np.float32], margin_px: int = 1) -> NDArray[np.bool_]:
@@ -145,6 +159,8 @@ def train_model(
     the sun-patch branch is needed; without them, the training hours decide.
     """
     began = time.perf_counter()
+    if options.target not in TARGETS:
+        raise ValueError(f"unknown target {options.target!r}; choose from {', '.join(TARGETS)}")
     if options.window_features and not data.conditions.has_window_features:
         data = dataclasses.replace(data, conditions=inputs.annotate(data.conditions))
     if data.learn is None:
@@ -167,8 +183,17 @@ def train_model(
             direct_sun_reaches_room(inputs.room, hours.altitude_deg, hours.azimuth_deg).any()
         )
 
+    ratio = LogRatioTarget()
+    base = crude_base(inputs)(data.conditions) if options.target == "log_ratio" else None
+
     def table(index):
-        return data.feature_table(index, net_pixels, avg, transform, ranges)
+        features = data.feature_table(index, net_pixels, avg, transform, ranges)
+        if base is None:
+            return features
+        flat = features.pixel_index
+        captured = data.lum_cdm2[index].reshape(len(index), -1)[:, flat]
+        target = ratio.forward(captured, base[index].reshape(len(index), -1)[:, flat])
+        return dataclasses.replace(features, target=target)
 
     preset = PRESETS[options.preset]
     if options.max_epochs is not None:
@@ -194,8 +219,11 @@ def train_model(
         sky_transmittance=inputs.window.transmittance,
         avg_cdm2=avg,
         coverage=TrainingCoverage.from_conditions(data.conditions, ranges),
+        target=options.target,
+        ratio=ratio,
         info={
             "resolution": [inputs.width, inputs.height],
+            "target": options.target,
             "preset": options.preset,
             "selection": options.selection or f"{options.start}..{options.end}",
             "training_period": [
@@ -252,4 +280,11 @@ def predict_site(
         on_chunk=on_chunk,
         precision=precision,
         sun_disc=inputs.sun_disc,
+        crude_base=crude_base(inputs) if model.target == "log_ratio" else None,
     )
+
+
+def crude_base(inputs: ModelInputs) -> CrudeBase:
+    """The crude render (without the sun disc) of the room, camera and width of ``inputs``."""
+    camera_m = inputs.sunpatch_renderer.camera_xyz_m
+    return CrudeBase(inputs.room, camera_m, inputs.width)

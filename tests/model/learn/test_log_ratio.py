@@ -1,0 +1,122 @@
+"""Tests for the log-ratio target (model/learn/crude_base.py): the network corrects the crude."""
+
+from __future__ import annotations
+
+import dataclasses
+from datetime import datetime, timedelta, timezone
+
+import numpy as np
+import pytest
+
+from ndfield.geometry import equirect_solid_angles
+from ndfield.model.inputs.conditions import HourConditions
+from ndfield.model.inputs.hour_inputs import ModelInputs
+from ndfield.model.inputs.hours import conditions_sky
+from ndfield.model.inputs.room import RoomModel, Window
+from ndfield.model.learn.crude_base import LogRatioTarget
+from ndfield.model.learn.dataset import TrainingSet
+from ndfield.model.learn.metrics import log10_errors
+from ndfield.model.learn.model_file import TrainedModel
+from ndfield.model.learn.network import NetworkShape
+from ndfield.model.learn.predict import predict_arrays
+from ndfield.model.learn.train import PRESETS, Preset
+from ndfield.model.learn.workflow import TrainOptions, crude_base, train_model
+from ndfield.synthetic.site import RoomRenderer
+
+WIDTH = 16
+CAMERA = (2.0, 2.0, 1.2)
+#: the captures' room: glazing 0.5, walls 0.7; the crude model says 0.7 and 0.5
+TRUE_ROOM = RoomModel(
+    4.0, 5.0, 3.0, 180.0, windows=(Window("front", 0.5, 0.8, 3.0, 1.6, 0.5),), walls_reflectance=0.7
+)
+CRUDE_ROOM = dataclasses.replace(
+    TRUE_ROOM, windows=(Window("front", 0.5, 0.8, 3.0, 1.6, 0.7),), walls_reflectance=0.5
+)
+
+
+def _hours(n: int, seed: int) -> HourConditions:
+    rng = np.random.default_rng(seed)
+    start = datetime(2026, 3, 1, 8, tzinfo=timezone.utc)
+    times = [start + timedelta(hours=int(h)) for h in rng.integers(0, 2000, n)]
+    return HourConditions(
+        times,
+        rng.uniform(10, 60, n),
+        rng.uniform(120, 240, n),
+        rng.uniform(0, 800, n),
+        rng.uniform(30, 300, n),
+    )
+
+
+@pytest.fixture(autouse=True)
+def tiny_preset(monkeypatch):
+    monkeypatch.setitem(
+        PRESETS, "tiny", Preset(NetworkShape(32, 2, 16, 32), 15, 20_000, 2048, 512, 10, 15)
+    )
+
+
+@pytest.fixture(scope="module")
+def setting():
+    inputs = ModelInputs(CRUDE_ROOM, CAMERA, WIDTH, CRUDE_ROOM.ground_reflectance)
+    renderer = RoomRenderer(TRUE_ROOM, CAMERA, WIDTH, supersample=2, patch_m=0.5)
+    hours = _hours(36, seed=1)
+    truth = renderer.render(conditions_sky(hours, TRUE_ROOM.ground_reflectance)).lum_cdm2
+    return inputs, hours, truth.astype(np.float32)
+
+
+def _train_and_score(setting, target: str):
+    inputs, hours, truth = setting
+    train, test = np.arange(28), np.arange(28, 36)
+    omega = equirect_solid_angles(WIDTH)
+    sky, sun = inputs(hours.subset(train))
+    valid = np.ones(omega.shape, dtype=bool)
+    data = TrainingSet(hours.subset(train), truth[train], sky, sun, valid, omega)
+    options = TrainOptions(width=WIDTH, preset="tiny", target=target)
+    model, _ = train_model(data, inputs, options)
+    sub = inputs.annotate(hours.subset(test))
+    skymap, sunpatch = inputs(sub)
+    base = crude_base(inputs)(sub)
+    pred = predict_arrays(
+        model, sub, skymap, sunpatch, sun_disc_cdm2=inputs.sun_disc(sub), crude_cdm2=base
+    )
+    crude_alone = base + inputs.sun_disc(sub)
+    scores = log10_errors(pred, truth[test], omega)
+    return model, scores, log10_errors(crude_alone, truth[test], omega)
+
+
+def test_log_ratio_network_beats_the_wrong_crude_render(setting, tmp_path):
+    model, net, crude = _train_and_score(setting, "log_ratio")
+    assert crude["log10_mse"] > 0.005  # the crude model is wrong enough to need correcting
+    assert net["log10_mse"] < 0.5 * crude["log10_mse"], (net, crude)
+    assert model.target == "log_ratio" and model.info["target"] == "log_ratio"
+    loaded = TrainedModel.load(model.save(tmp_path / "m.ndmodel"))
+    assert loaded.target == "log_ratio" and loaded.ratio == model.ratio
+
+
+def test_crude_base_without_the_disc_is_the_render_less_its_sun(setting):
+    inputs, hours, _ = setting
+    base = crude_base(inputs)(hours)
+    full = crude_base(inputs).render.render(hours)
+    assert base.shape == full.shape and np.all(base <= full + 1e-4)
+    assert np.all(base >= 0) and (full - base).max() > 1e3  # some hour sees the disc
+
+
+def test_log_ratio_model_needs_the_crude_render(setting):
+    inputs, hours, truth = setting
+    omega = equirect_solid_angles(WIDTH)
+    sky, sun = inputs(hours)
+    data = TrainingSet(hours, truth, sky, sun, np.ones(omega.shape, dtype=bool), omega)
+    options = TrainOptions(width=WIDTH, preset="tiny", max_epochs=1, target="log_ratio")
+    model, _ = train_model(data, inputs, options)
+    sub = inputs.annotate(hours)
+    with pytest.raises(ValueError, match="crude render"):
+        predict_arrays(model, sub, sky, sun)
+    with pytest.raises(ValueError, match="unknown target"):
+        train_model(data, inputs, dataclasses.replace(options, target="ratio"))
+
+
+def test_ratio_target_round_trips_and_floors():
+    t = LogRatioTarget()
+    base = np.array([0.0, 0.5, 10.0, 1e4])
+    lum = np.array([3.0, 0.2, 25.0, 2e3])
+    back = t.apply(t.forward(lum, base), base)
+    np.testing.assert_allclose(back, np.maximum(lum, 1.0), rtol=1e-5)
