@@ -62,6 +62,9 @@ class Config:
     precision: str = "float32"
     #: also predict and score the year with these precisions (same trained network)
     also_precisions: tuple[str, ...] = ()
+    #: what the network learns: "absolute" luminance or "log_ratio", the
+    #: correction of the crude render (``TrainOptions.target``)
+    target: str = "absolute"
 
 
 def _truth_and_inputs(width: int, cache_dir: str | None = None):
@@ -108,7 +111,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     from ndfield.model.learn.metrics import log10_errors
     from ndfield.model.learn.predict import predict_arrays
     from ndfield.model.learn.selection import select_hours
-    from ndfield.model.learn.workflow import TrainOptions, train_model
+    from ndfield.model.learn.workflow import TrainOptions, crude_base, train_model
 
     began = time.perf_counter()
     site, hours, truth, inputs = _truth_and_inputs(config.width, CACHE_DIR)
@@ -137,7 +140,9 @@ def run_config(config: Config, queue: mp.Queue) -> None:
         budget_s=config.budget_s,
         window_features=config.window_features,
         sky_from_map=config.sky_from_map,
+        target=config.target,
     )
+    base_of = crude_base(inputs)
     start = time.perf_counter()
     model, log = train_model(data, inputs, options, year_conditions=hours.conditions)
     train_s = time.perf_counter() - start
@@ -146,6 +151,13 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     every = config.score_every or (8 if config.preset == "paper" else 1)
     test_idx = test_idx[::every]
     predicted = np.arange(len(hours)) if every == 1 else test_idx
+    crude = np.zeros_like(truth)  # the crude render alone, sun disc included
+    for first in range(0, len(test_idx), 256):
+        part = test_idx[first : first + 256]
+        sub = conditions.subset(part)
+        crude[part] = base_of(sub) + inputs.sun_disc(sub)
+    crude_errors = log10_errors(crude[test_idx], truth[test_idx], omega)
+    del crude
     for precision in (config.precision, *config.also_precisions):
         start = time.perf_counter()
         pred = np.zeros_like(truth)
@@ -157,8 +169,15 @@ def run_config(config: Config, queue: mp.Queue) -> None:
             if not config.sun_disc_physics:  # only the pixels copied from the sky map get it
                 sunpatch = sunpatch + disc
                 disc = disc * model.sky_pixels[None]
+            base = base_of(sub) if config.target == "log_ratio" else None
             pred[part] = predict_arrays(
-                model, sub, skymap, sunpatch, precision=precision, sun_disc_cdm2=disc
+                model,
+                sub,
+                skymap,
+                sunpatch,
+                precision=precision,
+                sun_disc_cdm2=disc,
+                crude_cdm2=base,
             )
         predict_s = (time.perf_counter() - start) * len(hours) / len(predicted)
         errors = log10_errors(pred[test_idx], truth[test_idx], omega)
@@ -183,6 +202,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
                 "score_every": every,
                 "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
                 **errors,
+                "crude_log10_mse": crude_errors["log10_mse"],
                 "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
                 "dgp_mse": ss_res / dgp_true.size,
                 "gamma": model.info["gamma"],
@@ -215,9 +235,16 @@ def main() -> None:
     parser.add_argument(
         "--radiance-hours", type=int, default=2, help="hours rendered with rtrace -ab 4"
     )
+    parser.add_argument(
+        "--target",
+        choices=("absolute", "log_ratio"),
+        default="absolute",
+        help="with --quick: what the network learns (log_ratio: the crude render's correction)",
+    )
     args = parser.parse_args()
     if args.quick:
-        configs = [Config("fast, 64x32, March", width=64, budget_s=120)]
+        name = "fast, 64x32, March" + ("" if args.target == "absolute" else f", {args.target}")
+        configs = [Config(name, width=64, budget_s=120, target=args.target)]
     else:
         budget = args.budget
         configs = [
