@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield.commands.common import Number
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -18,7 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "PROJECT/calibrated/<time>.hdr/.exr, PROJECT/panoramas/<time>.hdr/.exr with "
             "a .valid.png mask and PROJECT/panoramas/index.csv, and records provenance in "
             "PROJECT/catalog.sqlite.  Re-running redoes nothing that is up to date.  Exit "
-            "status 1 if any capture failed (the others are still calibrated)."
+            "status 1 if nothing could be calibrated (no captures, or every one failed), 3 "
+            "if some failed (each is named; the others are still calibrated)."
         ),
     )
     parser.add_argument("project", help="project folder written by ndfield ingest")
@@ -31,13 +34,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--width",
-        type=int,
+        type=Number(int, 4, 16384, "px", even=True),
         default=None,
         metavar="PX",
         help="panorama width [px] (even); default: the set-up's width_px (1024 unless set)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,11 +48,11 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.calibrate.setup import SetupError
     from ndfield.cli import CliError
 
-    if args.width is not None and (args.width < 4 or args.width % 2):
-        raise CliError(f"--width {args.width}: must be an even number >= 4")
     try:
         summary = calibrate_project(args.project, args.setup, width_px=args.width, quiet=args.quiet)
     except (FileNotFoundError, SetupError) as error:
         raise CliError(str(error)) from None
+    if summary.nothing:
+        raise CliError(summary.nothing)
     print(summary.report())
     return summary.exit_code

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield import exit_status
+from ndfield.commands.common import Number, fisheye_px
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -19,19 +22,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("project", help="project folder")
     parser.add_argument(
-        "--views", type=int, default=10, help="horizontal views at equal yaw steps from north (10)"
+        "--views",
+        type=Number(int, 1, 360),
+        default=10,
+        help="horizontal views at equal yaw steps from north (10)",
     )
     parser.add_argument(
-        "--size", type=int, default=256, help="fisheye side [px] (256; larger is slower)"
+        "--size", type=fisheye_px, default=256, help="fisheye side [px] (256; larger is slower)"
     )
     parser.add_argument(
         "--predictions", help="prediction store folder (default PROJECT/predictions)"
     )
     parser.add_argument(
-        "--chunk", type=int, default=16, help="hours evaluated per batch (bounds memory; 16)"
+        "--chunk",
+        type=Number(int, 1, 10000),
+        default=16,
+        help="hours evaluated per batch (bounds memory; 16)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,8 +49,6 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.model.glare.dgp import GlareViewError
     from ndfield.progress import should_show_progress
 
-    if args.views < 1 or args.size < 8 or args.chunk < 1:
-        raise CliError("--views and --chunk must be >= 1 and --size >= 8")
     bar = None
     if should_show_progress(args.quiet):
         from tqdm import tqdm
@@ -70,4 +77,4 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     print(f"{path}: {table.n_hours} hours x {table.n_views} views")
-    return 0
+    return exit_status.OK

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from ndfield.commands.common import f_number, output_folder, radiance_view_option
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -21,7 +23,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("card", help="card folder (or a copy of it); only read")
     parser.add_argument(
-        "--out", default="ndfield-project", help="project folder (default: %(default)s)"
+        "--out",
+        type=output_folder,
+        default="ndfield-project",
+        help="project folder (default: %(default)s)",
     )
     parser.add_argument(
         "--response",
@@ -45,7 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--f-number",
-        type=float,
+        type=f_number,
         default=None,
         help="set-up f-number for shots whose EXIF has none (manual lens)",
     )
@@ -67,6 +72,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--view",
+        type=radiance_view_option,
         default=None,
         help="Radiance VIEW of the captures (default: '-vta -vh 180 -vv 180')",
     )
@@ -74,7 +80,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--align", action="store_true", help="align frames before merging (handheld brackets)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="out", lock_creates=True)
 
 
 def _finite_seconds(text: str) -> float:

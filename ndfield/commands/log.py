@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield import exit_status
+from ndfield.commands.common import Number, positive_int, timeout_s
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -33,10 +36,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(ev_lux|grey_cdm2), value, phase (before|after), note",
     )
     parser.add_argument("--simulate", action="store_true", help="log from simulated meters (demo)")
-    parser.add_argument("--interval", type=float, metavar="S", help="read every S seconds")
-    parser.add_argument("--count", type=int, help="stop after N brackets (or N rounds)")
-    parser.add_argument("--timeout", type=float, default=2.0, help="meter reply timeout [s]")
-    parser.set_defaults(handler=run)
+    parser.add_argument(
+        "--interval",
+        type=Number(float, 0.0, 86_400.0, "s", lo_open=True),
+        metavar="S",
+        help="read every S seconds",
+    )
+    parser.add_argument("--count", type=positive_int, help="stop after N brackets (or N rounds)")
+    parser.add_argument("--timeout", type=timeout_s, default=2.0, help="meter reply timeout [s]")
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             raise CliError(str(error)) from error
         print(f"{args.import_csv}: {added} readings imported, {skipped} already present")
         if not (args.illuminance or args.luminance or args.simulate):
-            return 0
+            return exit_status.OK
 
     sims = []
     illuminance, luminance = args.illuminance, args.luminance
@@ -98,4 +106,4 @@ def run(args: argparse.Namespace) -> int:
             sim.stop()
     failed = sum(1 for r in records if not r.ok)
     print(f"{len(records)} readings stored in {project / 'catalog.sqlite'} ({failed} not valid)")
-    return 0
+    return exit_status.OK

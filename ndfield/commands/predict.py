@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from ndfield import exit_status
+from ndfield.commands.common import Number, output_folder, year
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -24,12 +27,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--to", dest="end", help="last day YYYY-MM-DD")
     parser.add_argument(
         "--weather-year",
-        type=int,
+        type=year,
         default=None,
         help="calendar year given to the weather records (default: the file's)",
     )
-    parser.add_argument("--out", help="prediction folder (default PROJECT/predictions)")
-    parser.add_argument("--chunk", type=int, default=256, help="hours per chunk file")
+    parser.add_argument(
+        "--out", type=output_folder, help="prediction folder (default PROJECT/predictions)"
+    )
+    parser.add_argument(
+        "--chunk", type=Number(int, 1, 100_000), default=256, help="hours per chunk file"
+    )
     parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
     parser.add_argument(
         "--precision",
@@ -40,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(default float32)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, lock="project")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -63,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         end = date.fromisoformat(args.end) if args.end else None
     except ValueError as error:
         raise CliError(f"--from/--to: {error}") from None
+    if start and end and start > end:
+        raise CliError(f"--from {start} is after --to {end}: no hours to predict")
     bar = tqdm(unit="h", desc="predict", disable=not should_show_progress(args.quiet))
 
     def on_chunk(done: int, total: int) -> None:
@@ -102,4 +111,4 @@ def run(args: argparse.Namespace) -> int:
         f"{len(store)} hours predicted into {out}; {flagged} flagged as extrapolated "
         f"({100 * flagged / max(len(store), 1):.0f} %)"
     )
-    return 0
+    return exit_status.OK

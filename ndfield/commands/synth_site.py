@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from ndfield.commands.common import parse_panorama_size
+from ndfield import exit_status
+from ndfield.commands.common import Number, output_folder, parse_panorama_size, year
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -18,13 +19,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "panorama folder with an index.csv."
         ),
     )
-    parser.add_argument("out", help="output folder")
+    parser.add_argument("out", type=output_folder, help="output folder")
     parser.add_argument("--site", required=True, help="site file (TOML), see docs/site.md")
     parser.add_argument("--from", dest="start", help="first day, YYYY-MM-DD (default: Jan 1)")
     parser.add_argument("--to", dest="end", help="last day, YYYY-MM-DD (default: Dec 31)")
-    parser.add_argument("--year", type=int, default=2026, help="calendar year of the hours")
+    parser.add_argument("--year", type=year, default=2026, help="calendar year of the hours")
     parser.add_argument("--size", default="128x64", help="panorama size WxH (W = 2H)")
-    parser.add_argument("--supersample", type=int, default=3, help="rays per pixel per axis")
+    parser.add_argument(
+        "--supersample", type=Number(int, 1, 16), default=3, help="rays per pixel per axis"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run)
 
@@ -81,4 +84,4 @@ def run(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     print(f"{len(hours)} hours rendered; index: {index}")
-    return 0
+    return exit_status.OK

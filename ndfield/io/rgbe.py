@@ -26,7 +26,7 @@ from __future__ import annotations
 import os
 import re
 from concurrent.futures import ThreadPoolExecutor
-from datetime import datetime, timezone
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,12 @@ _MINRUN = 4  # shortest run a decoder must accept as a run code (Radiance's colo
 _RUN_WORTH_CODING = 8
 _CAPDATE_FORMAT = "%Y:%m:%d %H:%M:%S"
 _KEY_PATTERN = re.compile(r"^[A-Z][A-Z0-9_]*$")
+#: Control bytes other than tab and newline never occur in a Radiance text header.
+_BINARY = re.compile(rb"[\x00-\x08\x0b-\x1f\x7f]")
+#: ``-Y 512 +X 768``: two signed axes (one X, one Y) and their sizes in pixels.
+_RESOLUTION = re.compile(
+    r"^(?P<s1>[-+])(?P<a1>[XY]) +(?P<n1>\d{1,9}) +(?P<s2>[-+])(?P<a2>[XY]) +(?P<n2>\d{1,9})$"
+)
 #: Bytes of RGBE pixels run-length encoded at a time.
 _BLOCK_BYTES = 1 << 20
 
@@ -233,10 +239,12 @@ def _parse_header(data: bytes) -> tuple[ImageMeta, int, int, tuple[str, str], in
     end = data.find(b"\n\n")
     if end < 0:
         raise HdrFormatError("header is not terminated by a blank line (truncated?)")
+    if _BINARY.search(data[:end]):
+        raise HdrFormatError("binary bytes in the text header (corrupt file)")
     meta = ImageMeta(exposure=1.0)
     file_format = "32-bit_rle_rgbe"
-    capdate_local: datetime | None = None
-    captime: datetime | None = None
+    times: dict[str, str] = {}
+    primaries_line: str | None = None
     for raw_line in data[:end].split(b"\n")[1:]:
         line = raw_line.decode("latin-1").strip()
         if not line or line.startswith("#") or "=" not in line:
@@ -246,42 +254,121 @@ def _parse_header(data: bytes) -> tuple[ImageMeta, int, int, tuple[str, str], in
         if key == "FORMAT":
             file_format = value
         elif key == "EXPOSURE":
-            try:
-                meta.exposure *= float(value)
-            except ValueError:
-                raise HdrFormatError(f"bad EXPOSURE line {line!r}") from None
+            meta.exposure *= _exposure(line, value)
         elif key == "VIEW":
             meta.view = f"{meta.view} {value}".strip() if meta.view else value
-        elif key == "CAPDATE":
-            try:
-                capdate_local = datetime.strptime(value, _CAPDATE_FORMAT)
-            except ValueError:
-                raise HdrFormatError(f"bad CAPDATE line {line!r}") from None
-        elif key == "NDFIELD_CAPTIME":
-            captime = datetime.fromisoformat(value)
+        elif key in ("CAPDATE", "GMT", "NDFIELD_CAPTIME"):
+            times[key] = value
+        elif key == "PRIMARIES":
+            primaries_line = value
         elif key == "NDFIELD_PRIMARIES":
             meta.primaries = value
         elif key.startswith("NDFIELD_"):
             meta.extra[key] = value
     if file_format != "32-bit_rle_rgbe":
         raise HdrFormatError(f"unsupported pixel format {file_format!r} (only RGBE is read)")
-    meta.capdate = captime or capdate_local
+    meta.primaries = _primaries(meta.primaries, primaries_line, b"NDFIELD_PRIMARIES=" in data[:end])
+    meta.capdate = _capture_time(times)
     offset = end + 2
     newline = data.find(b"\n", offset)
     if newline < 0:
         raise HdrFormatError("missing resolution line (truncated?)")
-    parts = data[offset:newline].decode("latin-1").split()
-    if len(parts) != 4 or parts[0][1] != "Y" and parts[0][1] != "X":
-        raise HdrFormatError(f"bad resolution line {data[offset:newline]!r}")
-    try:
-        first, second = int(parts[1]), int(parts[3])
-    except ValueError:
-        raise HdrFormatError(f"bad resolution line {data[offset:newline]!r}") from None
-    if parts[0][1] == "Y":
+    text = data[offset:newline].decode("latin-1")
+    match = _RESOLUTION.match(text.strip())
+    if match is None or match["a1"] == match["a2"]:
+        raise HdrFormatError(f"bad resolution line {text[:80]!r}")
+    first, second = int(match["n1"]), int(match["n2"])
+    parts = [match["s1"] + match["a1"], "", match["s2"] + match["a2"]]
+    if match["a1"] == "Y":
         height, width = first, second
     else:
         width, height = first, second
+    _check_size(height, width, len(data) - (newline + 1))
     return meta, height, width, (parts[0], parts[2]), newline + 1
+
+
+def _check_size(height: int, width: int, pixel_bytes: int) -> None:
+    """Refuse a resolution the file's pixel data cannot hold, before anything is allocated.
+
+    A run-length encoded scanline takes at least 4 bytes of header and, per byte
+    plane, one 2-byte run code per 127 pixels; a flat one 4 bytes per pixel.
+    """
+    if height < 1 or width < 1:
+        raise HdrFormatError(f"resolution {width}x{height} px is empty or negative")
+    if 8 <= width <= 0x7FFF:
+        least = height * (4 + 4 * 2 * -(-width // 127))
+    else:
+        least = height * width * 4
+    if pixel_bytes < least:
+        raise HdrFormatError(
+            f"header claims {width}x{height} px, but the file holds only {pixel_bytes} bytes "
+            f"of pixels (at least {least} needed): truncated or a corrupt resolution line"
+        )
+
+
+def _exposure(line: str, value: str) -> float:
+    try:
+        factor = float(value)
+    except ValueError:
+        raise HdrFormatError(f"bad EXPOSURE line {line!r}") from None
+    if not (np.isfinite(factor) and factor > 0):
+        raise HdrFormatError(f"bad EXPOSURE line {line!r} (must be a positive number)")
+    return factor
+
+
+def _primaries(named: str, line: str | None, has_named: bool) -> str:
+    """The primaries: ``NDFIELD_PRIMARIES=`` checked against ``PRIMARIES=`` (either alone)."""
+    if has_named and named not in PRIMARIES_CHROMATICITIES:
+        raise HdrFormatError(f"unknown NDFIELD_PRIMARIES={named!r}")
+    if line is None:
+        return named
+    try:
+        values = tuple(float(v) for v in line.split())
+    except ValueError:
+        raise HdrFormatError(f"bad PRIMARIES line {line[:80]!r}") from None
+    found = next(
+        (
+            name
+            for name, chroma in PRIMARIES_CHROMATICITIES.items()
+            if len(values) == 8 and np.allclose(values, chroma, atol=5e-4)
+        ),
+        None,
+    )
+    if has_named and found != named:
+        raise HdrFormatError(f"PRIMARIES= {line[:80]} disagrees with NDFIELD_PRIMARIES={named}")
+    if found is None and len(values) != 8:
+        raise HdrFormatError(f"bad PRIMARIES line {line[:80]!r} (8 numbers expected)")
+    return found or named
+
+
+def _capture_time(times: dict[str, str]) -> datetime | None:
+    """The capture time from ``NDFIELD_CAPTIME``, ``CAPDATE`` and ``GMT``, checked against
+    each other; local ``CAPDATE`` and ``GMT`` alone give the UTC offset."""
+    parsed: dict[str, datetime] = {}
+    for key, value in times.items():
+        try:
+            if key == "NDFIELD_CAPTIME":
+                parsed[key] = datetime.fromisoformat(value)
+            else:
+                parsed[key] = datetime.strptime(value, _CAPDATE_FORMAT)
+        except ValueError:
+            raise HdrFormatError(f"bad {key} line {value[:80]!r}") from None
+    captime, local, gmt = (parsed.get(k) for k in ("NDFIELD_CAPTIME", "CAPDATE", "GMT"))
+    if captime is not None and captime.tzinfo is not None:
+        if local is not None and captime.replace(tzinfo=None, microsecond=0) != local:
+            raise HdrFormatError(f"NDFIELD_CAPTIME {captime} disagrees with CAPDATE {local}")
+        utc = captime.astimezone(timezone.utc).replace(tzinfo=None, microsecond=0)
+        if gmt is not None and utc != gmt:
+            raise HdrFormatError(f"NDFIELD_CAPTIME {captime} disagrees with GMT {gmt}")
+        return captime
+    if captime is not None:
+        return captime
+    if local is not None and gmt is not None:
+        offset = local - gmt
+        if abs(offset) > timedelta(hours=14) or offset.total_seconds() % 900:
+            raise HdrFormatError(f"CAPDATE {local} and GMT {gmt} differ by {offset}")
+        return local.replace(tzinfo=timezone(offset))
+    return local
 
 
 def _to_standard_orientation(
