@@ -18,7 +18,7 @@ from ndfield.model.learn.dataset import TrainingSet
 from ndfield.model.learn.metrics import log10_errors
 from ndfield.model.learn.model_file import TrainedModel
 from ndfield.model.learn.network import NetworkShape
-from ndfield.model.learn.predict import predict_arrays
+from ndfield.model.learn.predict import predict_arrays, predict_hours
 from ndfield.model.learn.train import PRESETS, Preset
 from ndfield.model.learn.workflow import TrainOptions, crude_base, train_model
 from ndfield.synthetic.site import RoomRenderer
@@ -100,7 +100,7 @@ def test_crude_base_without_the_disc_is_the_render_less_its_sun(setting):
     assert np.all(base >= 0) and (full - base).max() > 1e3  # some hour sees the disc
 
 
-def test_log_ratio_model_needs_the_crude_render(setting):
+def test_log_ratio_model_needs_the_crude_render(setting, tmp_path):
     inputs, hours, truth = setting
     omega = equirect_solid_angles(WIDTH)
     sky, sun = inputs(hours)
@@ -110,6 +110,10 @@ def test_log_ratio_model_needs_the_crude_render(setting):
     sub = inputs.annotate(hours)
     with pytest.raises(ValueError, match="crude render"):
         predict_arrays(model, sub, sky, sun)
+    base = crude_base(inputs)
+    store = predict_hours(model, sub, inputs, tmp_path / "year", crude_base=base, chunk_hours=8)
+    expected = predict_arrays(model, sub, sky, sun, crude_cdm2=base(sub))
+    np.testing.assert_allclose(store.read(3), expected[3], rtol=1e-5)
     with pytest.raises(ValueError, match="unknown target"):
         train_model(data, inputs, dataclasses.replace(options, target="ratio"))
 
