@@ -51,10 +51,6 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.campaign.summary import summarize_room, write_campaign_summary
     from ndfield.cli import CliError
 
-    if args.workers is not None and args.workers < 1:
-        raise CliError(f"--workers must be at least 1, got {args.workers}")
-    if args.task_threads is not None and args.task_threads < 1:
-        raise CliError(f"--task-threads must be at least 1, got {args.task_threads}")
     try:
         campaign = read_campaign(args.campaign)
     except CampaignError as error:

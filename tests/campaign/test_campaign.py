@@ -250,5 +250,7 @@ def test_summary_loads_in_headless_chromium(tmp_path):
 def test_campaign_command_errors(tmp_path, capsys):
     assert main(["campaign", str(tmp_path / "missing.toml")]) == exit_status.FAILED
     assert "no such campaign file" in capsys.readouterr().err
-    assert main(["campaign", str(tmp_path / "c.toml"), "--workers", "0"]) == exit_status.FAILED
-    assert "--workers must be at least 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:  # counts are checked by the parser
+        main(["campaign", str(tmp_path / "c.toml"), "--workers", "0"])
+    assert stop.value.code == exit_status.USAGE
+    assert "--workers" in capsys.readouterr().err

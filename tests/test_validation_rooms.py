@@ -1,0 +1,62 @@
+"""Validation rooms (benchmarks/validation_rooms.py): crude site files, hours, sun pixels."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks import validation_rooms as vr
+from ndfield.geometry import direction_from_angles, equirect_pixel_index
+from ndfield.model.inputs.site import read_site
+
+
+@pytest.mark.parametrize("name", sorted(vr.ROOMS))
+def test_both_crude_models_are_valid_site_files_that_differ(tmp_path, name):
+    room = vr.ROOMS[name]
+    exact = read_site(vr.write_site(room, "exact", tmp_path)).room()
+    by_eye = read_site(vr.write_site(room, "by_eye", tmp_path)).room()
+    assert exact != by_eye
+    assert len(by_eye.boxes) <= len(exact.boxes)
+    tau = [w.transmittance for w in exact.windows], [w.transmittance for w in by_eye.windows]
+    assert all(b > a for a, b in zip(*tau, strict=True))  # glazing guessed high
+
+
+@pytest.mark.parametrize("name", sorted(vr.ROOMS))
+def test_truth_scene_has_glass_and_mullions(tmp_path, name):
+    room = vr.ROOMS[name]
+    crude = read_site(vr.write_site(room, "exact", tmp_path)).room()
+    scene = vr.truth_scene(room, crude)
+    assert "void glass" in scene and "void trans" not in scene
+    n_boxes = len(crude.boxes) + len(room.mullions)
+    assert f"box{n_boxes - 1}_00" in scene and f"box{n_boxes}_00" not in scene
+
+
+def test_glass_transmissivity_gives_the_normal_transmittance():
+    # Radiance: Tn = tn * (sqrt(0.8402528435 + 0.0072522239 tn^-2) - 0.9166530661) / 0.0036261119
+    # inverted by glass_transmissivity; a 0.88 clear pane has transmissivity 0.96
+    assert vr.glass_transmissivity(0.88) == pytest.approx(0.96, abs=0.002)
+
+
+def test_room_hours_are_march_and_a_stratified_rest(tmp_path):
+    site = read_site(vr.write_site(vr.ROOMS["south36"], "exact", tmp_path))
+    hours, train, test = vr.room_hours(site)
+    months = np.array([t.month for t in hours.conditions.times])
+    assert set(months[train]) == {3} and len(test) == vr.N_TEST_HOURS
+    assert 3 not in set(months[test]) and len(set(months[test])) == 11
+    assert np.all(hours.conditions.altitude_deg[np.concatenate([train, test])] > 5.0)
+
+
+@pytest.mark.parametrize("altitude_deg", [0.5, 12.0, 45.0, 80.0])
+def test_sun_pixels_cover_the_whole_disc(altitude_deg):
+    rng = np.random.default_rng(0)
+    for azimuth_deg in rng.uniform(0, 360, 20):
+        pixels = set(vr._sun_pixels(altitude_deg, azimuth_deg, vr.WIDTH))
+        # points on the disc's rim and centre
+        angle = np.linspace(0, 2 * np.pi, 64)
+        r = vr.SUN_DIAMETER_DEG / 2
+        el = altitude_deg + r * np.sin(angle)
+        az = azimuth_deg + r * np.cos(angle) / np.cos(np.radians(altitude_deg))
+        dirs = direction_from_angles(np.append(az, azimuth_deg), np.append(el, altitude_deg))
+        index = equirect_pixel_index(dirs, vr.WIDTH)
+        rows, cols = np.divmod(index, vr.WIDTH)
+        assert set(zip(rows.tolist(), cols.tolist(), strict=True)) <= pixels
