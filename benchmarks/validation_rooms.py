@@ -22,10 +22,11 @@ deep_east   Miami FL, 25.8° N (TMY2)    east window, 10 m deep room, camera 8 m
 ==========  ==========================  ============================================
 
 The truth differs from the crude models as a real room differs from the one
-written for it: the glazing is Radiance ``glass`` (Fresnel reflection and the
-angle-dependent transmittance of a single pane of the given normal
-transmittance, where the crude model has a constant one), each window has a
-mullion the crude model leaves out, and the by-eye model also gets the
+written for it: the glazing is one pane of Radiance ``glass`` (Fresnel
+reflection and the angle-dependent transmittance of the given normal
+transmittance; the exact crude model says ``panes = 1``, the by-eye one leaves
+it out, so its transmittance is the same at every angle), each window has a
+mullion the crude models leave out, and the by-eye model also gets the
 reflectances 0.05–0.1 off, window edges 5–10 cm off, the transmittance 0.05–0.1
 high and some furniture left out (the exact differences are in ``ROOMS``).
 
@@ -95,7 +96,7 @@ class ValidationRoom:
 
     ``site_toml`` is the exact crude model (what a site file can express);
     ``by_eye`` replaces parts of its text to make the by-eye model; the truth
-    adds ``mullions`` and renders the glazing as ``glass``.
+    adds ``mullions``.
     """
 
     name: str
@@ -147,6 +148,7 @@ sill = 0.8
 width = 3.4
 height = 1.6
 transmittance = 0.70
+panes = 1
 
 [[room.boxes]]
 name = "left desk"
@@ -172,7 +174,7 @@ reflectance = 0.35
             ("floor = 0.25", "floor = 0.32"),
             ("offset = 0.8\n", "offset = 0.9\n"),
             ("width = 3.4", "width = 3.35"),
-            ("transmittance = 0.70", "transmittance = 0.80"),
+            ("transmittance = 0.70\npanes = 1", "transmittance = 0.80"),
             (
                 '[[room.boxes]]\nname = "right desk"\norigin = [3.0, 3.8, 0.0]\n'
                 "size = [1.4, 0.7, 0.75]\nreflectance = 0.45\n",
@@ -220,6 +222,7 @@ sill = 0.9
 width = 3.0
 height = 1.5
 transmittance = 0.65
+panes = 1
 
 [[room.boxes]]
 name = "desk by the window"
@@ -239,7 +242,7 @@ reflectance = 0.3
             ("floor = 0.15", "floor = 0.22"),
             ("sill = 0.9", "sill = 0.95"),
             ("width = 3.0\n", "width = 3.08\n"),
-            ("transmittance = 0.65", "transmittance = 0.72"),
+            ("transmittance = 0.65\npanes = 1", "transmittance = 0.72"),
             ("origin = [-12.0, 17.0, -3.0]", "origin = [-12.0, 18.0, -3.0]"),
             ("size = [28.0, 10.0, 12.0]", "size = [28.0, 10.0, 10.5]"),
             ("origin = [0.3, 3.9, 0.0]", "origin = [0.4, 3.7, 0.0]"),
@@ -279,6 +282,7 @@ sill = 1.0
 width = 4.0
 height = 1.8
 transmittance = 0.50
+panes = 1
 
 [[room.boxes]]
 name = "desk 1"
@@ -304,7 +308,7 @@ reflectance = 0.5
             ("floor = 0.30", "floor = 0.22"),
             ("offset = 0.5\n", "offset = 0.58\n"),
             ("height = 1.8", "height = 1.75"),
-            ("transmittance = 0.50", "transmittance = 0.60"),
+            ("transmittance = 0.50\npanes = 1", "transmittance = 0.60"),
             (
                 '[[room.boxes]]\nname = "partition"\norigin = [0.3, 5.0, 0.0]\n'
                 "size = [2.0, 0.05, 1.4]\nreflectance = 0.5\n",
@@ -349,27 +353,10 @@ def write_site(room: ValidationRoom, variant: str, folder: Path) -> Path:
     return path
 
 
-def glass_transmissivity(tn: float) -> float:
-    """Radiance ``glass`` transmissivity for a normal transmittance ``tn`` [-].
-
-    From the Radiance reference manual (single pane, refractive index 1.52).
-    """
-    return (np.sqrt(0.8402528435 + 0.0072522239 * tn**2) - 0.9166530661) / 0.0036261119 / tn
-
-
 def truth_scene(room: ValidationRoom, crude: RoomModel) -> str:
-    """Radiance scene of the truth: the exact room, its mullions, glazing as ``glass``."""
+    """Radiance scene of the truth: the exact room (one pane of ``glass``) and its mullions."""
     with_mullions = dataclasses.replace(crude, boxes=crude.boxes + room.mullions)
-    text = room_to_radiance(with_mullions)
-    out = []
-    for block in text.split("\n\n"):
-        head = block.split("\n", 1)[0].split()
-        if head[:2] == ["void", "trans"]:
-            tn = float(block.split()[-7])
-            t = glass_transmissivity(tn)
-            block = f"void glass {head[2]}\n0\n0\n3 {t:.6f} {t:.6f} {t:.6f}"
-        out.append(block)
-    return "\n\n".join(out)
+    return room_to_radiance(with_mullions)
 
 
 # -- the hours ------------------------------------------------------------------------
@@ -542,8 +529,10 @@ def _work_folder(work: Path, room: str) -> Path:
     return folder
 
 
-def _truth(room_name: str, work: Path) -> tuple[TruthRenderer, SiteHours, np.ndarray]:
-    """The room's truth renderer, its daylight hours and the hours to render."""
+def _truth(
+    room_name: str, work: Path, test_first: bool = False
+) -> tuple[TruthRenderer, SiteHours, np.ndarray]:
+    """The room's truth renderer, its daylight hours and the hours to render (in order)."""
     room = ROOMS[room_name]
     folder = _work_folder(work, room_name)
     site = read_site(write_site(room, "exact", folder))
@@ -551,16 +540,24 @@ def _truth(room_name: str, work: Path) -> tuple[TruthRenderer, SiteHours, np.nda
     hours, train, test = room_hours(site)
     origin = crude.to_world(site.camera_position_m)
     truth = TruthRenderer(truth_scene(room, crude), origin, crude.ground_reflectance)
-    return truth, hours, np.concatenate([train, test])
+    order = [test, train] if test_first else [train, test]
+    return truth, hours, np.concatenate(order)
 
 
-def render(room_name: str, work: Path, limit: int | None, shard: tuple[int, int] = (0, 1)) -> int:
+def render(
+    room_name: str,
+    work: Path,
+    limit: int | None,
+    shard: tuple[int, int] = (0, 1),
+    test_first: bool = False,
+) -> int:
     """Render the room's missing hours (training month first, then test hours).
 
     ``shard = (k, n)`` renders every n-th hour from the k-th, so that n processes
-    can share a room's hours (each hour is its own file).
+    can share a room's hours (each hour is its own file); ``test_first`` renders
+    the test hours before the training month.
     """
-    truth, hours, wanted = _truth(room_name, work)
+    truth, hours, wanted = _truth(room_name, work, test_first)
     folder = _work_folder(work, room_name)
     wanted = wanted[shard[0] :: shard[1]]
     packed = set(packed_records(room_name))
@@ -678,6 +675,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--shard", default="0/1", help="K/N: render every N-th hour from the K-th (N processes)"
     )
+    parser.add_argument(
+        "--test-first", action="store_true", help="render the test hours before the month"
+    )
     args = parser.parse_args(argv)
     names = args.room or list(ROOMS)
     if args.action == "status":
@@ -685,7 +685,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         if args.action == "render":
             k, n = (int(v) for v in args.shard.split("/"))
-            render(name, args.work, args.limit, (k, n))
+            render(name, args.work, args.limit, (k, n), args.test_first)
         elif args.action == "check":
             check(name, args.work, args.limit or 2)
         elif args.action == "pack":

@@ -32,9 +32,19 @@ def test_truth_scene_has_glass_and_mullions(tmp_path, name):
 
 
 def test_glass_transmissivity_gives_the_normal_transmittance():
+    from ndfield.model.inputs.glazing import radiance_glass_transmissivity
+
     # Radiance: Tn = tn * (sqrt(0.8402528435 + 0.0072522239 tn^-2) - 0.9166530661) / 0.0036261119
-    # inverted by glass_transmissivity; a 0.88 clear pane has transmissivity 0.96
-    assert vr.glass_transmissivity(0.88) == pytest.approx(0.96, abs=0.002)
+    # inverted; a 0.88 clear pane has transmissivity 0.96
+    assert radiance_glass_transmissivity(0.88) == pytest.approx(0.96, abs=0.002)
+
+
+@pytest.mark.parametrize("name", sorted(vr.ROOMS))
+def test_exact_model_names_the_pane_and_by_eye_does_not(tmp_path, name):
+    room = vr.ROOMS[name]
+    exact = read_site(vr.write_site(room, "exact", tmp_path)).room()
+    by_eye = read_site(vr.write_site(room, "by_eye", tmp_path)).room()
+    assert [w.panes for w in exact.windows] == [1] and [w.panes for w in by_eye.windows] == [0]
 
 
 def test_room_hours_are_march_and_a_stratified_rest(tmp_path):

@@ -85,7 +85,7 @@ def window_view(
         u = exit_point[:, 1 - axis]
         z = exit_point[:, 2]
         inside = on_plane & (u >= u_lo) & (u <= u_hi) & (z >= z_lo) & (z <= z_hi)
-        tau = np.where(inside & (tau == 0), window.transmittance, tau)
+        tau = np.where(inside & (tau == 0), window.transmittance_at(d[:, axis]), tau)
     through = tau > 0
     for box in room.boxes:
         with np.errstate(divide="ignore", invalid="ignore"):

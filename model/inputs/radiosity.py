@@ -484,7 +484,7 @@ class WindowTransfer:
 
 
 def _window_cells(room: RoomModel, cell_m: float) -> list[tuple]:
-    """Per window: cell centres (K, 3), outward normal (3,), cell area [m²], τ, surface id."""
+    """Per window: cell centres (K, 3), outward normal (3,), cell area [m²], window, surface id."""
     cells = []
     for window, (surface, plane, u_lo, u_hi, z_lo, z_hi) in zip(
         room.windows, _window_rectangles(room), strict=True
@@ -504,7 +504,7 @@ def _window_cells(room: RoomModel, cell_m: float) -> list[tuple]:
         normal_out = np.zeros(3)
         normal_out[axis] = _OUTWARD[surface]
         area = (u_hi - u_lo) * (z_hi - z_lo) / uu.size
-        cells.append((pts, normal_out, area, window.transmittance, surface))
+        cells.append((pts, normal_out, area, window, surface))
     return cells
 
 
@@ -554,7 +554,7 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
     parts: dict[str, list] = {
         k: [] for k in ("patch", "weight", "direction", "obstruction", "cell", "face")
     }
-    for pts, normal_out, area, tau, surface in _window_cells(room, cell_m):
+    for pts, normal_out, area, window, surface in _window_cells(room, cell_m):
         delta = pts[None, None] - receivers[:, :, None]  # (P, S, K, 3)
         r2 = np.einsum("pskc,pskc->psk", delta, delta)
         direction = delta / np.sqrt(r2)[..., None]
@@ -564,7 +564,8 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
         if occluders:
             sel = np.nonzero(ok)
             ok[sel] = ~_blocked(receivers[sel[0], sel[1]], delta[sel], occluders, t_max=1.0)
-        keep = np.nonzero(ok & (tau > 0))  # pairs in (patch, sub-sample, cell) order
+        keep = np.nonzero(ok & (window.transmittance > 0))  # (patch, sub-sample, cell) order
+        tau = window.transmittance_at(cos_w[keep])
         weight = tau * cos_r[keep] * cos_w[keep] * area / r2[keep] / n_sub
         start = pts[keep[2]]
         parts["patch"].append(keep[0])
@@ -704,7 +705,7 @@ def sun_irradiance_lux(
             u = points[:, 1 - axis] + t * s[1 - axis]
             z = points[:, 2] + t * s[2]
             through = (t > 1e-9) & (u >= u_lo) & (u <= u_hi) & (z >= z_lo) & (z <= z_hi)
-            tau = np.where(through & (tau == 0), window.transmittance, tau)
+            tau = np.where(through & (tau == 0), window.transmittance_at(s[axis]), tau)
         tau = np.where(ext, 1.0 if s[2] >= 0 else 0.0, tau)
         lit = facing & (tau > 0)
         if occluders and lit.any():
@@ -906,7 +907,6 @@ def view_rays(
     window = np.where(inner, -1, window)
     normals = np.array([f.normal for f in patches.faces])[face]
     rho = np.array([f.reflectance for f in patches.faces])[face]
-    taus = np.array([win.transmittance for win in room.windows] + [0.0])
     start = np.where((window >= 0)[:, None], point, camera)
     obstruction, obstruction_face = _outside_obstruction(
         room, start, room_dirs, interior_boxes(room)[1]
@@ -926,7 +926,7 @@ def view_rays(
         normal=normals,
         rho=rho,
         window=window,
-        tau=taus[window],
+        tau=_view_transmittance(room, window, room_dirs),
         obstruction=obstruction,
         interp_index=index,
         interp_weight=weight,
@@ -934,6 +934,18 @@ def view_rays(
         obstruction_normal=obst_normal,
         obstruction_face=obstruction_face,
     )
+
+
+def _view_transmittance(
+    room: RoomModel, window: NDArray[np.int64], room_dirs: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Glazing transmittance (R,) of each ray through a window (0 for the others)."""
+    tau = np.zeros(len(window))
+    for k, win in enumerate(room.windows):
+        sel = np.flatnonzero(window == k)
+        if sel.size:
+            tau[sel] = win.transmittance_at(room_dirs[sel, win.normal_axis])
+    return tau
 
 
 def _obstruction_points(

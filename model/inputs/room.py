@@ -26,8 +26,9 @@ same origin: ``world = R @ room`` with ``R`` a rotation about Z.
 
 A window is a rectangle in one of the four walls, placed as seen from inside the
 room facing that wall: ``offset`` from the wall's left edge and ``sill`` above
-the floor.  Walls have no thickness; glazing has one visible transmittance,
-independent of the angle of incidence.
+the floor.  Walls have no thickness; glazing has one visible transmittance at
+normal incidence, the same at every angle unless the window names its uncoated
+panes (``panes``; :mod:`~ndfield.model.inputs.glazing`).
 
 Public objects
 --------------
@@ -46,6 +47,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ndfield.model.inputs.glazing import (
+    MAX_PANES,
+    glazing_transmittance,
+    pane_transmittance,
+    radiance_glass_transmissivity,
+)
+
 __all__ = [
     "WALLS",
     "Box",
@@ -59,6 +67,8 @@ __all__ = [
 #: Wall names, in the order of their surface ids (left x=0, right x=width,
 #: back y=0, front y=depth).
 WALLS: tuple[str, ...] = ("left", "right", "back", "front")
+#: Gap between the panes of a multi-pane window in Radiance scenes [m] (outwards).
+PANE_SPACING_M = 0.012
 
 
 class RoomModelError(ValueError):
@@ -81,9 +91,14 @@ class Window:
     width_m, height_m : float
         Size of the opening [m].
     transmittance : float
-        Visible transmittance of the glazing, 0 to 1 (1 = open opening) [-].
+        Visible transmittance of the glazing at normal incidence, 0 to 1
+        (1 = open opening) [-].
     name : str
         Label used in messages.
+    panes : int
+        Uncoated glass panes, whose Fresnel reflection lowers the transmittance
+        at grazing angles (:func:`~ndfield.model.inputs.glazing.glazing_transmittance`);
+        0 (the default) keeps it the same at every angle.
     """
 
     wall: str
@@ -93,6 +108,16 @@ class Window:
     height_m: float
     transmittance: float = 1.0
     name: str = ""
+    panes: int = 0
+
+    @property
+    def normal_axis(self) -> int:
+        """Room axis of the window's normal: 0 (x) for the left/right walls, 1 (y) otherwise."""
+        return 0 if self.wall in ("left", "right") else 1
+
+    def transmittance_at(self, cos_incidence: ArrayLike) -> NDArray[np.float64]:
+        """Transmittance [-] of rays at these cosines to the window's normal."""
+        return glazing_transmittance(self.transmittance, cos_incidence, self.panes)
 
 
 @dataclass(frozen=True)
@@ -298,7 +323,9 @@ class RoomModel:
         for i, wd in enumerate(_table_list(d.get("windows", []), f"{where}.windows")):
             at = f"{where}.windows[{i}]"
             _check_keys(
-                wd, {"wall", "offset", "sill", "width", "height", "transmittance", "name"}, at
+                wd,
+                {"wall", "offset", "sill", "width", "height", "transmittance", "panes", "name"},
+                at,
             )
             for key in ("wall", "offset", "sill", "width", "height"):
                 if key not in wd:
@@ -311,6 +338,7 @@ class RoomModel:
                     width_m=_number(wd["width"], f"{at}.width"),
                     height_m=_number(wd["height"], f"{at}.height"),
                     transmittance=_number(wd.get("transmittance", 1.0), f"{at}.transmittance"),
+                    panes=_panes(wd.get("panes", 0), f"{at}.panes"),
                     name=str(wd.get("name", f"windows[{i}]")),
                 )
             )
@@ -384,6 +412,16 @@ class RadianceScene:
 # -- Radiance export ----------------------------------------------------------------
 
 
+def _surface_materials(win: Window | None, wall: str, material) -> list[str]:
+    """Materials of one wall cell: the wall, a constant-transmittance glazing, or its panes."""
+    if win is None:
+        return [wall]
+    if win.panes == 0:
+        return [material("glaze", win.transmittance)]
+    # Radiance's glass sums the interreflections within a pane; between panes it traces them
+    return [material("glass", pane_transmittance(win.transmittance, win.panes))] * win.panes
+
+
 def room_to_radiance(room: RoomModel) -> str:
     """The room as a Radiance scene description in world coordinates.
 
@@ -412,6 +450,9 @@ def room_to_radiance(room: RoomModel) -> str:
                 materials[name] = (
                     f"void trans {name}\n0\n0\n7 {value:.6g} {value:.6g} {value:.6g} 0 0 1 1"
                 )
+            elif kind == "glass":
+                t = radiance_glass_transmissivity(value)
+                materials[name] = f"void glass {name}\n0\n0\n3 {t:.6f} {t:.6f} {t:.6f}"
             else:
                 materials[name] = (
                     f"void plastic {name}\n0\n0\n5 {value:.6g} {value:.6g} {value:.6g} 0 0"
@@ -443,14 +484,17 @@ def room_to_radiance(room: RoomModel) -> str:
                     continue
                 uc, zc = 0.5 * (u0 + u1), 0.5 * (z0 + z1)
                 inside = [r for r in rects if r[2] <= uc <= r[3] and r[4] <= zc <= r[5]]
-                if inside and inside[0][6].transmittance >= 1.0:
+                win = inside[0][6] if inside else None
+                if win is not None and win.transmittance >= 1.0:
                     continue  # open hole
-                mat = material("glaze", inside[0][6].transmittance) if inside else mat_wall
                 corners = np.zeros((4, 3))
-                corners[:, axis] = plane
                 corners[:, u_axis] = [u0, u1, u1, u0]
                 corners[:, 2] = [z0, z0, z1, z1]
-                polygon(mat, f"{WALLS[surface]}_{i}_{j}", corners)
+                outward = 1.0 if plane > 0 else -1.0
+                for pane, mat in enumerate(_surface_materials(win, mat_wall, material)):
+                    corners[:, axis] = plane + outward * PANE_SPACING_M * pane
+                    suffix = f"_pane{pane}" if pane else ""
+                    polygon(mat, f"{WALLS[surface]}_{i}_{j}{suffix}", corners)
     polygon(
         material("refl", room.floor_reflectance),
         "floor",
@@ -522,6 +566,8 @@ def _validate(room: RoomModel) -> None:
             if not (math.isfinite(value) and value >= 0):
                 raise RoomModelError(f"{at}: {name} must be >= 0 [m], got {value}")
         _unit_interval(win.transmittance, f"{at}.transmittance")
+        if win.panes not in range(MAX_PANES + 1):
+            raise RoomModelError(f"{at}: panes must be 0 to {MAX_PANES}, got {win.panes!r}")
         wall_len = room.width_m if win.wall in ("front", "back") else room.depth_m
         tol = 1e-9
         if win.offset_m + win.width_m > wall_len + tol:
@@ -575,6 +621,15 @@ def _number(value: Any, at: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise RoomModelError(f"{at}: expected a number, got {value!r}")
     return float(value)
+
+
+def _panes(value: Any, at: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_PANES:
+        raise RoomModelError(
+            f"{at}: expected a whole number of glass panes 0 to {MAX_PANES} "
+            f"(0 = the same transmittance at every angle), got {value!r}"
+        )
+    return value
 
 
 def _triple(value: Any, at: str) -> tuple[float, float, float]:

@@ -180,7 +180,7 @@ class _Hits:
             inside = (surface == sid) & (u >= u_lo) & (u <= u_hi) & (q[:, 2] >= z_lo)
             inside &= q[:, 2] <= z_hi
             through |= inside
-            tau_view = np.where(inside, win.transmittance, tau_view)
+            tau_view = np.where(inside, win.transmittance_at(d[:, win.normal_axis]), tau_view)
         rho_room = np.array(
             [room.walls_reflectance] * 4 + [room.floor_reflectance, room.ceiling_reflectance]
         )
@@ -260,7 +260,7 @@ def _direct_sun(
         qz = p_in[:, 2:3] + t * s[None, :, 2]
         ok = going_out[None, :] & (t > 0) & (qu >= u_lo) & (qu <= u_hi) & (qz >= z_lo)
         ok &= qz <= z_hi
-        tau_in[ok] = win.transmittance
+        tau_in = np.where(ok, win.transmittance_at(s[:, a])[None, :], tau_in)
     tau_sun[interior] = tau_in
     # Beams heading below the ground plane never arrive.
     cand = (cos_i > 0) & (tau_sun > 0) & (s[None, :, 2] >= 0.0)
