@@ -25,6 +25,7 @@ real room, so these numbers are what a user of ``ndfield train`` can expect.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -94,64 +95,126 @@ def score(pred: np.ndarray, truth: np.ndarray, flagged: np.ndarray) -> dict[str,
     }
 
 
-def run(room: str, variant: str, preset: str, budget_s: float, folder: Path) -> dict:
-    """Train on the room's March renders with a crude model; score the test hours."""
-    from ndfield.geometry import equirect_solid_angles
+VARIANTS = ("physics", "path_gains", "absolute", "log_ratio", "path_gains_net")
+VARIANT_NAMES = {
+    "physics": "physics alone (crude render)",
+    "path_gains": "fitted path gains",
+    "absolute": "network, absolute target",
+    "log_ratio": "network on the crude render's log ratio",
+    "path_gains_net": "network on the path-gains render's log ratio",
+}
+
+
+@dataclasses.dataclass
+class RoomCase:
+    """A room's renders and a crude model's inputs, shared by the variants."""
+
+    room: str
+    crude_model: str
+    site: object
+    conditions: object
+    train: np.ndarray
+    test: np.ndarray
+    truth: np.ndarray
+    roles: np.ndarray
+    inputs: object
+    crude: object
+
+    @property
+    def width(self) -> int:
+        return self.truth.shape[2]
+
+    def train_truth(self) -> np.ndarray:
+        return self.truth[self.roles == "train"]
+
+    def test_truth(self) -> np.ndarray:
+        return self.truth[self.roles == "test"]
+
+
+def prepare(room: str, crude_model: str, folder: Path) -> RoomCase:
+    """Load a room's renders and build its crude model's inputs and operator once."""
+    from ndfield.model.inputs.crude_render import CrudeRender
     from ndfield.model.inputs.hour_inputs import ModelInputs
-    from ndfield.model.learn.dataset import TrainingSet
-    from ndfield.model.learn.predict import predict_arrays
-    from ndfield.model.learn.workflow import TrainOptions, train_model
 
     records, roles, lum = load_renders(room)
-    site = _site(room, variant, folder)
+    site = _site(room, crude_model, folder)
     hours, _, _ = room_hours(site)
     position = {int(r): i for i, r in enumerate(hours.record)}
     index = np.array([position[int(r)] for r in records])
-    train, test = index[roles == "train"], index[roles == "test"]
     width = lum.shape[2]
     inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
-    conditions = inputs.annotate(hours.conditions)
-    omega = equirect_solid_angles(width)
-    sky, sun = inputs(conditions.subset(train))
-    data = TrainingSet(
-        conditions.subset(train), lum[roles == "train"], sky, sun,
-        np.ones(omega.shape, dtype=bool), omega, None,
+    crude = CrudeRender.for_room(site.room(), site.camera_position_m, width)
+    return RoomCase(
+        room, crude_model, site, inputs.annotate(hours.conditions), index[roles == "train"],
+        index[roles == "test"], lum, roles, inputs, crude,
     )  # fmt: skip
-    options = TrainOptions(width=width, preset=preset, budget_s=budget_s)
-    began = time.perf_counter()
-    model, log = train_model(data, inputs, options, year_conditions=hours.conditions)
-    train_s = time.perf_counter() - began
-    sub = conditions.subset(test)
+
+
+def _train(case: RoomCase, target: str, preset: str, budget_s: float):
+    """Train (or fit) a model on the month; predict the test hours (and the coverage flags)."""
+    from ndfield.geometry import equirect_solid_angles
+    from ndfield.model.learn.dataset import TrainingSet
+    from ndfield.model.learn.predict import predict_arrays
+    from ndfield.model.learn.workflow import TrainOptions, crude_base, train_model
+
+    inputs, width = case.inputs, case.width
+    train_c = case.conditions.subset(case.train)
+    sky, sun = inputs(train_c)
+    omega = equirect_solid_angles(width)
+    data = TrainingSet(
+        train_c, case.train_truth(), sky, sun, np.ones(omega.shape, dtype=bool), omega, None
+    )
+    options = TrainOptions(width=width, preset=preset, budget_s=budget_s, target=target)
+    model, log = train_model(data, inputs, options, year_conditions=case.conditions)
+    sub = case.conditions.subset(case.test)
     skymap, sunpatch = inputs(sub)
+    base = crude_base(inputs, model.path_gains)(sub) if model.uses_crude_render else None
+    pred = predict_arrays(
+        model, sub, skymap, sunpatch, sun_disc_cdm2=inputs.sun_disc(sub), crude_cdm2=base
+    )
+    _, flagged = model.coverage.assess(sub, model.ranges)
+    return pred, np.asarray(flagged), len(log.val_loss) if model.net is not None else 0
+
+
+def run(case: RoomCase, variant: str, preset: str, budget_s: float) -> dict:
+    """Fit or train one variant on the month; score the test hours."""
+    from ndfield.model.learn.coverage import TrainingCoverage
+    from ndfield.model.learn.preprocess import FeatureRanges
+
+    sub = case.conditions.subset(case.test)
     began = time.perf_counter()
-    pred = predict_arrays(model, sub, skymap, sunpatch, sun_disc_cdm2=inputs.sun_disc(sub))
-    predict_s = (time.perf_counter() - began) / len(test)
-    _, flagged = model.coverage.assess(sub)
+    epochs = 0
+    if variant == "physics":
+        pred = case.crude.render(sub)
+        ranges = FeatureRanges()
+        coverage = TrainingCoverage.from_conditions(case.conditions.subset(case.train), ranges)
+        flagged = np.asarray(coverage.assess(sub, ranges)[1])
+    else:
+        pred, flagged, epochs = _train(case, variant, preset, budget_s)
     return {
-        "room": room,
+        "room": case.room,
+        "crude_model": case.crude_model,
         "variant": variant,
         "preset": preset,
-        "train_hours": int(len(train)),
-        "test_hours": int(len(test)),
-        "epochs": len(log.val_loss),
-        "train_s": train_s,
-        "predict_s_per_hour": predict_s,
-        **score(pred, lum[roles == "test"], np.asarray(flagged)),
+        "train_hours": int(len(case.train)),
+        "test_hours": int(len(case.test)),
+        "epochs": epochs,
+        "fit_s": time.perf_counter() - began,
+        **score(pred, case.test_truth(), flagged),
     }
 
 
 def _table(rows: list[dict]) -> str:
     header = [
-        "room", "crude model", "log10 MSE", "DGP r²", "same DGP class",
-        "flagged hours", "flagged / unflagged MSE", "train [s]",
+        "room", "crude model", "variant", "log10 MSE", "DGP r²", "same DGP class",
+        "flagged / unflagged MSE", "fit or train [s]",
     ]  # fmt: skip
     body = [
         [
-            r["room"], r["variant"].replace("_", " "), f"{r['log10_mse']:.2e}",
-            f"{r['dgp_r2']:.3f}", f"{100 * r['dgp_same_class']:.1f} %",
-            f"{100 * r['flagged_share']:.0f} %",
+            r["room"], r["crude_model"].replace("_", " "), VARIANT_NAMES[r["variant"]],
+            f"{r['log10_mse']:.2e}", f"{r['dgp_r2']:.3f}", f"{100 * r['dgp_same_class']:.1f} %",
             f"{r['flagged_mse'] / r['unflagged_mse']:.2f}" if r["unflagged_mse"] > 0 else "-",
-            f"{r['train_s']:.0f}",
+            f"{r['fit_s']:.0f}",
         ]
         for r in rows
     ]  # fmt: skip
@@ -161,19 +224,26 @@ def _table(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--room", choices=sorted(ROOMS), action="append")
-    parser.add_argument("--variant", choices=("exact", "by_eye"), action="append")
+    parser.add_argument("--crude-model", choices=("exact", "by_eye"), action="append")
+    parser.add_argument("--variant", choices=VARIANTS, action="append")
     parser.add_argument("--preset", default="fast")
     parser.add_argument("--budget-s", type=float, default=600.0)
     parser.add_argument("--no-write", action="store_true", help="print only, do not update docs")
+    parser.add_argument("--json", type=Path, help="append each result to this JSON-lines file")
     args = parser.parse_args(argv)
     rooms = [r for r in (args.room or ROOMS) if (DATA / r / "renders.npz").exists()]
     folder = ROOT / "bench-out" / "model_rooms"
     folder.mkdir(parents=True, exist_ok=True)
     rows = []
     for room in rooms:
-        for variant in args.variant or ("exact", "by_eye"):
-            rows.append(run(room, variant, args.preset, args.budget_s, folder))
-            print(json.dumps(rows[-1]), flush=True)
+        for crude_model in args.crude_model or ("exact", "by_eye"):
+            case = prepare(room, crude_model, folder)
+            for variant in args.variant or VARIANTS:
+                rows.append(run(case, variant, args.preset, args.budget_s))
+                print(json.dumps(rows[-1]), flush=True)
+                if args.json:
+                    with open(args.json, "a") as handle:
+                        handle.write(json.dumps(rows[-1]) + "\n")
     print(_table(rows))
     if not args.no_write and rows:
         update_section(

@@ -121,6 +121,7 @@ from ndfield.capture.pipeline.scheduler import (
 from ndfield.capture.pipeline.scheduler import estimated_frame_bytes as _estimated_frame_bytes
 from ndfield.capture.response import DRIFT_TOLERANCE, response_drift
 from ndfield.catalog import Catalog
+from ndfield.io.radiance_view import RadianceViewError, parse_view
 from ndfield.provenance import sha256_file
 
 _rel = card_relative
@@ -461,53 +462,27 @@ def _check_options(clock_offset_s: float, max_gap_s: float, view: str) -> None:
         raise IngestError(f"bracket gap {max_gap_s!r} s: give a positive number of seconds")
     problem = view_problem(view)
     if problem:
-        raise IngestError(f"view {view!r}: {problem}")
-
-
-#: Radiance view options and the count of numbers each takes.
-_VIEW_OPTIONS = {
-    "-vp": 3, "-vd": 3, "-vu": 3, "-vh": 1, "-vv": 1, "-vo": 1, "-va": 1, "-vs": 1, "-vl": 1,
-}  # fmt: skip
-_VIEW_TYPES = ("-vtv", "-vtl", "-vta", "-vth", "-vts", "-vtc", "-vtp")
+        raise IngestError(problem)
 
 
 def view_problem(view: str) -> str | None:
-    """What is wrong with a Radiance view string, or ``None`` if it is well formed.
+    """What is wrong with a Radiance view string, or ``None`` if Radiance would accept it.
 
-    Checks the words only: view types (``-vta`` …), the options ``-vp -vd -vu`` (three
-    numbers) and ``-vh -vv -vo -va -vs -vl`` (one), finite numbers, and fields of view
-    in (0, 360] degrees.  An optional leading ``VIEW=`` or ``rvu`` is allowed.
+    The checks of :func:`ndfield.io.radiance_view.parse_view` (view types, option
+    counts, finite numbers, fields of view the view type allows); an optional
+    leading ``VIEW=`` or program name is allowed.
 
     >>> view_problem("-vta -vh 180 -vv 180") is None
     True
     >>> view_problem("-vta -vh abc")
-    "-vh needs 1 number, got 'abc'"
+    "view '-vta -vh abc': -vh needs 1 number(s)"
     """
-    words = view.replace("VIEW=", " ").split()
-    if words[:1] == ["rvu"]:
-        words = words[1:]
-    if not words:
-        return "empty view"
-    i = 0
-    while i < len(words):
-        word = words[i]
-        if word in _VIEW_TYPES:
-            i += 1
-            continue
-        count = _VIEW_OPTIONS.get(word)
-        if count is None:
-            return f"unknown view option {word!r} (expected -vt?, -vp, -vd, -vu, -vh, -vv ...)"
-        values = words[i + 1 : i + 1 + count]
-        try:
-            numbers = [float(v) for v in values]
-        except ValueError:
-            numbers = []
-        if len(numbers) != count or not all(math.isfinite(v) for v in numbers):
-            plural = "s" if count > 1 else ""
-            return f"{word} needs {count} number{plural}, got {' '.join(values)!r}"
-        if word in ("-vh", "-vv") and not 0 < numbers[0] <= 360:
-            return f"{word} {numbers[0]:g}: a field of view is in (0, 360] degrees"
-        i += 1 + count
+    text = view.strip()
+    text = text[len("VIEW=") :] if text.startswith("VIEW=") else text
+    try:
+        parse_view(text)
+    except RadianceViewError as error:
+        return str(error)
     return None
 
 

@@ -32,6 +32,7 @@ from ndfield.capture.brackets import Bracket
 from ndfield.capture.exif import ShotInfo
 from ndfield.capture.frame_checks import Consistency
 from ndfield.provenance import sha256_file
+from ndfield.units import LUMINOUS_EFFICACY_LM_PER_W
 
 __all__ = [
     "capture_meta",
@@ -61,8 +62,6 @@ RAW_MID_GREY = 0.65 * METER_K_CDM2 / 78.0
 #: megapixel, a quarter of LibRaw's decode of a 7-frame bracket); PIZ is slower
 #: still at ZIP's size (see ``ndfield.io.exr``).  Set "zip" for smaller archives.
 EXR_COMPRESSION = "rle"
-#: Luminous efficacy used by Radiance for its RGB radiance [lm/W].
-_WHITE_EFFICACY = 179.0
 
 
 def nominal_scale(response: Any | None, linear: bool) -> float:
@@ -87,7 +86,7 @@ def nominal_scale(response: Any | None, linear: bool) -> float:
         v_mid = float(np.exp(np.asarray(response.log_inverse)[1, MID_GREY_CODE]))
     if not (v_mid > 0 and math.isfinite(v_mid)):
         raise ValueError(f"bad mid-grey value {v_mid}")
-    return METER_K_CDM2 / (100.0 * v_mid * _WHITE_EFFICACY)
+    return METER_K_CDM2 / (100.0 * v_mid * LUMINOUS_EFFICACY_LM_PER_W)
 
 
 def ascii_text(text: str) -> str:

@@ -92,7 +92,10 @@ from ndfield.model.inputs.sky_perez1993 import (
 )
 from ndfield.model.inputs.sunpatch import SunPatchRenderer
 
-__all__ = ["CrudeRender", "GlazingFit", "fit_glazing_transmittance"]
+__all__ = ["COMPONENTS", "CrudeRender", "GlazingFit", "fit_glazing_transmittance"]
+
+#: The paths of light :meth:`CrudeRender.components` splits a render into.
+COMPONENTS = ("diffuse", "sun_bounce", "sun_direct", "sun_disc")
 
 WindowView = Literal["perez", "patches"]
 
@@ -254,16 +257,42 @@ class CrudeRender:
         """
         params = self.sky_parameters(hours)
         out = np.zeros((len(params), self.height, self.width), dtype=np.float32)
+        for start, pieces in self._chunks(params, chunk_hours):
+            lum = np.maximum(sum(pieces.values()), 0.0)
+            out[start : start + len(lum)] = lum.reshape(-1, self.height, self.width)
+        return out
+
+    def components(
+        self, hours: HourConditions | PerezSkyParameters, chunk_hours: int = 256
+    ) -> dict[str, NDArray[np.float32]]:
+        """The render of N hours split by the light's path, each (N, H, W) float32 [cd/m²].
+
+        Keys (:data:`COMPONENTS`): ``"diffuse"`` (sky and ground light, seen
+        through the windows or interreflected), ``"sun_bounce"`` (sunlight
+        after its first reflection), ``"sun_direct"`` (surfaces the camera sees
+        lit by the sun: the sharp sun patches), ``"sun_disc"`` (the disc seen
+        through the glazing).  They sum to :meth:`render` (before its clip at 0).
+        """
+        params = self.sky_parameters(hours)
+        out = {
+            key: np.zeros((len(params), self.height, self.width), dtype=np.float32)
+            for key in COMPONENTS
+        }
+        for start, pieces in self._chunks(params, chunk_hours):
+            for key, value in pieces.items():
+                out[key][start : start + len(value)] = value.reshape(-1, self.height, self.width)
+        return out
+
+    def _chunks(self, params: PerezSkyParameters, chunk_hours: int):
+        """(first hour, {component: (n, H·W) [cd/m²]}) for consecutive chunks of hours."""
         for start in range(0, len(params), chunk_hours):
             part = params.select(slice(start, start + chunk_hours))
             sky = self.sky_vector(part).astype(np.float32)
-            lum = sky @ self.d_sky.T  # (n, H·W)
-            lum += self._sun_term(part, self._sun_bounce_pixels)
-            lum += self._window_sky(part)
+            diffuse = sky @ self.d_sky.T  # (n, H·W)
+            diffuse += self._window_sky(part)
             if self._targets:
-                lum += self._shaded_ground(part).astype(np.float32) @ self._d_faces.T
-            out[start : start + len(part)] = lum.reshape(-1, self.height, self.width)
-        return np.maximum(out, 0.0)
+                diffuse += self._shaded_ground(part).astype(np.float32) @ self._d_faces.T
+            yield start, {"diffuse": diffuse, **self._sun_parts(part, self._sun_bounce_pixels)}
 
     def _sun_bounce_pixels(self, e_sun: NDArray[np.float64]) -> NDArray[np.float32]:
         """Interreflected sunlight (n, H·W) [cd/m²] from the patches' direct-sun illuminance."""
@@ -273,8 +302,8 @@ class CrudeRender:
         exitance = e_sun[:, lit].astype(np.float32) @ self._sun_bounce[:, lit].T  # (n, P)
         return (self._view @ exitance.T).T.astype(np.float32) / np.float32(np.pi)
 
-    def _sun_term(self, params: PerezSkyParameters, bounce: Callable) -> NDArray:
-        """Everything the direct sun adds, (n, H·W) [cd/m²], with its exact direction.
+    def _sun_parts(self, params: PerezSkyParameters, bounce: Callable) -> dict[str, NDArray]:
+        """Everything the direct sun adds, by path, each (n, H·W) [cd/m²], exact direction.
 
         ``bounce`` turns the patches' direct-sun illuminance (n, P) [lux] into
         the pixels' interreflected light (the operator's, or a per-hour solve).
@@ -282,12 +311,14 @@ class CrudeRender:
         sun = sun_disc_perez1993(params)
         sun_room = self.room.to_room(sun.direction)
         edn = sun.direct_normal_lux
-        out = bounce(patch_sun_lux(self.room, self.patches, sun_room, edn))
+        parts = {"sun_bounce": bounce(patch_sun_lux(self.room, self.patches, sun_room, edn))}
         if not np.any(edn > 0):
-            return out
-        out = out + view_sun_cdm2(self.room, self.rays, sun_room, edn)
+            zero = np.zeros_like(parts["sun_bounce"])
+            return {**parts, "sun_direct": zero, "sun_disc": zero}
+        parts["sun_direct"] = view_sun_cdm2(self.room, self.rays, sun_room, edn)
         disc = self._disc.sun_disc_many(sun.altitude_deg, sun.azimuth_deg, edn)
-        return out + disc.reshape(len(params), -1)
+        parts["sun_disc"] = disc.reshape(len(params), -1)
+        return parts
 
     def _shaded_ground(self, params: PerezSkyParameters) -> NDArray[np.float64]:
         """Correction (n, T) [cd/m²] of the obstruction faces that look away from the sun."""
@@ -333,7 +364,8 @@ class CrudeRender:
             exitance = np.linalg.solve(system, (rho[None] * (e_sky + e_sun)).T).T
             return self._read(exitance - rho[None] * e_sun)  # the sharp sun is added per ray
 
-        lum = self._sun_term(params, bounce) + self._read_view(params, sky, outside)
+        sun = sum(self._sun_parts(params, bounce).values())
+        lum = sun + self._read_view(params, sky, outside)
         return np.maximum(lum, 0.0).reshape(n, self.height, self.width)
 
     def _read(self, exitance: NDArray[np.float64]) -> NDArray[np.float64]:

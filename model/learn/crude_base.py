@@ -13,6 +13,10 @@ what the crude model gets wrong (glazing, reflectances, furniture).
   an unlit crude pixel must not turn a small error into a huge ratio.
 * The ratio is mapped linearly to network units over ±:data:`RATIO_SPAN_DECADES`
   decades (:class:`LogRatioTarget`).
+
+With ``path_gains`` the crude render's light paths are re-weighted by gains
+fitted to the captures (:mod:`ndfield.model.learn.path_gains`) and no network
+is trained; ``path_gains_net`` trains the log-ratio network on that render.
 """
 
 from __future__ import annotations
@@ -26,13 +30,14 @@ from numpy.typing import ArrayLike, NDArray
 from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.crude_render import CrudeRender
 from ndfield.model.inputs.room import RoomModel
-from ndfield.model.inputs.sky_perez1993 import sun_disc_perez1993
-from ndfield.model.inputs.sunpatch import SunPatchRenderer
+from ndfield.model.learn.path_gains import PathGains
 
 __all__ = ["BASE_FLOOR_CDM2", "RATIO_SPAN_DECADES", "LogRatioTarget", "CrudeBase", "TARGETS"]
 
-#: Training targets of ``TrainOptions.target``.
-TARGETS = ("absolute", "log_ratio")
+#: Training targets of ``TrainOptions.target``: the network's absolute log luminance, its
+#: log ratio to the crude render, the crude render's fitted path gains alone, or a network
+#: on the log ratio to the path-gains render.
+TARGETS = ("absolute", "log_ratio", "path_gains", "path_gains_net")
 #: Floor of both luminances before their ratio is taken [cd/m²].
 BASE_FLOOR_CDM2 = 1.0
 #: The network's output spans log10 ratios of ± this many decades.
@@ -77,20 +82,24 @@ class CrudeBase:
         Camera position, room coordinates [m].
     width : int
         Panorama width [px]; height = width / 2.
+    gains : PathGains, optional
+        Path gains fitted to the captures (:mod:`ndfield.model.learn.path_gains`):
+        the base is then the crude render with its paths re-weighted.
     """
 
-    def __init__(self, room: RoomModel, camera_m: ArrayLike, width: int) -> None:
+    def __init__(
+        self, room: RoomModel, camera_m: ArrayLike, width: int, gains: PathGains | None = None
+    ) -> None:
         camera = tuple(float(c) for c in np.asarray(camera_m, dtype=np.float64).reshape(3))
         self.render = _operator(room, camera, width)
-        # the operator's own disc, rendered alike (one ray per pixel) to be taken out
-        self._disc = SunPatchRenderer(room, camera, width, width // 2, supersample=1)
+        self.gains = gains
 
     def __call__(self, conditions: HourConditions) -> NDArray[np.float32]:
-        params = self.render.sky_parameters(conditions)
-        lum = self.render.render(params)
-        sun = sun_disc_perez1993(params)
-        disc = self._disc.sun_disc_many(sun.altitude_deg, sun.azimuth_deg, sun.direct_normal_lux)
-        return np.maximum(lum - disc, 0.0).astype(np.float32)
+        parts = self.render.components(conditions)
+        parts["sun_disc"] = np.zeros_like(parts["sun_disc"])
+        if self.gains is not None:
+            return self.gains.apply(parts)
+        return np.maximum(sum(parts.values()), 0.0).astype(np.float32)
 
 
 @functools.lru_cache(maxsize=4)

@@ -7,7 +7,9 @@ valid-pixel mask, which pixels are taken from the sky map instead of the
 network, the per-pixel training average, the site, the training period and the
 sun-position/sky coverage of the training data, and what the network predicts
 (``target``: absolute luminance, or the log10 ratio to the crude render,
-:mod:`ndfield.model.learn.crude_base`; a file without it is absolute).
+:mod:`ndfield.model.learn.crude_base`; a file without it is absolute), and the
+path gains fitted to the captures (:mod:`ndfield.model.learn.path_gains`) when
+the target uses them; a ``path_gains`` model has no network.
 """
 
 from __future__ import annotations
@@ -25,11 +27,12 @@ from ndfield.io.atomic import atomic_path
 from ndfield.model.learn.coverage import TrainingCoverage
 from ndfield.model.learn.crude_base import TARGETS, LogRatioTarget
 from ndfield.model.learn.network import NetworkShape, TwoBranchDense
+from ndfield.model.learn.path_gains import PathGains
 from ndfield.model.learn.preprocess import FeatureRanges, LuminanceTransform
 
 __all__ = ["TrainedModel", "ModelFileError"]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: path gains, a model without a network
 
 
 class ModelFileError(ValueError):
@@ -42,8 +45,8 @@ class TrainedModel:
 
     Attributes
     ----------
-    net : TwoBranchDense
-        The network (best validation weights).
+    net : TwoBranchDense or None
+        The network (best validation weights); None for a ``path_gains`` model.
     transform : LuminanceTransform
         Luminance transform with the gamma chosen for this room.
     ranges : FeatureRanges
@@ -61,14 +64,17 @@ class TrainedModel:
         Conditions the training hours covered (extrapolation flags).
     info : dict
         Site, training period, preset, losses - free-form provenance.
-    target : {"absolute", "log_ratio"}
+    target : {"absolute", "log_ratio", "path_gains", "path_gains_net"}
         What the network predicts: ``transform``-scaled luminance, or the
-        log10 ratio to the crude render (``ratio``).
+        log10 ratio to the crude render (``ratio``), or to the path-gains
+        render; ``path_gains``: no network, the path-gains render itself.
     ratio : LogRatioTarget
         Floor [cd/m²] and span [decades] of the log-ratio target.
+    path_gains : PathGains or None
+        The crude render's path gains fitted to the captures.
     """
 
-    net: TwoBranchDense
+    net: TwoBranchDense | None
     transform: LuminanceTransform
     ranges: FeatureRanges
     valid: NDArray[np.bool_]
@@ -79,10 +85,20 @@ class TrainedModel:
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
     target: str = "absolute"
     ratio: LogRatioTarget = LogRatioTarget()
+    path_gains: PathGains | None = None
 
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
             raise ValueError(f"target must be one of {', '.join(TARGETS)}; got {self.target!r}")
+        if self.target.startswith("path_gains") and self.path_gains is None:
+            raise ValueError(f"a {self.target} model needs its path gains")
+        if (self.net is None) != (self.target == "path_gains"):
+            raise ValueError(f"a {self.target} model {'has no' if self.net else 'needs a'} network")
+
+    @property
+    def uses_crude_render(self) -> bool:
+        """Whether prediction needs the crude render of each hour."""
+        return self.target != "absolute"
 
     @property
     def resolution(self) -> tuple[int, int]:
@@ -99,8 +115,8 @@ class TrainedModel:
         payload = {
             "format": "ndfield-model",
             "version": FORMAT_VERSION,
-            "shape": self.net.shape.to_dict(),
-            "state_dict": self.net.state_dict(),
+            "shape": None if self.net is None else self.net.shape.to_dict(),
+            "state_dict": None if self.net is None else self.net.state_dict(),
             "transform": dataclasses.asdict(self.transform),
             "ranges": {k: list(v) for k, v in dataclasses.asdict(self.ranges).items()},
             "valid": torch.from_numpy(self.valid.astype(np.uint8)),
@@ -111,6 +127,7 @@ class TrainedModel:
             "info": self.info,
             "target": self.target,
             "ratio": dataclasses.asdict(self.ratio),
+            "path_gains": None if self.path_gains is None else _gains_payload(self.path_gains),
         }
         final = Path(path)
         with atomic_path(final) as tmp:
@@ -128,11 +145,13 @@ class TrainedModel:
             raise ModelFileError(f"{source}: not an ndfield model file")
         if payload["version"] > FORMAT_VERSION:
             raise ModelFileError(f"{source}: written by a newer ndfield (v{payload['version']})")
-        net = TwoBranchDense(NetworkShape(**payload["shape"]))
-        net.load_state_dict(payload["state_dict"])
-        net.eval()
-        if device is not None:
-            net.to(device)
+        net = None
+        if payload["shape"] is not None:
+            net = TwoBranchDense(NetworkShape(**payload["shape"]))
+            net.load_state_dict(payload["state_dict"])
+            net.eval()
+            if device is not None:
+                net.to(device)
         ranges = FeatureRanges(**{k: tuple(v) for k, v in payload["ranges"].items()})
         target = payload.get("target", "absolute")  # files before the log-ratio target
         if target not in TARGETS:
@@ -149,4 +168,25 @@ class TrainedModel:
             info=payload["info"],
             target=target,
             ratio=LogRatioTarget(**payload.get("ratio", {})),
+            path_gains=_gains_from_payload(payload.get("path_gains")),
         )
+
+
+def _gains_payload(gains: PathGains) -> dict[str, Any]:
+    return {
+        "gains": {k: torch.from_numpy(v.astype(np.float32)) for k, v in gains.gains.items()},
+        "pooled": dict(gains.pooled),
+        "ridge_h": gains.ridge_h,
+        "fold_mse": {str(k): v for k, v in gains.fold_mse.items()},
+    }
+
+
+def _gains_from_payload(payload: dict[str, Any] | None) -> PathGains | None:
+    if payload is None:
+        return None
+    return PathGains(
+        gains={k: v.numpy() for k, v in payload["gains"].items()},
+        pooled=dict(payload["pooled"]),
+        ridge_h=float(payload["ridge_h"]),
+        fold_mse={float(k): float(v) for k, v in payload["fold_mse"].items()},
+    )

@@ -119,8 +119,9 @@ def predict_hours(
         The sun disc seen through the windows of a chunk of hours (added to
         the prediction, never learned; :meth:`ModelInputs.sun_disc`).
     crude_base : callable, optional
-        The crude render of a chunk of hours [cd/m²], needed by a log-ratio
-        model (:class:`~ndfield.model.learn.crude_base.CrudeBase`).
+        The crude render of a chunk of hours without the sun disc [cd/m²],
+        re-weighted by the model's path gains when it has them, needed by every
+        model but an absolute one (:class:`~ndfield.model.learn.crude_base.CrudeBase`).
     """
     root = Path(out_dir)
     if len(conditions) == 0:
@@ -159,7 +160,8 @@ def predict_hours(
         chunk_path = building / "chunks" / f"lum_{chunk_id:05d}.npy"
         if not _reuse_chunk(chunk_path, previous, len(index), height, width):
             part = conditions.subset(index)
-            skymap, sunpatch = inputs(part)
+            # a model without a network needs neither sky maps nor sun patches
+            skymap, sunpatch = (None, None) if model.net is None else inputs(part)
             disc = None if sun_disc is None else sun_disc(part)
             base = None if crude_base is None else crude_base(part)
             lum = _predict_chunk(
@@ -208,9 +210,14 @@ def _index_rows(
 def _inputs_fingerprint(model: TrainedModel, conditions: HourConditions, disc: bool) -> str:
     """SHA-256 of what decides the chunks: the network weights and the hours' conditions."""
     digest = hashlib.sha256()
-    for name, tensor in sorted(model.net.state_dict().items()):
+    state = {} if model.net is None else model.net.state_dict()
+    for name, tensor in sorted(state.items()):
         digest.update(name.encode())
         digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    if model.path_gains is not None:
+        for name, gains in sorted(model.path_gains.gains.items()):
+            digest.update(name.encode())
+            digest.update(np.ascontiguousarray(gains, dtype=np.float32).tobytes())
     digest.update(",".join(t.isoformat() for t in conditions.times).encode())
     for values in (
         conditions.altitude_deg,
@@ -342,8 +349,8 @@ def predict_arrays(
 def _predict_chunk(
     model: TrainedModel,
     part: HourConditions,
-    skymap: NDArray[np.float32],
-    sunpatch: NDArray[np.float32],
+    skymap: NDArray[np.float32] | None,
+    sunpatch: NDArray[np.float32] | None,
     net_mask: NDArray[np.bool_],
     device: torch.device | None,
     precision: str = "float32",
@@ -352,6 +359,8 @@ def _predict_chunk(
 ) -> NDArray[np.float32]:
     n = len(part)
     height, width = model.valid.shape
+    if model.net is None:
+        return _physics_luminance(model, crude_cdm2, sun_disc_cdm2, n)
     expected = model.net.shape.room_inputs - 4
     given = 6 if part.has_window_features else 4
     if given != expected:
@@ -378,12 +387,32 @@ def _predict_chunk(
     lum[:, table.pixel_index] = _network_luminance(model, units, crude_cdm2, table.pixel_index)
     lum = lum.reshape(n, height, width)
     if model.sky_pixels.any():
-        lum[:, model.sky_pixels] = (skymap * model.sky_transmittance[None])[:, model.sky_pixels]
+        # the sky seen through a window: the base render where the model has one (its path
+        # gains correct the glazing), else the sky map times the glazing's transmittance
+        sky = skymap * model.sky_transmittance[None] if crude_cdm2 is None else crude_cdm2
+        lum[:, model.sky_pixels] = sky[:, model.sky_pixels]
     if sun_disc_cdm2 is not None:
         if sun_disc_cdm2.shape != lum.shape:
             raise ValueError(f"sun disc must be {lum.shape}; got {sun_disc_cdm2.shape}")
         lum += np.where(model.valid[None], sun_disc_cdm2, 0.0).astype(np.float32)
     return lum
+
+
+def _physics_luminance(
+    model: TrainedModel,
+    base_cdm2: NDArray[np.float32] | None,
+    sun_disc_cdm2: NDArray[np.float32] | None,
+    n: int,
+) -> NDArray[np.float32]:
+    """A model without a network: the path-gains render plus the sun disc, on valid pixels."""
+    shape = (n, *model.valid.shape)
+    if base_cdm2 is None or base_cdm2.shape != shape:
+        got = None if base_cdm2 is None else base_cdm2.shape
+        raise ValueError(f"a {model.target} model needs its crude render {shape}; got {got}")
+    lum = np.array(base_cdm2, dtype=np.float32)
+    if sun_disc_cdm2 is not None:
+        lum += sun_disc_cdm2
+    return np.where(model.valid[None], lum, 0.0).astype(np.float32)
 
 
 def _network_luminance(

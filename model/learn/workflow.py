@@ -11,7 +11,10 @@
 * ``target="log_ratio"`` trains the network on the log10 ratio of the captures
   to the crude model's full render of each hour and predicts that render times
   the learned correction (:mod:`ndfield.model.learn.crude_base`); the sky and
-  sun-disc pixels above still bypass the network.
+  sun-disc pixels above still bypass the network;
+* ``target="path_gains"`` fits gains on the crude render's light paths to the
+  captures and trains no network (:mod:`ndfield.model.learn.path_gains`);
+  ``"path_gains_net"`` trains the log-ratio network on that render.
 
 ``benchmarks/model.py`` measures what each choice saves and costs.
 """
@@ -43,6 +46,7 @@ from ndfield.model.learn.dataset import (
     split_hours,
 )
 from ndfield.model.learn.model_file import TrainedModel
+from ndfield.model.learn.path_gains import PathGains, fit_path_gains, pixel_surfaces
 from ndfield.model.learn.predict import PredictionStore, predict_hours
 from ndfield.model.learn.preprocess import FeatureRanges, LuminanceTransform, choose_gamma
 from ndfield.model.learn.selection import select_hours
@@ -77,8 +81,11 @@ class TrainOptions:
     validation_fraction: float = 0.2
     device: str | None = None
     checkpoint: Path | None = None
-    #: "absolute" (log luminance) or "log_ratio" (the correction of the crude render)
-    target: str = "absolute"
+    #: what the captures teach (:data:`~ndfield.model.learn.crude_base.TARGETS`): the crude
+    #: render's path gains (no network; the default, best on Radiance rooms it was never tuned
+    #: on, docs/benchmarks.md), a network on top of them, a network on the crude render's log
+    #: ratio, or a network of the absolute log luminance
+    target: str = "path_gains"
 
 
 def sun_disc_pixels(sun_disc_cdm2: NDArray[np.float32], margin_px: int = 1) -> NDArray[np.bool_]:
@@ -183,8 +190,14 @@ def train_model(
             direct_sun_reaches_room(inputs.room, hours.altitude_deg, hours.azimuth_deg).any()
         )
 
+    gains = fit_gains(data, inputs) if options.target.startswith("path_gains") else None
+    if options.target == "path_gains":
+        return _path_gains_model(data, inputs, options, gains, sky_pixels, began)
     ratio = LogRatioTarget()
-    base = crude_base(inputs)(data.conditions) if options.target == "log_ratio" else None
+    if options.target in ("log_ratio", "path_gains_net"):
+        base = crude_base(inputs, gains)(data.conditions)
+    else:
+        base = None
 
     def table(index):
         features = data.feature_table(index, net_pixels, avg, transform, ranges)
@@ -221,6 +234,7 @@ def train_model(
         coverage=TrainingCoverage.from_conditions(data.conditions, ranges),
         target=options.target,
         ratio=ratio,
+        path_gains=gains,
         info={
             "resolution": [inputs.width, inputs.height],
             "target": options.target,
@@ -280,11 +294,75 @@ def predict_site(
         on_chunk=on_chunk,
         precision=precision,
         sun_disc=inputs.sun_disc,
-        crude_base=crude_base(inputs) if model.target == "log_ratio" else None,
+        crude_base=crude_base(inputs, model.path_gains) if model.uses_crude_render else None,
     )
 
 
-def crude_base(inputs: ModelInputs) -> CrudeBase:
-    """The crude render (without the sun disc) of the room, camera and width of ``inputs``."""
+def crude_base(inputs: ModelInputs, gains: PathGains | None = None) -> CrudeBase:
+    """The crude render (without the sun disc) of the room, camera and width of ``inputs``,
+    its paths re-weighted by ``gains`` when given."""
     camera_m = inputs.sunpatch_renderer.camera_xyz_m
-    return CrudeBase(inputs.room, camera_m, inputs.width)
+    return CrudeBase(inputs.room, camera_m, inputs.width, gains)
+
+
+def fit_gains(data: TrainingSet, inputs: ModelInputs) -> PathGains:
+    """The crude render's path gains fitted to a training set (:mod:`.path_gains`).
+
+    The samples are the valid pixels the network could learn from (not the sun
+    disc); the folds that choose the ridge strength keep each day whole.
+    """
+    crude = crude_base(inputs).render
+    parts = crude.components(data.conditions)
+    usable = data.valid[None] & (data.lum_cdm2 > 0)
+    if data.learn is not None:
+        usable &= data.learn
+    day = np.array([t.toordinal() for t in data.conditions.times])
+    return fit_path_gains(parts, data.lum_cdm2, usable, pixel_surfaces(crude), day)
+
+
+def _path_gains_model(
+    data: TrainingSet,
+    inputs: ModelInputs,
+    options: TrainOptions,
+    gains: PathGains,
+    sky_pixels: NDArray[np.bool_],
+    began: float,
+) -> tuple[TrainedModel, TrainingLog]:
+    """A model without a network: the crude render, its paths re-weighted by ``gains``."""
+    ranges = FeatureRanges()
+    everything = np.arange(len(data.conditions))
+    best = gains.fold_mse[gains.ridge_h]
+    log = TrainingLog(val_loss=[best], best_epoch=0, stopped_because="fitted, no network")
+    model = TrainedModel(
+        net=None,
+        transform=LuminanceTransform(),
+        ranges=ranges,
+        valid=data.valid,
+        sky_pixels=np.zeros_like(sky_pixels),
+        sky_transmittance=inputs.window.transmittance,
+        avg_cdm2=data.average_cdm2(everything),
+        coverage=TrainingCoverage.from_conditions(data.conditions, ranges),
+        target="path_gains",
+        path_gains=gains,
+        info={
+            "resolution": [inputs.width, inputs.height],
+            "target": "path_gains",
+            "selection": options.selection or f"{options.start}..{options.end}",
+            "training_period": [
+                min(data.conditions.times).isoformat(),
+                max(data.conditions.times).isoformat(),
+            ],
+            "captures": len(data.conditions),
+            "training_hours": len(data.conditions),
+            "validation_hours": 0,
+            "pooled_gains": gains.pooled,
+            "ridge_h": gains.ridge_h,
+            "best_validation_loss": best,
+            "validation_loss": "log10 MSE on held-out days (4 folds)",
+            "epochs": 0,
+            "window_features": options.window_features,
+            "sun_disc": "physics",
+            "seconds": time.perf_counter() - began,
+        },
+    )
+    return model, log

@@ -70,6 +70,8 @@ class RoomSpec:
         when it holds an index, else ``PROJECT``).
     preset : str
         Network preset: ``fast``, ``balanced`` or ``paper``.
+    target : str
+        What the captures teach, as ``ndfield train --target`` (default ``path_gains``).
     training_set : str or None
         Training hours, as ``ndfield train --set`` (``month:M``, ``9day``,
         ``kmeans:N`` ...); default every captured hour.
@@ -102,6 +104,7 @@ class RoomSpec:
     site: Path
     panoramas: Path | None = None
     preset: str = "fast"
+    target: str = "path_gains"
     training_set: str | None = None
     resolution: str = "128x64"
     epochs: int | None = None
@@ -137,6 +140,7 @@ ROOM_KEYS: dict[str, type | tuple[type, ...]] = {
     "site": str,
     "panoramas": str,
     "preset": str,
+    "target": str,
     "training_set": str,
     "resolution": str,
     "epochs": int,
@@ -153,6 +157,7 @@ ROOM_KEYS: dict[str, type | tuple[type, ...]] = {
 }
 _PATH_KEYS = ("project", "site", "panoramas")
 _PRESETS = ("fast", "balanced", "paper")
+_TARGETS = ("path_gains", "path_gains_net", "log_ratio", "absolute")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -269,6 +274,11 @@ def _check_room(room: RoomSpec, source: Path, where: str) -> None:
         raise CampaignError(
             f"{source}: {where}: key 'preset': choose from {', '.join(_PRESETS)}, "
             f"got {room.preset!r}"
+        )
+    if room.target not in _TARGETS:
+        raise CampaignError(
+            f"{source}: {where}: key 'target': choose from {', '.join(_TARGETS)}, "
+            f"got {room.target!r}"
         )
     try:
         width, height = (int(x) for x in room.resolution.lower().split("x"))

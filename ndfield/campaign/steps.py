@@ -163,6 +163,7 @@ def _train(room: RoomSpec) -> None:
     options = TrainOptions(
         width=room.width_px,
         preset=room.preset,
+        target=room.target,
         selection=room.training_set,
         budget_s=room.budget_s,
         max_epochs=room.epochs,

@@ -8,6 +8,10 @@ import re
 from ndfield import exit_status
 from ndfield.commands.common import Number, output_file, seed
 
+#: ``--target`` choices (as :data:`ndfield.model.learn.crude_base.TARGETS`, not imported here
+#: so that ``--help`` stays fast).
+TARGETS = ("path_gains", "path_gains_net", "log_ratio", "absolute")
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -40,6 +44,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="fast",
         choices=("fast", "balanced", "paper"),
         help="network size and schedule (speed vs accuracy)",
+    )
+    parser.add_argument(
+        "--target",
+        default="path_gains",
+        choices=TARGETS,
+        help=(
+            "what the captures teach: path_gains (default) fits gains on the crude model's light "
+            "paths, no network; path_gains_net adds a network on their log ratio; log_ratio: a "
+            "network on the log ratio to the crude render; absolute: a network of the luminance"
+        ),
     )
     parser.add_argument("--resolution", default="128x64", help="panorama size WxH (W = 2H)")
     parser.add_argument("--budget", help="wall-clock budget, e.g. 600s, 10m, 1h")
@@ -109,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         device=args.device,
         checkpoint=checkpoint,
+        target=args.target,
     )
     from ndfield.model.learn.train import PRESETS
 
@@ -116,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         total=args.epochs or PRESETS[args.preset].max_epochs,
         unit="epoch",
         desc="train",
-        disable=not should_show_progress(args.quiet),
+        disable=not should_show_progress(args.quiet) or args.target == "path_gains",
     )
 
     def on_epoch(epoch: int, train_loss: float, val_loss: float, eta_s: float) -> None:
@@ -142,16 +157,26 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else project / "model.ndmodel"
     model.save(out)
     checkpoint.unlink(missing_ok=True)
-    info = model.info
-    print(
+    print(_summary(model.info, log.stopped_because))
+    print(f"model: {out}")
+    return exit_status.OK
+
+
+def _summary(info: dict, stopped_because: str) -> str:
+    """One line on what was trained."""
+    if info["target"] == "path_gains":
+        pooled = ", ".join(f"{k} {v:.3f}" for k, v in info["pooled_gains"].items())
+        return (
+            f"fitted path gains on {info['training_hours']} hours (pooled: {pooled}; "
+            f"ridge {info['ridge_h']:g} h), held-out log10 MSE {info['best_validation_loss']:.4g}"
+        )
+    return (
         f"trained on {info['training_hours']} hours (validation {info['validation_hours']}), "
         f"{info['epochs']} epochs, best validation loss {info['best_validation_loss']:.4g} "
-        f"({log.stopped_because}); gamma {info['gamma']:.3f}, sun branch "
+        f"({stopped_because}); gamma {info['gamma']:.3f}, sun branch "
         f"{'on' if info['sun_branch'] else 'off (no direct sun enters)'}, "
         f"{info['sky_pixels']} sky pixels from the sky map"
     )
-    print(f"model: {out}")
-    return exit_status.OK
 
 
 def _default_panoramas(project):  # noqa: ANN001, ANN202 - Path in, Path out

@@ -7,7 +7,8 @@
 2. ``ndfield ingest`` - cards -> merged HDR captures and the catalog;
 3. ``ndfield log --import-csv`` - the meter readings into the catalog;
 4. ``ndfield calibrate`` - grey-card scaling, overflow fix, panoramas;
-5. ``ndfield train`` - the network, ``fast`` preset, on the month;
+5. ``ndfield train`` - the crude render's path gains fitted to the month (the default
+   target; no network);
 6. ``ndfield predict`` - every daylight hour of the year;
 7. ``ndfield glare`` and ``ndfield report`` - DGP per hour and view, the report;
 8. a comparison of the predictions with the synthetic truth on held-out hours.

@@ -88,7 +88,8 @@ def _steps_one_by_one(room, out: Path, threads: int) -> None:  # noqa: ANN001 - 
     model = TrainedModel.load(out / "model.ndmodel")
     weather = site.weather(year=room.weather_year)
     start, end = room.predict_from, room.predict_to
-    predict_site(model, site, out / "predictions", start=start, end=end, weather=weather)
+    with threadpool_limits(limits=threads):  # BLAS sums in another order with more threads
+        predict_site(model, site, out / "predictions", start=start, end=end, weather=weather)
     glare_for_project(out, n_views=room.views, size_px=room.glare_size_px)
     write_report(
         out,
@@ -103,9 +104,14 @@ def _steps_one_by_one(room, out: Path, threads: int) -> None:  # noqa: ANN001 - 
 
 def _assert_same_outputs(campaign_project: Path, direct: Path) -> None:
     ran, alone = (TrainedModel.load(p / "model.ndmodel") for p in (campaign_project, direct))
-    state = alone.net.state_dict()
-    for name, tensor in ran.net.state_dict().items():
-        assert torch.equal(tensor, state[name]), name
+    assert (ran.net is None) == (alone.net is None) and ran.target == alone.target
+    if alone.net is not None:
+        state = alone.net.state_dict()
+        for name, tensor in ran.net.state_dict().items():
+            assert torch.equal(tensor, state[name]), name
+    if alone.path_gains is not None:
+        for name, gains in alone.path_gains.gains.items():
+            np.testing.assert_array_equal(ran.path_gains.gains[name], gains, err_msg=name)
     strip = {"seconds"}  # wall-clock time of the training
     assert {k: v for k, v in ran.info.items() if k not in strip} == {
         k: v for k, v in alone.info.items() if k not in strip

@@ -124,3 +124,71 @@ def test_ratio_target_round_trips_and_floors():
     lum = np.array([3.0, 0.2, 25.0, 2e3])
     back = t.apply(t.forward(lum, base), base)
     np.testing.assert_allclose(back, np.maximum(lum, 1.0), rtol=1e-5)
+
+
+def _score_target(setting, target: str):
+    """Train ``target``; score it and the crude render alone on the held-out hours."""
+    inputs, hours, truth = setting
+    train, test = np.arange(28), np.arange(28, 36)
+    omega = equirect_solid_angles(WIDTH)
+    sky, sun = inputs(hours.subset(train))
+    data = TrainingSet(
+        hours.subset(train), truth[train], sky, sun, np.ones(omega.shape, dtype=bool), omega
+    )
+    model, log = train_model(data, inputs, TrainOptions(width=WIDTH, preset="tiny", target=target))
+    sub = inputs.annotate(hours.subset(test))
+    skymap, sunpatch = inputs(sub)
+    base = crude_base(inputs, model.path_gains)(sub)
+    pred = predict_arrays(
+        model, sub, skymap, sunpatch, sun_disc_cdm2=inputs.sun_disc(sub), crude_cdm2=base
+    )
+    crude_alone = crude_base(inputs)(sub) + inputs.sun_disc(sub)
+    return (
+        model,
+        log,
+        log10_errors(pred, truth[test], omega),
+        log10_errors(crude_alone, truth[test], omega),
+    )
+
+
+def test_path_gains_correct_the_wrong_crude_model_without_a_network(setting, tmp_path):
+    """Glazing 0.7 for 0.5 and walls 0.5 for 0.7: the fitted gains find the room, no network."""
+    model, log, fitted, crude = _score_target(setting, "path_gains")
+    assert model.net is None and model.target == "path_gains"
+    assert fitted["log10_mse"] < 0.2 * crude["log10_mse"], (fitted, crude)
+    window = setting[0].window.full_pixels()
+    # the sky through the window: gain 0.5 / 0.7 for the glazing guessed too clear
+    assert np.median(model.path_gains.gains["diffuse"][window]) == pytest.approx(0.71, abs=0.05)
+    assert log.stopped_because == "fitted, no network"
+    loaded = TrainedModel.load(model.save(tmp_path / "gains.ndmodel"))
+    assert loaded.net is None and loaded.path_gains.ridge_h == model.path_gains.ridge_h
+    for key, gains in model.path_gains.gains.items():
+        np.testing.assert_array_equal(loaded.path_gains.gains[key], gains)
+
+
+def test_path_gains_model_predicts_a_store_and_refuses_no_render(setting, tmp_path):
+    inputs, hours, truth = setting
+    omega = equirect_solid_angles(WIDTH)
+    sky, sun = inputs(hours)
+    data = TrainingSet(hours, truth, sky, sun, np.ones(omega.shape, dtype=bool), omega)
+    model, _ = train_model(data, inputs, TrainOptions(width=WIDTH, target="path_gains"))
+    sub = inputs.annotate(hours)
+    with pytest.raises(ValueError, match="crude render"):
+        predict_arrays(model, sub, sky, sun)
+    base = crude_base(inputs, model.path_gains)
+    store = predict_hours(
+        model, sub, inputs, tmp_path / "year", crude_base=base, sun_disc=inputs.sun_disc,
+        chunk_hours=8,
+    )  # fmt: skip
+    expected = model.path_gains.apply(
+        {**base.render.components(sub), "sun_disc": inputs.sun_disc(sub)}
+    )
+    np.testing.assert_allclose(store.read(5), expected[5], rtol=1e-5, atol=1e-3)
+    with pytest.raises(ValueError, match="path gains"):
+        dataclasses.replace(model, path_gains=None)
+
+
+def test_a_network_on_the_path_gains_render_keeps_their_gain(setting):
+    model, _, both, crude = _score_target(setting, "path_gains_net")
+    assert model.net is not None and model.path_gains is not None
+    assert both["log10_mse"] < 0.5 * crude["log10_mse"], (both, crude)

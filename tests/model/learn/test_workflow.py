@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ndfield.cli import main
 from ndfield.geometry import equirect_solid_angles
@@ -13,7 +14,9 @@ from ndfield.model.learn.predict import PredictionStore
 from tests.conftest import DEMO_SITE
 
 
-def test_train_and_predict_commands_beat_the_mean(tmp_path):
+@pytest.mark.parametrize("target", ["path_gains", "absolute"])
+def test_train_and_predict_commands_beat_the_mean(tmp_path, target):
+    """The default (path gains, no network) and Liu's network, through the commands."""
     project = tmp_path / "project"
     base = ["--site", str(DEMO_SITE), "--size", "32x16", "--supersample", "1", "--quiet"]
     assert (
@@ -30,14 +33,19 @@ def test_train_and_predict_commands_beat_the_mean(tmp_path):
                 "32x16",
                 "--epochs",
                 "12",
+                "--target",
+                target,
                 "--quiet",
             ]
         )
         == 0
     )
     model = TrainedModel.load(project / "model.ndmodel")
-    assert model.info["sun_branch"] and model.info["window_features"]
-    assert model.info["epochs"] == 12
+    assert model.target == target and model.info["window_features"]
+    if target == "absolute":
+        assert model.info["sun_branch"] and model.info["epochs"] == 12
+    else:
+        assert model.net is None and model.info["epochs"] == 0
     truth_dir = tmp_path / "truth"
     assert (
         main(["synth-site", str(truth_dir), "--from", "2026-03-20", "--to", "2026-03-21", *base])
@@ -68,7 +76,7 @@ def test_train_and_predict_commands_beat_the_mean(tmp_path):
     omega = equirect_solid_angles(32)
     ours = log10_errors(pred, truth, omega)["log10_mse"]
     mean = log10_errors(np.broadcast_to(model.avg_cdm2, truth.shape), truth, omega)["log10_mse"]
-    assert ours < 0.5 * mean, (ours, mean)
+    assert ours < (0.5 if target == "absolute" else 0.05) * mean, (ours, mean)
 
 
 def test_train_with_a_bad_selection_is_a_clear_error(tmp_path, capsys):

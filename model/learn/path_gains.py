@@ -1,0 +1,232 @@
+"""Daylight coefficients fitted to the captures: the crude render's light paths, re-weighted.
+
+The crude render of an hour is a sum over the paths the light takes
+(:meth:`CrudeRender.components <ndfield.model.inputs.crude_render.CrudeRender.components>`)::
+
+    L_crude = diffuse + sun_bounce + sun_direct + sun_disc              [cd/m²]
+
+each linear in the hour's sky and sun.  A hand-written crude model gets the
+*size* of each path wrong (glazing transmittance, reflectances, a missing
+desk) far more than its *shape* in time, which is set by the sky, the sun and
+the window's geometry.  So the month of captures fits gains on the paths, not a
+new model of the room::
+
+    L = g_diffuse(px) · diffuse + g_bounce(px) · sun_bounce + g_direct(face) · sun_direct
+        + sun_disc
+
+* ``g_diffuse`` and ``g_bounce`` are per pixel (the light that reaches a pixel
+  by those paths is smooth over the room and over the year);
+* ``g_direct`` is per surface the pixel shows (a face of the room or of a
+  box): a sun patch moves with the season, so what the captures can say about
+  it is the sunlit surface's brightness (its reflectance × the glazing), which
+  holds wherever the patch falls in the months the captures never saw;
+* the sun disc stays physics.
+
+Every gain is non-negative and pulled toward the room's pooled gain of its
+path by a ridge penalty of strength ``λ`` (in hours in which the path carries
+all of a pixel's light), so a pixel or a surface the captures say little about
+keeps the pooled value, and a path the captures never show keeps the crude
+model's (gain 1).  ``λ`` is chosen from the captures alone: the days are split
+into four folds, every candidate is fitted on three and scored (log10 MSE) on
+the fourth, and the best is refitted on all.  The fit is least squares on the
+log10 error, by Gauss-Newton steps from the crude model (gains 1) with Huber
+weights (residuals beyond 0.1 decade count linearly: a sun patch the crude
+model puts a few centimetres off is an outlier, not a gain), each step in
+closed form per pixel: seconds for a month at 128 × 64.
+
+References
+----------
+Tregenza, P. R., & Waters, I. M. (1983). Daylight coefficients. *Lighting
+Research and Technology*, 15(2), 65-71. https://doi.org/10.1177/096032718301500201
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ndfield.model.inputs.crude_render import CrudeRender
+
+__all__ = ["FITTED_PATHS", "RIDGE_STRENGTHS_H", "PathGains", "fit_path_gains", "pixel_surfaces"]
+
+#: The paths whose gains are fitted (the sun disc is physics).
+FITTED_PATHS = ("diffuse", "sun_bounce", "sun_direct")
+#: Candidate ridge strengths [hours of full-path evidence].
+RIDGE_STRENGTHS_H = (1.0, 3.0, 10.0, 30.0, 100.0)
+_FOLDS = 4
+_ITERATIONS = 6
+#: Residuals beyond this many decades count linearly, not squared (Huber).
+_HUBER_DECADES = 0.1
+
+
+@dataclasses.dataclass(frozen=True)
+class PathGains:
+    """Fitted gains of the crude render's paths, each (H, W) float32 [-].
+
+    Attributes
+    ----------
+    gains : dict
+        ``"diffuse"``, ``"sun_bounce"``, ``"sun_direct"`` -> (H, W) gains.
+    pooled : dict
+        The room's pooled gain of each path (what the ridge pulls toward).
+    ridge_h : float
+        The ridge strength the captures chose [hours].
+    fold_mse : dict
+        log10 MSE on the held-out days for each candidate strength.
+    """
+
+    gains: dict[str, NDArray[np.float32]]
+    pooled: dict[str, float]
+    ridge_h: float
+    fold_mse: dict[float, float]
+
+    def apply(self, parts: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
+        """Corrected luminance (N, H, W) [cd/m²] from the crude render's paths (disc included)."""
+        lum = sum(self.gains[key][None] * parts[key] for key in FITTED_PATHS)
+        return np.maximum(lum + parts["sun_disc"], 0.0).astype(np.float32)
+
+
+def pixel_surfaces(crude: CrudeRender) -> NDArray[np.int64]:
+    """(H, W) the surface (face id) most of each pixel's rays hit; -1 where most see out."""
+    rays = crude.rays
+    face = np.where(rays.through, -1, rays.face) + 1
+    counts = np.zeros((crude.height * crude.width, int(face.max()) + 1), dtype=np.int64)
+    np.add.at(counts, (rays.pixel, face), 1)
+    return (counts.argmax(axis=1) - 1).reshape(crude.height, crude.width)
+
+
+def fit_path_gains(
+    parts: dict[str, NDArray[np.float32]],
+    captured_cdm2: NDArray[np.float32],
+    usable: NDArray[np.bool_],
+    pixel_face: NDArray[np.int64],
+    day: NDArray[np.int64],
+    *,
+    floor_cdm2: float = 1.0,
+    strengths_h: tuple[float, ...] = RIDGE_STRENGTHS_H,
+) -> PathGains:
+    """Fit the path gains to captures (see the module docstring).
+
+    Parameters
+    ----------
+    parts : dict
+        The crude render's components of the N captured hours, each (N, H, W) [cd/m²].
+    captured_cdm2 : ndarray (N, H, W)
+        Calibrated captures of those hours [cd/m²].
+    usable : ndarray (N, H, W) bool
+        Samples the fit may use (valid pixels, not the sun disc).
+    pixel_face : ndarray (H, W) int
+        The surface each pixel shows (any id; -1 for pixels that show no surface).
+    day : ndarray (N,) int
+        Day of each hour (the folds keep days whole).
+    floor_cdm2 : float
+        Luminances are floored here for the relative weights [cd/m²].
+    strengths_h : tuple of float
+        Candidate ridge strengths [hours].
+
+    Raises
+    ------
+    ValueError
+        For mismatched shapes or no usable sample.
+    """
+    captured = np.asarray(captured_cdm2, dtype=np.float64)
+    shape = captured.shape
+    for key in (*FITTED_PATHS, "sun_disc"):
+        if parts[key].shape != shape:
+            raise ValueError(f"component {key!r} has shape {parts[key].shape}, expected {shape}")
+    if usable.shape != shape or not usable.any():
+        raise ValueError("no usable (hour, pixel) sample to fit the path gains to")
+    days = np.unique(day)
+    fold = np.searchsorted(days, day) % _FOLDS
+    scores = {}
+    for strength in strengths_h:
+        errors = []
+        for k in range(min(_FOLDS, len(days))):
+            train, test = fold != k, fold == k
+            gains, _ = _fit(parts, captured, usable, pixel_face, train, floor_cdm2, strength)
+            errors.append(_log_mse(gains, parts, captured, usable, test, floor_cdm2))
+        scores[strength] = float(np.nanmean(errors))
+    best = min(scores, key=scores.get)
+    everything = np.ones(shape[0], dtype=bool)
+    gains, pooled = _fit(parts, captured, usable, pixel_face, everything, floor_cdm2, best)
+    return PathGains(gains, pooled, best, scores)
+
+
+def _fit(parts, captured, usable, pixel_face, hours, floor, strength):
+    """Gains fitted on the chosen hours with one ridge strength (robust Gauss-Newton in log10)."""
+    sel = {key: parts[key][hours].astype(np.float64) for key in (*FITTED_PATHS, "sun_disc")}
+    use = usable[hours]
+    log_l = np.log10(np.maximum(captured[hours], floor))
+    gains = {key: np.ones(pixel_face.shape) for key in FITTED_PATHS}
+    pooled = dict.fromkeys(FITTED_PATHS, 1.0)
+    for _ in range(_ITERATIONS):
+        pred = sum(gains[k][None] * sel[k] for k in FITTED_PATHS) + sel["sun_disc"]
+        pred = np.maximum(pred, floor)
+        resid = log_l - np.log10(pred)
+        # Huber weights: a sun patch the crude model puts a few cm off is an outlier, not a gain
+        weight = np.sqrt(use * np.minimum(1.0, _HUBER_DECADES / np.maximum(np.abs(resid), 1e-12)))
+        jac = {k: sel[k] / (pred * np.log(10.0)) for k in FITTED_PATHS}  # d log10 L / d g
+        y = (resid + sum(jac[k] * gains[k][None] for k in FITTED_PATHS)) * weight
+        x = {k: jac[k] * weight for k in FITTED_PATHS}
+        pooled = _pooled_gains(x, y)
+        direct = _face_gains(x, y, pooled, pixel_face, strength)
+        rest = y - direct[None] * x["sun_direct"]
+        diffuse, bounce = _pixel_gains(x["diffuse"], x["sun_bounce"], rest, pooled, strength)
+        gains = {"diffuse": diffuse, "sun_bounce": bounce, "sun_direct": direct}
+    return {k: v.astype(np.float32) for k, v in gains.items()}, pooled
+
+
+def _pooled_gains(x: dict, y: NDArray) -> dict[str, float]:
+    """One non-negative gain per path over the whole room, ridged toward 1 (the crude model)."""
+    from scipy.optimize import nnls
+
+    cols = np.stack([x[key].ravel() for key in FITTED_PATHS], axis=1)
+    prior = 1.0  # hours of evidence behind the crude model's gain 1
+    design = np.vstack([cols, np.sqrt(prior) * np.eye(len(FITTED_PATHS))])
+    target = np.concatenate([y.ravel(), np.sqrt(prior) * np.ones(len(FITTED_PATHS))])
+    g, _ = nnls(design, target)
+    return dict(zip(FITTED_PATHS, (float(v) for v in g), strict=True))
+
+
+def _face_gains(x, y, pooled, pixel_face, strength) -> NDArray[np.float64]:
+    """Per-surface gain of the sharp sun, expanded to (H, W)."""
+    rest = y - pooled["diffuse"] * x["diffuse"] - pooled["sun_bounce"] * x["sun_bounce"]
+    xs = x["sun_direct"]
+    sxx = (xs * xs).sum(axis=0)
+    sxy = (xs * rest).sum(axis=0)
+    out = np.full(pixel_face.shape, pooled["sun_direct"])
+    for face in np.unique(pixel_face[pixel_face >= 0]):
+        on = pixel_face == face
+        g = (sxy[on].sum() + strength * pooled["sun_direct"]) / (sxx[on].sum() + strength)
+        out[on] = max(g, 0.0)
+    return out
+
+
+def _pixel_gains(xd, xb, rest, pooled, strength) -> tuple[NDArray, NDArray]:
+    """Per-pixel (diffuse, bounce) gains: a 2 × 2 ridge system per pixel, clipped at 0."""
+    a11 = (xd * xd).sum(axis=0) + strength
+    a22 = (xb * xb).sum(axis=0) + strength
+    a12 = (xd * xb).sum(axis=0)
+    b1 = (xd * rest).sum(axis=0) + strength * pooled["diffuse"]
+    b2 = (xb * rest).sum(axis=0) + strength * pooled["sun_bounce"]
+    det = a11 * a22 - a12 * a12
+    gd = (a22 * b1 - a12 * b2) / det
+    gb = (a11 * b2 - a12 * b1) / det
+    # a negative gain: that path off, the other refitted alone
+    gd_alone, gb_alone = np.maximum(b1 / a11, 0.0), np.maximum(b2 / a22, 0.0)
+    neg_d, neg_b = gd < 0, gb < 0
+    diffuse = np.where(neg_b, gd_alone, np.where(neg_d, 0.0, gd))
+    bounce = np.where(neg_b, 0.0, np.where(neg_d, gb_alone, gb))
+    return diffuse, bounce
+
+
+def _log_mse(gains, parts, captured, usable, hours, floor) -> float:
+    pred = sum(gains[key][None] * parts[key][hours] for key in FITTED_PATHS)
+    pred = pred + parts["sun_disc"][hours]
+    use = usable[hours]
+    if not use.any():
+        return float("nan")
+    err = np.log10(np.maximum(pred, floor)) - np.log10(np.maximum(captured[hours], floor))
+    return float(np.mean(err[use] ** 2))

@@ -1,0 +1,96 @@
+"""Tests for model/learn/path_gains.py: fitted path gains recover what a crude model got wrong."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ndfield.model.inputs.crude_render import CrudeRender
+from ndfield.model.inputs.room import Box, RoomModel, Window
+from ndfield.model.inputs.sky_perez1993 import sky_parameters_perez1993
+from ndfield.model.learn.path_gains import FITTED_PATHS, fit_path_gains, pixel_surfaces
+
+ROOM = RoomModel(
+    4.0, 5.0, 3.0, 180.0, windows=(Window("front", 0.5, 0.8, 3.0, 1.6, 0.7),),
+    boxes=(Box((1.0, 3.0, 0.0), (1.5, 0.8, 0.75), reflectance=0.4, name="desk"),),
+)  # fmt: skip
+CAMERA = (2.0, 1.5, 1.2)
+
+
+def _month(n_days: int = 12, seed: int = 0):
+    """Hourly skies of ``n_days`` days (8 daylight hours each): clear, mixed and overcast."""
+    rng = np.random.default_rng(seed)
+    hours = np.tile(np.arange(8), n_days)
+    day = np.repeat(np.arange(n_days), 8)
+    alt = 10.0 + 35.0 * np.sin(np.pi * (hours + 0.5) / 8)
+    az = 110.0 + 140.0 * (hours + 0.5) / 8 + day
+    clear = rng.uniform(size=n_days)[day]
+    dni = 850.0 * clear * np.sin(np.radians(alt)) ** 0.3
+    dhi = 60.0 + 250.0 * (1.0 - clear)
+    params = sky_parameters_perez1993(dni, dhi, alt, az, 60 + day)
+    return params, day
+
+
+@pytest.fixture(scope="module")
+def crude():
+    return CrudeRender.for_room(ROOM, CAMERA, 16, patch_m=0.5)
+
+
+def _usable(parts):
+    return parts["sun_disc"] <= 0
+
+
+def test_known_gains_are_recovered_and_hold_on_other_days(crude):
+    params, day = _month()
+    parts = crude.components(params)
+    truth_gain = {"diffuse": 0.8, "sun_bounce": 1.25, "sun_direct": 0.9}
+    captured = sum(truth_gain[k] * parts[k] for k in FITTED_PATHS) + parts["sun_disc"]
+    fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
+    for key, value in truth_gain.items():
+        assert fit.pooled[key] == pytest.approx(value, rel=0.05), key
+    others, _ = _month(6, seed=1)
+    parts2 = crude.components(others)
+    expected = sum(truth_gain[k] * parts2[k] for k in FITTED_PATHS) + parts2["sun_disc"]
+    lit = expected > 1.0
+    err = np.abs(np.log10(fit.apply(parts2)[lit]) - np.log10(expected[lit]))
+    crude_err = np.abs(np.log10(np.maximum(crude.render(others)[lit], 1e-9) / expected[lit]))
+    assert np.median(err) < 0.01 < np.median(crude_err)
+
+
+def test_a_sun_patch_a_few_centimetres_off_is_not_taken_for_a_dark_room(crude):
+    """Captures of the room with its window 10 cm lower: the sharp sun keeps a gain near 1
+    (the patches' edges are outliers), not the gain 0 a squared relative error would give."""
+    params, day = _month()
+    parts = crude.components(params)
+    shifted = dataclasses.replace(ROOM, windows=(dataclasses.replace(ROOM.windows[0], sill_m=0.7),))
+    captured = CrudeRender.for_room(shifted, CAMERA, 16, patch_m=0.5).render(params)
+    fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
+    assert 0.8 < fit.pooled["sun_direct"] < 1.25
+    assert fit.ridge_h in fit.fold_mse and all(np.isfinite(list(fit.fold_mse.values())))
+
+
+def test_a_path_the_captures_never_show_keeps_the_crude_gain(crude):
+    _, day = _month()
+    n = len(day)
+    params = sky_parameters_perez1993(
+        np.zeros(n), np.full(n, 200.0), np.full(n, 30.0), np.full(n, 180.0), 60 + day
+    )
+    parts = crude.components(params)
+    assert parts["sun_direct"].max() == 0.0
+    captured = 0.7 * parts["diffuse"]
+    fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
+    assert fit.pooled["diffuse"] == pytest.approx(0.7, rel=0.05)
+    np.testing.assert_allclose(fit.gains["sun_direct"], 1.0)
+    np.testing.assert_allclose(fit.gains["sun_bounce"], 1.0)
+
+
+def test_bad_inputs_are_refused(crude):
+    params, day = _month(4)
+    parts = crude.components(params)
+    captured = crude.render(params)
+    with pytest.raises(ValueError, match="shape"):
+        fit_path_gains(parts, captured[:, :, :8], _usable(parts), pixel_surfaces(crude), day)
+    with pytest.raises(ValueError, match="usable"):
+        fit_path_gains(parts, captured, np.zeros(captured.shape, bool), pixel_surfaces(crude), day)
