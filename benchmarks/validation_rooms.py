@@ -2,6 +2,7 @@
 
     python -m benchmarks.validation_rooms render              # every room, resumable
     python -m benchmarks.validation_rooms render --room south36 --limit 20
+    python -m benchmarks.validation_rooms refine              # grazing-sun test hours again
     python -m benchmarks.validation_rooms pack                # hour files -> renders.npz
     python -m benchmarks.validation_rooms status
 
@@ -83,6 +84,9 @@ RTRACE = ("-ab", "4", "-ad", "512", "-as", "256", "-aa", "0.15", "-ar", "256", "
 RTRACE_REFERENCE = (
     "-ab", "4", "-ad", "1024", "-as", "512", "-aa", "0.1", "-ar", "512", "-lw", "1e-4",
 )  # fmt: skip
+#: Beams meeting the window beyond this angle of incidence [deg] are rendered again with
+#: ``RTRACE_REFERENCE`` (:func:`grazing_sun`).
+GRAZING_DEG = 75.0
 #: Sun disc: dense -ab 0 rays per overlapped pixel, along each axis.
 SUN_GRID = 24
 #: Traced values above this luminance [cd/m²] are the sun disc itself.
@@ -378,6 +382,29 @@ def room_hours(site: Site) -> tuple[SiteHours, np.ndarray, np.ndarray]:
     return hours, train, test
 
 
+def grazing_sun(site: Site, hours: SiteHours) -> np.ndarray:
+    """Hours whose beam meets the window at more than :data:`GRAZING_DEG` or from behind.
+
+    In those hours the room is lit by the sky and the sunlit ground through the
+    glass at grazing angles, and the circumsolar sky is seen by few ambient
+    rays: ``RTRACE`` is bimodal there (measured on south36, 2026-04-30 16:00:
+    four renders gave mean luminances 261, 235, 160 and 155 cd/m², the
+    ``RTRACE_REFERENCE`` render 152), so ``refine`` renders them again with the
+    reference settings.
+    """
+    from ndfield.geometry import direction_from_angles
+
+    c = hours.conditions
+    room = site.room()
+    sun = room.to_room(direction_from_angles(c.azimuth_deg, c.altitude_deg))
+    cos_max = np.zeros(len(c)) - 1.0
+    for window in room.windows:
+        outward = np.zeros(3)
+        outward[window.normal_axis] = 1.0 if window.wall in ("front", "right") else -1.0
+        cos_max = np.maximum(cos_max, sun @ outward)
+    return (cos_max < np.cos(np.radians(GRAZING_DEG))) & (c.dni_wm2 > 0)
+
+
 # -- Radiance -------------------------------------------------------------------------
 
 
@@ -580,6 +607,27 @@ def render(
     return len(todo)
 
 
+def refine(room_name: str, work: Path, shard: tuple[int, int] = (0, 1)) -> int:
+    """Render the grazing-sun test hours again with ``RTRACE_REFERENCE`` (``NNNNN.ref.npy``)."""
+    room = ROOMS[room_name]
+    folder = _work_folder(work, room_name)
+    site = read_site(write_site(room, "exact", folder))
+    truth, hours, _ = _truth(room_name, work)
+    _, _, test = room_hours(site)
+    todo = [int(i) for i in test[grazing_sun(site, hours)[test]]][shard[0] :: shard[1]]
+    todo = [i for i in todo if not (folder / f"{i:05d}.ref.npy").exists()]
+    began = time.perf_counter()
+    for n, i in enumerate(todo, 1):
+        lum = truth.render(hours.conditions, i, RTRACE_REFERENCE)
+        part = folder / f"{i:05d}.ref.npy.part"
+        with open(part, "wb") as handle:
+            np.save(handle, lum.astype(np.float32))
+        os.replace(part, folder / f"{i:05d}.ref.npy")
+        rate = (time.perf_counter() - began) / n
+        print(f"{room_name}: {n}/{len(todo)} reference hours, {rate:.1f} s per hour", flush=True)
+    return len(todo)
+
+
 def check(room_name: str, work: Path, n_hours: int) -> None:
     """The truth's ``RTRACE`` settings against tighter ones on a few hours."""
     truth, hours, wanted = _truth(room_name, work)
@@ -619,11 +667,19 @@ def pack(room_name: str, work: Path) -> Path | None:
     if out.exists():
         with np.load(out) as old:
             logs.update(zip(old["record"].tolist(), old["log10_cdm2"], strict=True))
+    reference: set[int] = set()
+    if out.exists():
+        with np.load(out) as old:
+            if "reference" in old:
+                reference.update(old["record"][old["reference"]].tolist())
     for i in np.concatenate([train, test]):
-        path = work / room_name / f"{i:05d}.npy"
-        if path.exists():
-            lum = np.load(path)
-            logs[int(hours.record[i])] = np.log10(np.maximum(lum, 1e-3)).astype(np.float16)
+        for suffix in (".npy", ".ref.npy"):  # a reference render replaces the fast one
+            path = work / room_name / f"{i:05d}{suffix}"
+            if path.exists():
+                lum = np.load(path)
+                logs[int(hours.record[i])] = np.log10(np.maximum(lum, 1e-3)).astype(np.float16)
+                if suffix == ".ref.npy":
+                    reference.add(int(hours.record[i]))
     if not logs:
         return None
     records = np.array(sorted(logs))
@@ -641,6 +697,8 @@ def pack(room_name: str, work: Path) -> Path | None:
         role=role,
         log10_cdm2=np.stack([logs[r] for r in records]),
         rtrace=np.array(" ".join(RTRACE)),
+        rtrace_reference=np.array(" ".join(RTRACE_REFERENCE)),
+        reference=np.isin(records, sorted(reference)),
         width=np.array(WIDTH),
     )
     os.replace(tmp, out)
@@ -668,7 +726,7 @@ def status(work: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("action", choices=("render", "pack", "status", "check"))
+    parser.add_argument("action", choices=("render", "refine", "pack", "status", "check"))
     parser.add_argument("--room", choices=sorted(ROOMS), action="append")
     parser.add_argument("--work", type=Path, default=ROOT / "bench-out" / "validation_rooms")
     parser.add_argument("--limit", type=int, help="render at most this many hours per room")
@@ -686,6 +744,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.action == "render":
             k, n = (int(v) for v in args.shard.split("/"))
             render(name, args.work, args.limit, (k, n), args.test_first)
+        elif args.action == "refine":
+            k, n = (int(v) for v in args.shard.split("/"))
+            refine(name, args.work, (k, n))
         elif args.action == "check":
             check(name, args.work, args.limit or 2)
         elif args.action == "pack":

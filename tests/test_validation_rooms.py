@@ -70,3 +70,16 @@ def test_sun_pixels_cover_the_whole_disc(altitude_deg):
         index = equirect_pixel_index(dirs, vr.WIDTH)
         rows, cols = np.divmod(index, vr.WIDTH)
         assert set(zip(rows.tolist(), cols.tolist(), strict=True)) <= pixels
+
+
+def test_grazing_sun_hours_are_those_the_window_meets_edge_on(tmp_path):
+    site = read_site(vr.write_site(vr.ROOMS["south36"], "exact", tmp_path))
+    hours, _, test = vr.room_hours(site)
+    c = hours.conditions
+    grazing = vr.grazing_sun(site, hours)
+    # the south window's normal points at azimuth 180: incidence from the sun's direction
+    alt, az = np.radians(c.altitude_deg), np.radians(c.azimuth_deg)
+    cos_i = -np.cos(alt) * np.cos(az)
+    expected = (cos_i < np.cos(np.radians(vr.GRAZING_DEG))) & (c.dni_wm2 > 0)
+    np.testing.assert_array_equal(grazing, expected)
+    assert 0 < grazing[test].sum() < len(test)
