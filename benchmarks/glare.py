@@ -12,8 +12,9 @@ same RGBE files; ndfield reads the same pixels from memory, as the annual
 pipeline hands them over.  A year is extrapolated as 4400 daylight hours × 10
 views from the measured time per view.
 
-The annual path is what ``ndfield glare`` runs: :func:`ndfield.model.glare.dgp.dgp_panoramas`
-on luminance panoramas (here rendered hours of the embedded demo office by
+The annual path is what ``ndfield glare`` runs:
+:func:`ndfield.model.glare.panorama_dgp.dgp_panoramas` on luminance panoramas
+(here rendered hours of the embedded demo office by
 :class:`ndfield.synthetic.site.RoomRenderer`, spread over its weather
 year), 10 horizontal views per hour, 16 hours per call as
 :func:`ndfield.model.glare.annual.glare_for_store` does.  It is timed against
@@ -34,14 +35,13 @@ import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, update_section
 from ndfield.model.glare.dgp import (
-    _default_projector,
     _dgp_panoramas_projected,
     default_view_yaws_deg,
     dgp_batch_wienold2006,
     dgp_class,
-    dgp_panoramas,
     fisheye_geometry_vta,
 )
+from ndfield.model.glare.panorama_dgp import _default_projector, dgp_panoramas
 from ndfield.synthetic.glare_scenes import random_glare_scene
 
 YEAR_HOURS = 4400

@@ -11,7 +11,7 @@ month by default) with the crude-model inputs of :mod:`ndfield.model.inputs.hour
 and every *other* daylight hour is predicted and scored:
 
 * solid-angle-weighted log10 MSE and RER (:mod:`ndfield.model.learn.metrics`);
-* DGP (:func:`ndfield.model.glare.dgp.dgp_panoramas`, evalglare's algorithm) of
+* DGP (:func:`ndfield.model.glare.panorama_dgp.dgp_panoramas`, evalglare's algorithm) of
   10 horizontal views at 36° steps, on every 8th test hour, as r² and MSE
   against the truth's DGP.
 
@@ -100,7 +100,7 @@ def _truth_and_inputs(width: int, cache_dir: str | None = None):
 
 
 def _dgp(lum: np.ndarray) -> np.ndarray:
-    from ndfield.model.glare.dgp import dgp_panoramas
+    from ndfield.model.glare.panorama_dgp import dgp_panoramas
 
     return dgp_panoramas(lum, size_px=128).dgp.reshape(len(lum), -1)
 

@@ -11,7 +11,7 @@ site file can express, measured right) or the one written **by eye** — and the
 150 rendered test hours of the other months are predicted and scored:
 
 * solid-angle-weighted log10 MSE over the panorama (:mod:`ndfield.model.learn.metrics`);
-* DGP (:func:`ndfield.model.glare.dgp.dgp_panoramas`, evalglare's algorithm) of
+* DGP (:func:`ndfield.model.glare.panorama_dgp.dgp_panoramas`, evalglare's algorithm) of
   10 horizontal views at 36° steps: r² against the truth's DGP and the share of
   (hour, view) pairs in the same DGP class (imperceptible < 0.35 ≤ perceptible
   < 0.40 ≤ disturbing < 0.45 ≤ intolerable);
@@ -56,7 +56,7 @@ def _site(room: str, variant: str, folder: Path):
 
 
 def _dgp(lum: np.ndarray) -> np.ndarray:
-    from ndfield.model.glare.dgp import dgp_panoramas
+    from ndfield.model.glare.panorama_dgp import dgp_panoramas
 
     yaw = np.arange(N_VIEWS) * 360.0 / N_VIEWS
     return dgp_panoramas(lum, yaw, size_px=DGP_SIZE_PX).dgp.reshape(len(lum), -1)
@@ -173,10 +173,13 @@ def _train(case: RoomCase, target: str, preset: str, budget_s: float):
         model, sub, skymap, sunpatch, sun_disc_cdm2=inputs.sun_disc(sub), crude_cdm2=base
     )
     _, flagged = model.coverage.assess(sub, model.ranges)
-    return pred, np.asarray(flagged), len(log.val_loss) if model.net is not None else 0
+    epochs = len(log.val_loss) if model.net is not None else 0
+    return pred, np.asarray(flagged), epochs, model
 
 
-def run(case: RoomCase, variant: str, preset: str, budget_s: float) -> dict:
+def run(
+    case: RoomCase, variant: str, preset: str, budget_s: float, year_timing: bool = False
+) -> dict:
     """Fit or train one variant on the month; score the test hours."""
     from ndfield.model.learn.coverage import TrainingCoverage
     from ndfield.model.learn.preprocess import FeatureRanges
@@ -190,7 +193,9 @@ def run(case: RoomCase, variant: str, preset: str, budget_s: float) -> dict:
         coverage = TrainingCoverage.from_conditions(case.conditions.subset(case.train), ranges)
         flagged = np.asarray(coverage.assess(sub, ranges)[1])
     else:
-        pred, flagged, epochs = _train(case, variant, preset, budget_s)
+        pred, flagged, epochs, model = _train(case, variant, preset, budget_s)
+    fit_s = time.perf_counter() - began
+    year = _predict_year(case, model) if year_timing and variant != "physics" else {}
     return {
         "room": case.room,
         "crude_model": case.crude_model,
@@ -199,15 +204,36 @@ def run(case: RoomCase, variant: str, preset: str, budget_s: float) -> dict:
         "train_hours": int(len(case.train)),
         "test_hours": int(len(case.test)),
         "epochs": epochs,
-        "fit_s": time.perf_counter() - began,
+        "fit_s": fit_s,
+        **year,
         **score(pred, case.test_truth(), flagged),
     }
+
+
+def _predict_year(case: RoomCase, model) -> dict[str, float]:
+    """Wall-clock and CPU seconds of ``ndfield predict``'s library call for the whole year."""
+    import shutil
+    import tempfile
+
+    from ndfield.model.learn.workflow import predict_site
+
+    folder = Path(tempfile.mkdtemp(prefix="ndfield-year-"))
+    try:
+        wall, cpu = time.perf_counter(), time.process_time()
+        store = predict_site(model, case.site, folder / "predictions")
+        return {
+            "year_hours": len(store),
+            "year_s": time.perf_counter() - wall,
+            "year_cpu_s": time.process_time() - cpu,
+        }
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _table(rows: list[dict]) -> str:
     header = [
         "room", "crude model", "variant", "log10 MSE", "DGP r²", "same DGP class",
-        "flagged / unflagged MSE", "fit or train [s]",
+        "flagged / unflagged MSE", "fit or train [s]", "predict year [s]",
     ]  # fmt: skip
     body = [
         [
@@ -215,6 +241,7 @@ def _table(rows: list[dict]) -> str:
             f"{r['log10_mse']:.2e}", f"{r['dgp_r2']:.3f}", f"{100 * r['dgp_same_class']:.1f} %",
             f"{r['flagged_mse'] / r['unflagged_mse']:.2f}" if r["unflagged_mse"] > 0 else "-",
             f"{r['fit_s']:.0f}",
+            f"{r['year_s']:.0f} ({r['year_cpu_s']:.0f} CPU)" if "year_s" in r else "",
         ]
         for r in rows
     ]  # fmt: skip
@@ -230,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budget-s", type=float, default=600.0)
     parser.add_argument("--no-write", action="store_true", help="print only, do not update docs")
     parser.add_argument("--json", type=Path, help="append each result to this JSON-lines file")
+    parser.add_argument("--year", action="store_true", help="also time predicting the year")
     args = parser.parse_args(argv)
     rooms = [r for r in (args.room or ROOMS) if (DATA / r / "renders.npz").exists()]
     folder = ROOT / "bench-out" / "model_rooms"
@@ -239,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
         for crude_model in args.crude_model or ("exact", "by_eye"):
             case = prepare(room, crude_model, folder)
             for variant in args.variant or VARIANTS:
-                rows.append(run(case, variant, args.preset, args.budget_s))
+                rows.append(run(case, variant, args.preset, args.budget_s, args.year))
                 print(json.dumps(rows[-1]), flush=True)
                 if args.json:
                     with open(args.json, "a") as handle:

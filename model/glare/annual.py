@@ -51,7 +51,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ndfield.io.atomic import atomic_path
-from ndfield.model.glare.dgp import GlareViewError, default_view_yaws_deg, dgp_class, dgp_panoramas
+from ndfield.model.glare.dgp import GlareViewError, default_view_yaws_deg, dgp_class
+from ndfield.model.glare.panorama_dgp import dgp_panoramas
 from ndfield.model.learn.predict import PredictionStore
 
 __all__ = [

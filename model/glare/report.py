@@ -57,7 +57,8 @@ from ndfield.model.glare.annual import (
     read_glare_csv,
     write_glare_csv,
 )
-from ndfield.model.glare.dgp import DGP_CLASS_LIMITS, dgp_panoramas
+from ndfield.model.glare.dgp import DGP_CLASS_LIMITS
+from ndfield.model.glare.panorama_dgp import dgp_panoramas
 from ndfield.model.glare.summary import (
     CLASS_NAMES,
     OccupancySchedule,

@@ -584,7 +584,7 @@ class FisheyeViewProjector:
         size_px: int,
         valid: ArrayLike | None = None,
     ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
-        """The ``projector`` interface of :func:`ndfield.model.glare.dgp.dgp_panoramas`."""
+        """The ``projector`` interface of :func:`ndfield.model.glare.panorama_dgp.dgp_panoramas`."""
         if size_px != self.size_px:
             raise ValueError(f"this projector makes {self.size_px} px views, not {size_px}")
         return self.project(pano, yaw_deg, pitch_deg, valid)

@@ -88,12 +88,8 @@ def _parse_threshold(text: str) -> dict:
 def run(args: argparse.Namespace) -> int:
     from ndfield.cli import CliError
     from ndfield.io import ExrFormatError, HdrFormatError, read_image
-    from ndfield.model.glare.dgp import (
-        GlareViewError,
-        default_view_yaws_deg,
-        dgp_batch_wienold2006,
-        dgp_panoramas,
-    )
+    from ndfield.model.glare.dgp import GlareViewError, default_view_yaws_deg, dgp_batch_wienold2006
+    from ndfield.model.glare.panorama_dgp import dgp_panoramas
     from ndfield.model.glare.picture_view import fisheye_geometry_of_view
     from ndfield.units import luminance_cdm2
 

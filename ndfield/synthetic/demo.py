@@ -221,7 +221,7 @@ def run_demo(
 def _evaluate(project: Path, site, weather, settings: DemoSettings) -> dict[str, object]:
     """Predictions vs truth on every n-th predicted hour outside the captured period."""
     from ndfield.geometry import equirect_solid_angles
-    from ndfield.model.glare.dgp import dgp_panoramas
+    from ndfield.model.glare.panorama_dgp import dgp_panoramas
     from ndfield.model.inputs.hours import site_daylight_hours
     from ndfield.model.learn.metrics import log10_errors
     from ndfield.model.learn.predict import PredictionStore

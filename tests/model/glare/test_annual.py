@@ -16,7 +16,8 @@ from ndfield.model.glare.annual import (
     read_glare_csv,
     write_glare_csv,
 )
-from ndfield.model.glare.dgp import GlareViewError, dgp_panoramas
+from ndfield.model.glare.dgp import GlareViewError
+from ndfield.model.glare.panorama_dgp import dgp_panoramas
 from ndfield.model.learn.predict import PredictionStore
 from tests.model.synthetic_store import window_panorama, write_store
 

@@ -16,7 +16,6 @@ from ndfield.model.glare.dgp import (
     dgp_batch_wienold2006,
     dgp_class,
     dgp_formula_wienold2006,
-    dgp_panoramas,
     dgp_wienold2006,
     fisheye_geometry_radiance,
     fisheye_geometry_vta,
@@ -25,6 +24,7 @@ from ndfield.model.glare.dgp import (
     position_index_guth_iwata,
     task_luminance,
 )
+from ndfield.model.glare.panorama_dgp import dgp_panoramas
 from ndfield.synthetic.glare_scenes import (
     add_disc,
     add_window,
@@ -427,7 +427,7 @@ def scene_panoramas(width: int = 128) -> tuple[np.ndarray, list[str]]:
 
 def projected_reference(pano, size_px, valid=None, yaws=ANNUAL_YAWS, **options):
     """The views projected in full, then the batch DGP: what the annual path must equal."""
-    from ndfield.model.glare.dgp import _default_projector
+    from ndfield.model.glare.panorama_dgp import _default_projector
 
     projector = _default_projector(pano.shape[-1], size_px)
     n_hours, n_views = pano.shape[0], len(yaws)
@@ -440,7 +440,7 @@ def projected_reference(pano, size_px, valid=None, yaws=ANNUAL_YAWS, **options):
 
 def annual_without_projection(monkeypatch, pano, size_px, yaws=ANNUAL_YAWS, **kwargs):
     """``dgp_panoramas``, failing if it fell back to projecting the fisheyes."""
-    import ndfield.model.glare.dgp as glare
+    import ndfield.model.glare.panorama_dgp as glare
 
     def refuse(*args, **kw):
         raise AssertionError("the annual path projected the full fisheyes")

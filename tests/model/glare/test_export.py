@@ -9,8 +9,8 @@ import pytest
 
 from ndfield.cli import main
 from ndfield.io import read_hdr
-from ndfield.model.glare.dgp import dgp_panoramas
 from ndfield.model.glare.export import ExportError, export_hours, fisheye_view_string, hours_at
+from ndfield.model.glare.panorama_dgp import dgp_panoramas
 from ndfield.model.learn.predict import PredictionStore
 from ndfield.units import luminance_cdm2
 from tests.conftest import requires_radiance

@@ -6,7 +6,7 @@ south-facing room with one large window) for hours chosen from its weather
 year: winter sun seen through the window, sun patches on the floor, bright and
 dim overcast skies, low morning and evening sun, broken cloud.  Horizontal
 180° angular fisheyes are cut from each panorama with the cached sparse
-projector that :func:`ndfield.model.glare.dgp.dgp_panoramas` uses, facing the
+projector that :func:`ndfield.model.glare.panorama_dgp.dgp_panoramas` uses, facing the
 window, obliquely towards it, sideways and away from it, and written as
 Radiance pictures; evalglare reads those files, ndfield reads the same
 quantised pixels back.
@@ -19,12 +19,8 @@ from datetime import date
 import numpy as np
 import pytest
 
-from ndfield.model.glare.dgp import (
-    _default_projector,
-    dgp_batch_wienold2006,
-    dgp_class,
-    dgp_panoramas,
-)
+from ndfield.model.glare.dgp import dgp_batch_wienold2006, dgp_class
+from ndfield.model.glare.panorama_dgp import _default_projector, dgp_panoramas
 from ndfield.model.glare.view_projector import FisheyeViewProjector
 from ndfield.model.inputs.hours import site_daylight_hours
 from ndfield.model.inputs.site import read_site
