@@ -62,8 +62,8 @@ class Config:
     precision: str = "float32"
     #: also predict and score the year with these precisions (same trained network)
     also_precisions: tuple[str, ...] = ()
-    #: what the network learns: "absolute" luminance or "log_ratio", the
-    #: correction of the crude render (``TrainOptions.target``)
+    #: what the captures teach (``TrainOptions.target``): "absolute" luminance, "log_ratio"
+    #: (the network corrects the crude render), "path_gains" (no network) ...
     target: str = "absolute"
 
 
@@ -146,6 +146,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     start = time.perf_counter()
     model, log = train_model(data, inputs, options, year_conditions=hours.conditions)
     train_s = time.perf_counter() - start
+    gained_of = crude_base(inputs, model.path_gains)
     # predict the whole year, inputs included, as `ndfield predict` does
     results = []
     every = config.score_every or (8 if config.preset == "paper" else 1)
@@ -164,12 +165,13 @@ def run_config(config: Config, queue: mp.Queue) -> None:
         for first in range(0, len(predicted), 256):
             part = predicted[first : first + 256]
             sub = conditions.subset(part)
-            skymap, sunpatch = inputs(sub)
+            # a model without a network (path gains) needs neither sky maps nor sun patches
+            skymap, sunpatch = (None, None) if model.net is None else inputs(sub)
             disc = inputs.sun_disc(sub)
             if not config.sun_disc_physics:  # only the pixels copied from the sky map get it
                 sunpatch = sunpatch + disc
                 disc = disc * model.sky_pixels[None]
-            base = base_of(sub) if config.target == "log_ratio" else None
+            base = gained_of(sub) if model.uses_crude_render else None
             pred[part] = predict_arrays(
                 model,
                 sub,
@@ -205,7 +207,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
                 "crude_log10_mse": crude_errors["log10_mse"],
                 "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
                 "dgp_mse": ss_res / dgp_true.size,
-                "gamma": model.info["gamma"],
+                "gamma": model.info.get("gamma"),
             }
         )
         del pred
@@ -241,7 +243,15 @@ def main() -> None:
         default="absolute",
         help="with --quick: what the network learns (log_ratio: the crude render's correction)",
     )
+    parser.add_argument(
+        "--path-gains",
+        action="store_true",
+        help="the default target (path gains, no network) on March, June, December, 9-day",
+    )
     args = parser.parse_args()
+    if args.path_gains:
+        _path_gains_table()
+        return
     if args.quick:
         name = "fast, 64x32, March" + ("" if args.target == "absolute" else f", {args.target}")
         configs = [Config(name, width=64, budget_s=120, target=args.target)]
@@ -283,6 +293,41 @@ def main() -> None:
         store.parent.mkdir(parents=True, exist_ok=True)
         store.write_text(json.dumps(saved, indent=1))
         _write_section(saved, args.quick)
+
+
+PATH_GAINS_SETS = (("March", "month:3"), ("June", "month:6"), ("December", "month:12"),
+                   ("9-day set", "9day"))  # fmt: skip
+
+
+def _path_gains_table() -> None:
+    """``--path-gains``: the default target on four training sets, its own section."""
+    rows = []
+    for label, selection in PATH_GAINS_SETS:
+        config = Config(f"path gains 128x64 {label}", selection=selection, target="path_gains")
+        rows.append(_run(config)[0])
+    header = [
+        "training set", "training hours", "fit [s]", "predict year [s]", "log10 MSE",
+        "log10 RER", "DGP r²", "crude render alone",
+    ]  # fmt: skip
+    body = [
+        [
+            label, r["train_hours"], f"{r['train_s']:.0f}", f"{r['predict_year_s']:.1f}",
+            f"{r['log10_mse']:.2e}", f"{r['log10_rer']:.2e}", f"{r['dgp_r2']:.4f}",
+            f"{r['crude_log10_mse']:.2e}",
+        ]
+        for (label, _), r in zip(PATH_GAINS_SETS, rows, strict=True)
+    ]  # fmt: skip
+    update_section(
+        "path-gains-synthetic",
+        "## Path gains on the synthetic site (benchmarks/model.py --path-gains)\n\n"
+        f"`python -m benchmarks.model --path-gains` on {machine_line()}. The default target "
+        "(`ndfield train --target path_gains`, no network) fitted to the training set named "
+        "and scored on every other daylight hour of 2026, as the model table above.  The "
+        "crude model is the true room here, so the gains stay near 1 and every training set "
+        "gives the crude render's accuracy: where the network of the table above extrapolates "
+        "from its month (June: 5x March's error), the physics carries every month.\n\n"
+        + markdown_table(header, body),
+    )
 
 
 def _radiance_year(width: int, n_hours: int) -> dict:

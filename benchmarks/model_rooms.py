@@ -275,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     print(_table(rows))
     if not args.no_write and rows:
         update_section(
-            "The model on Radiance-rendered rooms",
+            "model-rooms",
             "## The model on Radiance-rendered rooms (benchmarks/model_rooms.py)\n\n"
             "`python -m benchmarks.model_rooms` on " + machine_line() + ". March renders "
             "(every hour with the sun above 5°) train the network with the crude model "

@@ -29,7 +29,9 @@ keeps the pooled value, and a path the captures never show keeps the crude
 model's (gain 1).  ``λ`` is chosen from the captures alone: the days are split
 into four folds, every candidate is fitted on three and scored (log10 MSE) on
 the fourth, and the best is refitted on all.  The fit is least squares on the
-log10 error, by Gauss-Newton steps from the crude model (gains 1) with Huber
+log10 error: iteratively reweighted least squares from the crude model
+(gains 1), each sample weighted relative to the current prediction (each step a
+convex problem whose fixed point is the fit in log luminance) and by Huber
 weights (residuals beyond 0.1 decade count linearly: a sun patch the crude
 model puts a few centimetres off is an outlier, not a gain), each step in
 closed form per pixel: seconds for a month at 128 × 64.
@@ -54,7 +56,7 @@ __all__ = ["FITTED_PATHS", "RIDGE_STRENGTHS_H", "PathGains", "fit_path_gains", "
 #: The paths whose gains are fitted (the sun disc is physics).
 FITTED_PATHS = ("diffuse", "sun_bounce", "sun_direct")
 #: Candidate ridge strengths [hours of full-path evidence].
-RIDGE_STRENGTHS_H = (1.0, 3.0, 10.0, 30.0, 100.0)
+RIDGE_STRENGTHS_H = (2.0, 10.0, 50.0)
 _FOLDS = 4
 _ITERATIONS = 6
 #: Residuals beyond this many decades count linearly, not squared (Huber).
@@ -155,38 +157,49 @@ def fit_path_gains(
 
 
 def _fit(parts, captured, usable, pixel_face, hours, floor, strength):
-    """Gains fitted on the chosen hours with one ridge strength (robust Gauss-Newton in log10)."""
-    sel = {key: parts[key][hours].astype(np.float64) for key in (*FITTED_PATHS, "sun_disc")}
+    """Gains fitted on the chosen hours with one ridge strength (robust IRLS, see the module)."""
+    sel = {key: parts[key][hours].astype(np.float32) for key in (*FITTED_PATHS, "sun_disc")}
     use = usable[hours]
-    log_l = np.log10(np.maximum(captured[hours], floor))
-    gains = {key: np.ones(pixel_face.shape) for key in FITTED_PATHS}
+    lum = np.maximum(captured[hours], floor).astype(np.float32)
+    gains = {key: np.ones(pixel_face.shape, dtype=np.float32) for key in FITTED_PATHS}
     pooled = dict.fromkeys(FITTED_PATHS, 1.0)
     for _ in range(_ITERATIONS):
-        pred = sum(gains[k][None] * sel[k] for k in FITTED_PATHS) + sel["sun_disc"]
-        pred = np.maximum(pred, floor)
-        resid = log_l - np.log10(pred)
-        # Huber weights: a sun patch the crude model puts a few cm off is an outlier, not a gain
-        weight = np.sqrt(use * np.minimum(1.0, _HUBER_DECADES / np.maximum(np.abs(resid), 1e-12)))
-        jac = {k: sel[k] / (pred * np.log(10.0)) for k in FITTED_PATHS}  # d log10 L / d g
-        y = (resid + sum(jac[k] * gains[k][None] for k in FITTED_PATHS)) * weight
-        x = {k: jac[k] * weight for k in FITTED_PATHS}
+        pred = np.maximum(_render(gains, sel), floor)
+        # relative to the current prediction, so that each step is a convex least-squares
+        # problem whose fixed point is the least-squares fit in log luminance; Huber weights:
+        # a sun patch the crude model puts a few cm off is an outlier, not a gain
+        resid = np.abs(np.log10(lum / pred))
+        huber = np.minimum(1.0, _HUBER_DECADES / np.maximum(resid, 1e-12))
+        weight = (np.sqrt(np.where(use, huber, 0.0)) / pred).astype(np.float32)
+        x = {k: sel[k] * weight for k in FITTED_PATHS}
+        y = (lum - sel["sun_disc"]) * weight
         pooled = _pooled_gains(x, y)
         direct = _face_gains(x, y, pooled, pixel_face, strength)
         rest = y - direct[None] * x["sun_direct"]
         diffuse, bounce = _pixel_gains(x["diffuse"], x["sun_bounce"], rest, pooled, strength)
         gains = {"diffuse": diffuse, "sun_bounce": bounce, "sun_direct": direct}
-    return {k: v.astype(np.float32) for k, v in gains.items()}, pooled
+        gains = {k: v.astype(np.float32) for k, v in gains.items()}
+    return gains, pooled
+
+
+def _render(gains: dict[str, NDArray], parts: dict[str, NDArray]) -> NDArray[np.float32]:
+    return sum(gains[k][None] * parts[k] for k in FITTED_PATHS) + parts["sun_disc"]
 
 
 def _pooled_gains(x: dict, y: NDArray) -> dict[str, float]:
-    """One non-negative gain per path over the whole room, ridged toward 1 (the crude model)."""
+    """One non-negative gain per path over the whole room, ridged toward 1 (the crude model).
+
+    Non-negative least squares on the 3 × 3 normal equations (through their
+    Cholesky factor, the same minimum as on the full design, without forming it).
+    """
     from scipy.optimize import nnls
 
-    cols = np.stack([x[key].ravel() for key in FITTED_PATHS], axis=1)
     prior = 1.0  # hours of evidence behind the crude model's gain 1
-    design = np.vstack([cols, np.sqrt(prior) * np.eye(len(FITTED_PATHS))])
-    target = np.concatenate([y.ravel(), np.sqrt(prior) * np.ones(len(FITTED_PATHS))])
-    g, _ = nnls(design, target)
+    cols = [x[key] for key in FITTED_PATHS]
+    gram = np.array([[float(np.vdot(a, b)) for b in cols] for a in cols]) + prior * np.eye(3)
+    rhs = np.array([float(np.vdot(a, y)) for a in cols]) + prior
+    upper = np.linalg.cholesky(gram).T
+    g, _ = nnls(upper, np.linalg.solve(upper.T, rhs))
     return dict(zip(FITTED_PATHS, (float(v) for v in g), strict=True))
 
 

@@ -75,8 +75,13 @@ def build_training_set(
     inputs: ModelInputs,
     weather: WeatherData | None = None,
     valid: NDArray[np.bool_] | None = None,
+    physics_inputs: bool = True,
 ) -> TrainingSet:
-    """Targets, conditions, sky maps and sun patches of the folder's hours."""
+    """Targets, conditions, sky maps and sun patches of the folder's hours.
+
+    ``physics_inputs=False`` leaves the sky maps and sun patches at zero: a
+    path-gains fit, which trains no network, reads neither.
+    """
     if not records:
         raise PanoramaFolderError("the panorama folder lists no hours")
     width, height = inputs.width, inputs.height
@@ -87,7 +92,10 @@ def build_training_set(
     lum = np.empty((len(records), height, width), dtype=np.float32)
     for i, record in enumerate(records):
         lum[i] = downsample_equirect(read_luminance(record.file), width)
-    skymap, sunpatch = inputs(conditions)
+    if physics_inputs:
+        skymap, sunpatch = inputs(conditions)
+    else:
+        skymap = sunpatch = np.zeros((len(records), height, width), dtype=np.float32)
     mask = np.ones((height, width), dtype=bool) if valid is None else valid.copy()
     for record in records:  # a pixel is trained on only where every capture holds data
         if record.valid is not None:

@@ -136,7 +136,8 @@ def train_from_folder(
     if site.camera_position_m is None:
         raise ValueError(f"{site.source}: [camera] position is needed")
     inputs = ModelInputs(room, site.camera_position_m, options.width, site.ground_reflectance)
-    data = build_training_set(records, site, inputs, weather)
+    needs_inputs = options.target != "path_gains"  # no network: no sky maps, no sun patches
+    data = build_training_set(records, site, inputs, weather, physics_inputs=needs_inputs)
     year = site_daylight_hours(site, weather).conditions
     model, log = train_model(data, inputs, options, year_conditions=year, on_epoch=on_epoch)
     model.info.update(
@@ -173,6 +174,9 @@ def train_model(
     if data.learn is None:
         data = dataclasses.replace(data, learn=~sun_disc_pixels(inputs.sun_disc(data.conditions)))
     sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
+    gains = fit_gains(data, inputs) if options.target.startswith("path_gains") else None
+    if options.target == "path_gains":
+        return _path_gains_model(data, inputs, options, gains, sky_pixels, began)
     net_pixels = data.valid & ~sky_pixels
     n = len(data.conditions)
     train_idx, val_idx = split_hours(n, options.validation_fraction, options.seed)
@@ -190,9 +194,6 @@ def train_model(
             direct_sun_reaches_room(inputs.room, hours.altitude_deg, hours.azimuth_deg).any()
         )
 
-    gains = fit_gains(data, inputs) if options.target.startswith("path_gains") else None
-    if options.target == "path_gains":
-        return _path_gains_model(data, inputs, options, gains, sky_pixels, began)
     ratio = LogRatioTarget()
     if options.target in ("log_ratio", "path_gains_net"):
         base = crude_base(inputs, gains)(data.conditions)
