@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import subprocess
 
 import numpy as np
 import pytest
@@ -16,7 +15,7 @@ from ndfield.model.inputs.glazing import (
 )
 from ndfield.model.inputs.room import RoomModel, RoomModelError, Window, room_to_radiance
 from ndfield.model.inputs.sky_perez1993 import sky_parameters_perez1993
-from tests.conftest import radiance_env, radiance_tool, requires_radiance
+from tests.conftest import requires_radiance
 
 COS = np.cos(np.radians([0.0, 20.0, 40.0, 60.0, 70.0, 80.0, 89.0]))
 
@@ -73,38 +72,15 @@ def test_bad_values_are_refused():
 @requires_radiance
 @pytest.mark.radiance
 @pytest.mark.parametrize(("panes", "rtol"), [(1, 5e-3), (2, 0.1)])
-def test_transmittance_matches_radiance_glass_at_every_angle(panes, rtol, tmp_path):
+def test_transmittance_matches_radiance_glass_at_every_angle(panes, rtol):
     """A pane (or two, 12 mm apart) of Radiance ``glass`` in front of a uniform glow hemisphere:
     what rtrace -ab 0 sees through it at each angle is our transmittance, within 0.5 % for one
-    pane.  Two panes differ by up to 7 % at 65-82°: we follow each polarisation through the
+    pane.  Two panes differ by up to 7 % at 65-85°: we follow each polarisation through the
     stack, Radiance's glass returns unpolarised light from each pane."""
-    tau = 0.7
-    single = pane_transmittance(tau, panes)
-    t0 = radiance_glass_transmissivity(single)
-    scene = [
-        "void glow bright 0 0 4 1 1 1 0",
-        "bright source behind 0 0 4 1 0 0 180",
-        f"void glass pane 0 0 3 {t0:.6f} {t0:.6f} {t0:.6f}",
-    ]
-    for k in range(panes):
-        x = 0.012 * k
-        scene.append(f"pane polygon pane{k} 0 0 12 {x} -50 -50 {x} 50 -50 {x} 50 50 {x} -50 50")
-    (tmp_path / "scene.rad").write_text("\n".join(scene) + "\n")
-    env = radiance_env()
-    octree = subprocess.run(
-        [radiance_tool("oconv"), "scene.rad"], cwd=tmp_path, env=env, capture_output=True,
-        check=True,
-    ).stdout  # fmt: skip
-    (tmp_path / "scene.oct").write_bytes(octree)
-    angles = np.radians([0.0, 30.0, 50.0, 65.0, 75.0, 82.0])
-    rays = "".join(f"-1 0 0 {np.cos(a):.9f} {np.sin(a):.9f} 0\n" for a in angles)
-    out = subprocess.run(
-        [radiance_tool("rtrace"), "-h", "-ab", "0", "-ov", "scene.oct"], cwd=tmp_path, env=env,
-        input=rays.encode(), capture_output=True, check=True,
-    ).stdout.decode()  # fmt: skip
-    theirs = np.array([float(line.split()[0]) for line in out.strip().splitlines()])
-    ours = glazing_transmittance(tau, np.cos(angles), panes)
-    np.testing.assert_allclose(ours, theirs, rtol=rtol)
+    from benchmarks.glazing import ANGLES_DEG, TAU_NORMAL, radiance_transmittance
+
+    ours = glazing_transmittance(TAU_NORMAL, np.cos(np.radians(ANGLES_DEG)), panes)
+    np.testing.assert_allclose(ours, radiance_transmittance(panes), rtol=rtol)
 
 
 ROOM = RoomModel(
