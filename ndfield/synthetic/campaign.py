@@ -10,10 +10,10 @@
 
 The rooms differ in orientation (the window wall's azimuth cycles through
 south, east, west, south-east, south-west, north ...), window size, room
-width, depth and height, and latitude (within 1.5° of the weather station,
-so the station stays a fair description of the climate).  Furniture is not
-varied yet: the rooms are empty, although the synthetic site
-(:class:`ndfield.synthetic.site.RoomRenderer`) now renders ``[room] boxes``.
+width, depth and height, latitude (within 1.5° of the weather station, so the
+station stays a fair description of the climate) and furniture (0 to 3 desks
+in a row between the camera and the window, cycling: the sun patches fall on
+them and their shadows on the floor).
 
 The panoramas are the synthetic truth of each hour, what a perfectly
 calibrated capture would hold; ``ndfield demo`` shows the full chain from
@@ -45,6 +45,8 @@ _DATA = Path(__file__).resolve().parents[1] / "data"
 _WEATHER = "greensboro_723170.epw"
 _STATION_LATITUDE_DEG = 36.10
 _LONGITUDE_DEG = -79.95
+#: Size of a synthetic desk [m]: width, depth, height.
+DESK_SIZE_M = (1.2, 0.7, 0.75)
 #: Azimuths of the window wall [deg east of north], in the order rooms take them.
 _FRONT_AZIMUTHS_DEG = (180.0, 90.0, 270.0, 135.0, 225.0, 0.0, 160.0, 200.0)
 
@@ -64,6 +66,8 @@ class SyntheticRoom:
         The one window in the front wall, centred, sill at 0.9 m [m].
     latitude_deg : float
         Site latitude [deg], north positive.
+    desks : int
+        Desks (1.2 × 0.7 × 0.75 m, reflectance 0.4) in a row at 80 % of the depth.
     """
 
     name: str
@@ -74,6 +78,7 @@ class SyntheticRoom:
     window_width_m: float
     window_height_m: float
     latitude_deg: float
+    desks: int = 0
 
     @property
     def camera_m(self) -> tuple[float, float, float]:
@@ -116,6 +121,19 @@ sill = 0.9
 width = {self.window_width_m:g}
 height = {self.window_height_m:g}
 transmittance = 0.6
+""" + "".join(self._desk_toml(k) for k in range(self.desks))
+
+    def _desk_toml(self, k: int) -> str:
+        """The k-th desk, centred in its share of the room's width."""
+        x = (k + 0.5) * self.width_m / self.desks - DESK_SIZE_M[0] / 2
+        y = round(0.8 * self.depth_m - DESK_SIZE_M[1] / 2, 3)
+        size = ", ".join(f"{v:g}" for v in DESK_SIZE_M)
+        return f"""
+[[room.boxes]]
+name = "desk {k + 1}"
+origin = [{x:.3f}, {y:g}, 0.0]
+size = [{size}]
+reflectance = 0.4
 """
 
 
@@ -146,6 +164,7 @@ def synthetic_rooms(count: int, seed: int = 0) -> list[SyntheticRoom]:
                 window_width_m=round(width * float(rng.uniform(0.35, 0.9)), 2),
                 window_height_m=round(float(rng.uniform(1.2, height - 1.2)), 2),
                 latitude_deg=round(_STATION_LATITUDE_DEG + float(rng.uniform(-1.5, 1.5)), 3),
+                desks=i % 4,
             )
         )
     return rooms

@@ -18,6 +18,7 @@ def test_rooms_differ_in_every_varied_parameter():
     assert all(abs(room.latitude_deg - 36.10) <= 1.5 for room in rooms)
     assert all(0 < room.camera_m[1] < room.depth_m for room in rooms)
     assert synthetic_rooms(6, seed=3) == rooms
+    assert [room.desks for room in rooms] == [0, 1, 2, 3, 0, 1]
     with pytest.raises(ValueError, match="--rooms"):
         synthetic_rooms(0)
 
@@ -38,6 +39,8 @@ def test_synth_campaign_writes_projects_ready_to_train(tmp_path, capsys):
         assert len(records) >= 8 and all(r.sunpatch and r.skymap for r in records)
         assert {r.time.date().isoformat() for r in records} == {"2026-03-01"}
     assert len(headings) == 2
+    desks = [len(read_site(room.site).room().boxes) for room in campaign.rooms]
+    assert desks == [0, 1]  # and room02's desk is inside its room (read_site checks)
     assert "campaign file" in capsys.readouterr().out
 
 
