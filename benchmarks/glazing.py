@@ -76,7 +76,7 @@ def main() -> int:
     update_section(
         "glazing",
         "## Glazing at every angle (benchmarks/glazing.py)\n\n"
-        f"`python -m benchmarks.glazing` on {machine_line()} Normal transmittance "
+        f"Reproduce: `python -m benchmarks.glazing`.  {machine_line()}  Normal transmittance "
         f"{TAU_NORMAL}; Radiance: `glass` panes ({PANE_GAP_M * 1000:g} mm apart) before a "
         "uniform glow hemisphere, `rtrace -ab 0`.  A crude model says `panes = 1` (or 2, 3) "
         "for its windows to get the angular fall-off; without it the transmittance is the "

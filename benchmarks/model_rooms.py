@@ -277,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
         update_section(
             "model-rooms",
             "## The model on Radiance-rendered rooms (benchmarks/model_rooms.py)\n\n"
-            "`python -m benchmarks.model_rooms` on " + machine_line() + ". March renders "
+            "Reproduce: `python -m benchmarks.model_rooms`.  " + machine_line() + "  March renders "
             "(every hour with the sun above 5°) train the network with the crude model "
             "named; 150 stratified test hours of the other months are scored against the "
             "Radiance truth of `benchmarks/validation_rooms.py`.\n\n" + _table(rows),
