@@ -321,12 +321,12 @@ def _path_gains_table() -> None:
         "path-gains-synthetic",
         "## Path gains on the synthetic site (benchmarks/model.py --path-gains)\n\n"
         f"Reproduce: `python -m benchmarks.model --path-gains`.  {machine_line()}  "
-        "The default target (`ndfield train --target path_gains`, no network) fitted to the "
-        "training set named and scored on every other daylight hour of 2026, as the model table above.  The "
-        "crude model is the true room here, so the gains stay near 1 and every training set "
-        "gives the crude render's accuracy: where the network of the table above extrapolates "
-        "from its month (June: 5x March's error), the physics carries every month.\n\n"
-        + markdown_table(header, body),
+        "The default target (`ndfield train --target path_gains`, no network) fitted to "
+        "the training set named and scored on every other daylight hour of 2026, as the "
+        "model table above.  The crude model is the true room here, so the gains stay near "
+        "1 and every training set gives the crude render's accuracy: where the network of "
+        "the table above extrapolates from its month (June: 5x March's error), the physics "
+        "carries every month.\n\n" + markdown_table(header, body),
     )
 
 
