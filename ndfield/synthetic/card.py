@@ -56,6 +56,7 @@ from ndfield.synthetic.camera import SyntheticCamera
 from ndfield.synthetic.scene import FISHEYE_VIEW, SyntheticScene, fisheye_scene
 
 __all__ = [
+    "CardSpec",
     "BracketTruth",
     "CardManifest",
     "write_card",
@@ -704,34 +705,12 @@ def _check_card_args(
         raise ValueError(f"f_number and iso must be positive, got {f_number}, {iso}")
 
 
-def write_card(
-    out_dir: str | os.PathLike[str],
-    *,
-    brackets: int = 3,
-    start: datetime = datetime(2026, 3, 1, 8, 0),
-    every: timedelta = timedelta(hours=1),
-    raw: bool = False,
-    raw_plus_jpeg: bool = False,
-    handheld: bool = False,
-    max_shift_px: float = 2.0,
-    exposures_s: Sequence[float] = DEFAULT_EXPOSURES_S,
-    f_number: float = 11.0,
-    iso: float = 100.0,
-    size_px: int = 128,
-    seed: int = 0,
-    camera: SyntheticCamera | None = None,
-    scene: SyntheticScene | Callable[[int, datetime], SyntheticScene] | None = None,
-    exposure_errors: Sequence[float] | None = None,
-    exposure_jitter: float = 0.0,
-    noise: bool = True,
-    jpeg_quality: int = 98,
-) -> CardManifest:
-    """Write a DCIM-like card of bracketed fisheye captures and its truth.
+@dataclasses.dataclass(frozen=True)
+class CardSpec:
+    """What a synthetic card holds: its brackets, their timing, frames and files.
 
-    Parameters
+    Attributes
     ----------
-    out_dir : path
-        Card folder (created); files go to ``DCIM/100NDCAM`` and truth to ``truth/``.
     brackets : int
         Number of brackets.
     start : datetime
@@ -756,11 +735,6 @@ def write_card(
         Fisheye width and height [px] (even; at least 24 with ``raw``, LibRaw's minimum).
     seed : int
         Seed of the scenes, noise, shifts and exposure errors.
-    camera : SyntheticCamera, optional
-        Default ``SyntheticCamera()``.
-    scene : SyntheticScene or callable, optional
-        The scene of every bracket, or ``scene(index, capture_time)`` per bracket
-        (index from 0); default a room whose sun moves along the window.
     exposure_errors : sequence of float, optional
         Actual / nominal exposure factor of each frame of every bracket.
     exposure_jitter : float
@@ -770,55 +744,111 @@ def write_card(
     jpeg_quality : int
         Pillow JPEG quality (4:4:4 chroma).
 
+    Raises
+    ------
+    ValueError
+        For values no camera could shoot (named).
+    """
+
+    brackets: int = 3
+    start: datetime = datetime(2026, 3, 1, 8, 0)
+    every: timedelta = timedelta(hours=1)
+    raw: bool = False
+    raw_plus_jpeg: bool = False
+    handheld: bool = False
+    max_shift_px: float = 2.0
+    exposures_s: Sequence[float] = DEFAULT_EXPOSURES_S
+    f_number: float = 11.0
+    iso: float = 100.0
+    size_px: int = 128
+    seed: int = 0
+    exposure_errors: Sequence[float] | None = None
+    exposure_jitter: float = 0.0
+    noise: bool = True
+    jpeg_quality: int = 98
+
+    def __post_init__(self) -> None:
+        exposures = tuple(float(t) for t in self.exposures_s)
+        object.__setattr__(self, "exposures_s", exposures)
+        _check_card_args(self.size_px, exposures, self.f_number, self.iso, self.raw)
+        if self.brackets < 1:
+            raise ValueError(f"brackets must be at least 1, got {self.brackets}")
+        if not 1 <= self.jpeg_quality <= 100:
+            raise ValueError(f"jpeg_quality must be 1 to 100, got {self.jpeg_quality}")
+        if self.exposure_errors is not None and len(self.exposure_errors) != len(exposures):
+            raise ValueError(
+                f"exposure_errors has {len(self.exposure_errors)} factors for "
+                f"{len(exposures)} exposures"
+            )
+
+
+def write_card(
+    out_dir: str | os.PathLike[str],
+    spec: CardSpec | None = None,
+    *,
+    camera: SyntheticCamera | None = None,
+    scene: SyntheticScene | Callable[[int, datetime], SyntheticScene] | None = None,
+    **changes,
+) -> CardManifest:
+    """Write a DCIM-like card of bracketed fisheye captures and its truth.
+
+    Parameters
+    ----------
+    out_dir : path
+        Card folder (created); files go to ``DCIM/100NDCAM`` and truth to ``truth/``.
+    spec : CardSpec, optional
+        What the card holds (default ``CardSpec()``); keyword arguments named as
+        its fields change it (``write_card(out, brackets=2, raw=True)``).
+    camera : SyntheticCamera, optional
+        Default ``SyntheticCamera()``.
+    scene : SyntheticScene or callable, optional
+        The scene of every bracket, or ``scene(index, capture_time)`` per bracket
+        (index from 0); default a room whose sun moves along the window.
+
     Returns
     -------
     CardManifest
         Also saved as ``OUT/truth/manifest.json``.
     """
-    exposures = [float(t) for t in exposures_s]
-    _check_card_args(size_px, exposures, f_number, iso, raw)
-    if brackets < 1:
-        raise ValueError(f"brackets must be at least 1, got {brackets}")
-    if not 1 <= jpeg_quality <= 100:
-        raise ValueError(f"jpeg_quality must be 1 to 100, got {jpeg_quality}")
-    if exposure_errors is not None and len(exposure_errors) != len(exposures):
-        raise ValueError(
-            f"exposure_errors has {len(exposure_errors)} factors for {len(exposures)} exposures"
-        )
-    camera = camera or SyntheticCamera()
-    root = Path(out_dir)
-    writer = _CardWriter(root, camera, size_px, jpeg_quality, seed)
-    rng = np.random.default_rng(seed)
-    for index in range(brackets):
-        capture_time = start + index * every
-        if scene is None:
-            bracket_scene = _default_scene(index, size_px, seed)
-        elif callable(scene):
-            bracket_scene = scene(index, capture_time)
-        else:
-            bracket_scene = scene
-        if bracket_scene.radiance.shape[:2] != (size_px, size_px):
-            raise ValueError(
-                f"scene is {bracket_scene.radiance.shape[:2]} pixels, size_px is {size_px}"
-            )
-        factors = list(exposure_errors) if exposure_errors is not None else [1.0] * len(exposures)
-        if exposure_jitter > 0:
-            factors = [f * float(np.exp(rng.normal(0.0, exposure_jitter))) for f in factors]
-        shifts = (
-            _handheld_shifts(len(exposures), rng, max_shift_px)
-            if handheld
-            else [(0.0, 0.0)] * len(exposures)
-        )
-        frames = _frames_for(exposures, f_number, iso, factors, shifts)
+    spec = dataclasses.replace(spec or CardSpec(), **changes)
+    writer = _CardWriter(Path(out_dir), camera or SyntheticCamera(), spec.size_px,
+                         spec.jpeg_quality, spec.seed)  # fmt: skip
+    rng = np.random.default_rng(spec.seed)
+    for index in range(spec.brackets):
+        capture_time = spec.start + index * spec.every
+        bracket_scene = _bracket_scene(scene, index, capture_time, spec)
         writer.bracket(
             bracket_scene,
-            frames,
+            _bracket_frames(spec, rng),
             capture_time,
-            raw=raw,
-            jpeg=(not raw) or raw_plus_jpeg,
-            rng=rng if noise else None,
+            raw=spec.raw,
+            jpeg=(not spec.raw) or spec.raw_plus_jpeg,
+            rng=rng if spec.noise else None,
         )
     return writer.manifest()
+
+
+def _bracket_scene(scene, index: int, capture_time: datetime, spec: CardSpec) -> SyntheticScene:
+    """The scene of bracket ``index``: the given one, the callable's, or the default room."""
+    if scene is None:
+        chosen = _default_scene(index, spec.size_px, spec.seed)
+    elif callable(scene):
+        chosen = scene(index, capture_time)
+    else:
+        chosen = scene
+    if chosen.radiance.shape[:2] != (spec.size_px, spec.size_px):
+        raise ValueError(f"scene is {chosen.radiance.shape[:2]} pixels, size_px is {spec.size_px}")
+    return chosen
+
+
+def _bracket_frames(spec: CardSpec, rng: np.random.Generator) -> list:
+    """The frames of one bracket: exposure errors (given and random) and handheld shifts."""
+    n = len(spec.exposures_s)
+    factors = list(spec.exposure_errors) if spec.exposure_errors is not None else [1.0] * n
+    if spec.exposure_jitter > 0:
+        factors = [f * float(np.exp(rng.normal(0.0, spec.exposure_jitter))) for f in factors]
+    shifts = _handheld_shifts(n, rng, spec.max_shift_px) if spec.handheld else [(0.0, 0.0)] * n
+    return _frames_for(list(spec.exposures_s), spec.f_number, spec.iso, factors, shifts)
 
 
 def write_faulty_card(
