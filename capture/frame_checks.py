@@ -21,7 +21,8 @@ compared with its neighbours on small linearised thumbnails:
    suspect as its best agreement with a neighbour, so a good frame beside a bad
    one is not blamed.  A frame whose disagreement exceeds both
    :data:`MAX_DISAGREEMENT` and :data:`OUTLIER_FACTOR` times the bracket's
-   typical pair disagreement is left out, with its file and figures named.  The
+   typical pair disagreement, over at least :data:`MIN_DISAGREEING_PIXELS`
+   pixels, is left out, with its file and figures named.  The
    relative test keeps phone brackets, whose frames all disagree (local tone
    mapping), from losing every frame: :func:`consistency` reports those.
 
@@ -57,6 +58,7 @@ __all__ = [
     "RATIO_TOLERANCE",
     "MAX_DISAGREEMENT",
     "OUTLIER_FACTOR",
+    "MIN_DISAGREEING_PIXELS",
 ]
 
 #: Long side of the thumbnails the frames are compared on [px].
@@ -75,6 +77,11 @@ _BLOCK_PX = 2
 _CURVE_BINS = 24
 #: Fewest pixels well exposed in both frames for a pair to be compared.
 _MIN_PAIR_PIXELS = 64
+#: Fewest disagreeing thumbnail pixel channels that can make a frame an outlier: a
+#: corrupt block or another scene moves many; a handful next to the sun disc (JPEG
+#: ringing at its edge in the one frame that exposes it) is not a reason to lose the
+#: only frame that measures the sun.
+MIN_DISAGREEING_PIXELS = 24
 #: Well-exposed range of 8-bit codes and of linear values (as the merge's exposure
 #: measurement: 10 % of the range in from black and saturation).
 _WELL_EXPOSED = {"uint8": (28.6, 225.4), "linear": (0.016, 0.882)}
@@ -222,7 +229,7 @@ def thumbnails(
 
 
 def _pair(a: Thumbnail, b: Thumbnail) -> tuple[float, int]:
-    """(disagreement, pixels) of two thumbnails: see the module docstring.
+    """(disagreement, disagreeing pixels) of two thumbnails: see the module docstring.
 
     ``a`` is the shorter exposure.  Per channel, the log values of ``b`` against those
     of ``a`` (pixels well exposed in both) follow one increasing curve, whatever the
@@ -245,8 +252,8 @@ def _pair(a: Thumbnail, b: Thumbnail) -> tuple[float, int]:
             disagree += int(np.count_nonzero(np.abs(y - _curve(x, y)) > RATIO_TOLERANCE))
             count += n
     if count < _MIN_PAIR_PIXELS:
-        return math.nan, count
-    return disagree / count, count
+        return math.nan, 0
+    return disagree / count, disagree
 
 
 def _curve(x: NDArray[np.float32], y: NDArray[np.float32]) -> NDArray[np.float64]:
@@ -287,21 +294,21 @@ def check_frames(
     n = len(thumbs)
     order = list(np.argsort(np.asarray(exposures, dtype=np.float64), kind="stable"))
     pairs: dict[tuple[int, int], float] = {}
+    counts: dict[tuple[int, int], int] = {}
     for pos in range(n):
         for step in (1, 2):
             if pos + step < n:
                 i, j = int(order[pos]), int(order[pos + step])
-                value, _ = _pair(thumbs[i], thumbs[j])
+                value, count = _pair(thumbs[i], thumbs[j])
                 if not math.isnan(value):
-                    pairs[(i, j)] = value
+                    pairs[(i, j)], counts[(i, j)] = value, count
     typical = float(np.median(list(pairs.values()))) if pairs else math.nan
-    disagreement = [
-        min((v for (i, j), v in pairs.items() if k in (i, j)), default=math.nan) for k in range(n)
-    ]
+    best = [min((p for p in pairs if k in p), key=pairs.get, default=None) for k in range(n)]
+    disagreement = [math.nan if p is None else pairs[p] for p in best]
     limit = max(MAX_DISAGREEMENT, OUTLIER_FACTOR * (typical if pairs else 0.0))
     dropped: dict[int, str] = {}
     for k, value in enumerate(disagreement):
-        if value > limit:
+        if value > limit and counts[best[k]] >= MIN_DISAGREEING_PIXELS:
             dropped[k] = (
                 f"frame disagrees with its neighbours in exposure: {100 * value:.0f} % of "
                 f"its well-exposed pixels differ by more than {_tolerance_text()} from the "

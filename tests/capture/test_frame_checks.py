@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 from ndfield.capture.decode import DecodeError, load_frame
-from ndfield.capture.frame_checks import check_frames, consistency, gamma_lut, thumbnails
+from ndfield.capture.frame_checks import (
+    Thumbnail,
+    check_frames,
+    consistency,
+    gamma_lut,
+    thumbnails,
+)
 from ndfield.capture.ingest import ingest
 from ndfield.catalog import Catalog
 from ndfield.io import read_exr, read_hdr
@@ -45,6 +51,30 @@ def test_frame_of_another_scene_is_left_out_and_named():
     check = check_frames(thumbnails(frames, gamma_lut()), _relative(EXPOSURES), NAMES)
     assert list(check.dropped) == [3]
     assert "disagrees with its neighbours" in check.dropped[3]
+
+
+@pytest.mark.parametrize(("odd_pixels", "dropped"), [(3, False), (12, True)])
+def test_a_few_odd_pixels_do_not_drop_a_frame_but_a_region_does(odd_pixels, dropped):
+    """The darkest frame exposes only a small bright patch (the sun, a window): a few odd
+    pixels there (JPEG ringing at the sun's edge) are many per cent of what it shares with
+    its neighbour but no reason to lose the only frame that measures the patch; a damaged
+    region of it is."""
+    scene = np.logspace(0.0, 2.0, 64 * 32).reshape(32, 64).astype(np.float32)
+    patch = (slice(4, 12), slice(8, 16))  # 64 px: the darkest frame's only well-exposed ones
+    thumbs = []
+    for k, exposure in enumerate(EXPOSURES):
+        linear = np.repeat((scene * exposure / EXPOSURES[3])[..., None], 3, axis=2)
+        good = np.zeros(linear.shape, dtype=bool)
+        if k == 0:
+            good[patch] = True
+        else:
+            good[:] = True
+        thumbs.append(Thumbnail(linear.copy(), good))
+    rows, cols = np.divmod(np.arange(odd_pixels), 8)
+    thumbs[0].linear[4 + rows, 8 + cols] *= 1.6
+    check = check_frames(thumbs, _relative(EXPOSURES), NAMES)
+    assert check.disagreement[0] > 0.04 and check.typical == 0.0  # beyond the fraction alone
+    assert (0 in check.dropped) == dropped, check.disagreement
 
 
 def test_frames_given_in_any_order():
