@@ -195,7 +195,7 @@ def run(
     else:
         pred, flagged, epochs, model = _train(case, variant, preset, budget_s)
     fit_s = time.perf_counter() - began
-    year = _predict_year(case, model) if year_timing and variant != "physics" else {}
+    year = _predict_year(case, model) if year_timing and variant == "path_gains" else {}
     return {
         "room": case.room,
         "crude_model": case.crude_model,
@@ -257,7 +257,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budget-s", type=float, default=600.0)
     parser.add_argument("--no-write", action="store_true", help="print only, do not update docs")
     parser.add_argument("--json", type=Path, help="append each result to this JSON-lines file")
-    parser.add_argument("--year", action="store_true", help="also time predicting the year")
+    parser.add_argument(
+        "--year", action="store_true", help="also time predicting the year (the default target)"
+    )
     args = parser.parse_args(argv)
     rooms = [r for r in (args.room or ROOMS) if (DATA / r / "renders.npz").exists()]
     folder = ROOT / "bench-out" / "model_rooms"
@@ -277,10 +279,21 @@ def main(argv: list[str] | None = None) -> int:
         update_section(
             "model-rooms",
             "## The model on Radiance-rendered rooms (benchmarks/model_rooms.py)\n\n"
-            "Reproduce: `python -m benchmarks.model_rooms`.  " + machine_line() + "  March renders "
-            "(every hour with the sun above 5°) train the network with the crude model "
-            "named; 150 stratified test hours of the other months are scored against the "
-            "Radiance truth of `benchmarks/validation_rooms.py`.\n\n" + _table(rows),
+            f"Reproduce: `python -m benchmarks.model_rooms --budget-s {args.budget_s:g} --year`.  "
+            + machine_line()
+            + "  The March renders of each room (every hour with the sun above 5°, as "
+            "calibrated captures would hold them) teach each variant with the crude model "
+            "named; the rendered test hours of the other months are scored against the "
+            "Radiance truth of `benchmarks/validation_rooms.py` (solid-angle-weighted log10 "
+            "MSE; DGP of 10 horizontal views by evalglare's algorithm, r² and the share of "
+            "(hour, view) pairs in the same class; the MSE of hours flagged as outside the "
+            "training conditions over the others).  Variants: the crude render alone "
+            "(physics, nothing learned); its light paths' gains fitted to the month (the "
+            "default, no network); the network of Liu (2019) on the absolute luminance; a "
+            "network on the log ratio to the crude render; a network on the log ratio to the "
+            f"path-gains render (networks: `{args.preset}` preset, {args.budget_s:g} s "
+            "training budget).  The machine was shared with the truth renders, which "
+            "stretches the seconds, not the errors.\n\n" + _table(rows),
         )
     return 0
 
