@@ -9,12 +9,14 @@ Modules, in the order the light travels:
 - :mod:`~ndfield.model.inputs.hours` — a site's daylight hours with their Perez skies
 - :mod:`~ndfield.model.inputs.sky_perez1993` — Perez all-weather sky luminance maps
 - :mod:`~ndfield.model.inputs.room` — the crude room model written by hand
+- :mod:`~ndfield.model.inputs.glazing` — glazing transmittance at every angle (Fresnel panes)
 - :mod:`~ndfield.model.inputs.sunpatch` — direct-sun patches of the crude room
 - :mod:`~ndfield.model.inputs.sky_patches` — Tregenza / Reinhart sky patches and the sky vector
 - :mod:`~ndfield.model.inputs.radiosity` — patches on the room and its furniture, form
   factors with visibility, the radiosity operator, light through the windows, view rays
 - :mod:`~ndfield.model.inputs.crude_render` — the crude model's render of any hour with all
-  the light, as a precomputed daylight-coefficient operator; the glazing fitted to captures
+  the light, as a precomputed daylight-coefficient operator, split by the light's path;
+  the glazing fitted to captures
 - :mod:`~ndfield.model.inputs.hour_inputs` — the per-hour physical inputs of the network
 
 Nothing here imports :mod:`ndfield.model.learn` or :mod:`ndfield.model.glare`.
