@@ -187,13 +187,7 @@ def train_model(
     gamma = choose_gamma(data.lum_cdm2[train_idx][:, net_pixels], weights)
     transform = LuminanceTransform(gamma=gamma)
     ranges = FeatureRanges()
-    use_sun = True
-    if options.drop_unused_sun_branch:
-        hours = year_conditions if year_conditions is not None else data.conditions
-        use_sun = bool(data.sunpatch_cdm2.max() > 0) or bool(
-            direct_sun_reaches_room(inputs.room, hours.altitude_deg, hours.azimuth_deg).any()
-        )
-
+    use_sun = _needs_sun_branch(data, inputs, options, year_conditions)
     ratio = LogRatioTarget()
     if options.target in ("log_ratio", "path_gains_net"):
         base = crude_base(inputs, gains)(data.conditions)
@@ -223,7 +217,6 @@ def train_model(
         checkpoint_path=options.checkpoint,
         on_epoch=on_epoch,
     )
-    train_conditions = data.conditions.subset(train_idx)
     model = TrainedModel(
         net=net.cpu(),
         transform=transform,
@@ -241,10 +234,7 @@ def train_model(
             "target": options.target,
             "preset": options.preset,
             "selection": options.selection or f"{options.start}..{options.end}",
-            "training_period": [
-                min(train_conditions.times).isoformat(),
-                max(train_conditions.times).isoformat(),
-            ],
+            "training_period": _period(data.conditions.subset(train_idx)),
             "captures": n,
             "training_hours": len(train_idx),
             "validation_hours": len(val_idx),
@@ -260,6 +250,26 @@ def train_model(
         },
     )
     return model, log
+
+
+def _needs_sun_branch(
+    data: TrainingSet,
+    inputs: ModelInputs,
+    options: TrainOptions,
+    year_conditions: HourConditions | None,
+) -> bool:
+    """Whether the network needs its sun-patch branch: direct sun enters in some hour."""
+    if not options.drop_unused_sun_branch:
+        return True
+    hours = year_conditions if year_conditions is not None else data.conditions
+    return bool(data.sunpatch_cdm2.max() > 0) or bool(
+        direct_sun_reaches_room(inputs.room, hours.altitude_deg, hours.azimuth_deg).any()
+    )
+
+
+def _period(conditions: HourConditions) -> list[str]:
+    """First and last time of the hours (ISO 8601)."""
+    return [min(conditions.times).isoformat(), max(conditions.times).isoformat()]
 
 
 def predict_site(
@@ -349,10 +359,7 @@ def _path_gains_model(
             "resolution": [inputs.width, inputs.height],
             "target": "path_gains",
             "selection": options.selection or f"{options.start}..{options.end}",
-            "training_period": [
-                min(data.conditions.times).isoformat(),
-                max(data.conditions.times).isoformat(),
-            ],
+            "training_period": _period(data.conditions),
             "captures": len(data.conditions),
             "training_hours": len(data.conditions),
             "validation_hours": 0,
