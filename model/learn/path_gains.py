@@ -142,15 +142,16 @@ def fit_path_gains(
         raise ValueError("no usable (hour, pixel) sample to fit the path gains to")
     days = np.unique(day)
     fold = np.searchsorted(days, day) % _FOLDS
-    scores = {}
-    for strength in strengths_h:
+    scores: dict[float, float] = {}
+    for strength in strengths_h if len(days) >= 2 else ():  # one day: nothing to hold out
         errors = []
         for k in range(min(_FOLDS, len(days))):
             train, test = fold != k, fold == k
             gains, _ = _fit(parts, captured, usable, pixel_face, train, floor_cdm2, strength)
             errors.append(_log_mse(gains, parts, captured, usable, test, floor_cdm2))
         scores[strength] = float(np.nanmean(errors))
-    best = min(scores, key=scores.get)
+    middle = sorted(strengths_h)[len(strengths_h) // 2]
+    best = min(scores, key=scores.get) if scores else middle
     everything = np.ones(shape[0], dtype=bool)
     gains, pooled = _fit(parts, captured, usable, pixel_face, everything, floor_cdm2, best)
     return PathGains(gains, pooled, best, scores)

@@ -342,8 +342,10 @@ def _path_gains_model(
     """A model without a network: the crude render, its paths re-weighted by ``gains``."""
     ranges = FeatureRanges()
     everything = np.arange(len(data.conditions))
-    best = gains.fold_mse[gains.ridge_h]
-    log = TrainingLog(val_loss=[best], best_epoch=0, stopped_because="fitted, no network")
+    best = gains.fold_mse.get(gains.ridge_h)  # None: one day, nothing held out
+    log = TrainingLog(
+        val_loss=[] if best is None else [best], best_epoch=0, stopped_because="fitted, no network"
+    )
     model = TrainedModel(
         net=None,
         transform=LuminanceTransform(),

@@ -166,9 +166,11 @@ def _summary(info: dict, stopped_because: str) -> str:
     """One line on what was trained."""
     if info["target"] == "path_gains":
         pooled = ", ".join(f"{k} {v:.3f}" for k, v in info["pooled_gains"].items())
+        held_out = info["best_validation_loss"]
+        error = "no day held out" if held_out is None else f"held-out log10 MSE {held_out:.4g}"
         return (
             f"fitted path gains on {info['training_hours']} hours (pooled: {pooled}; "
-            f"ridge {info['ridge_h']:g} h), held-out log10 MSE {info['best_validation_loss']:.4g}"
+            f"ridge {info['ridge_h']:g} h), {error}"
         )
     return (
         f"trained on {info['training_hours']} hours (validation {info['validation_hours']}), "

@@ -94,3 +94,12 @@ def test_bad_inputs_are_refused(crude):
         fit_path_gains(parts, captured[:, :, :8], _usable(parts), pixel_surfaces(crude), day)
     with pytest.raises(ValueError, match="usable"):
         fit_path_gains(parts, captured, np.zeros(captured.shape, bool), pixel_surfaces(crude), day)
+
+
+def test_one_day_of_captures_takes_the_middle_strength(crude):
+    params, day = _month(1)
+    parts = crude.components(params)
+    captured = 0.8 * crude.render(params)
+    fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
+    assert fit.fold_mse == {} and fit.ridge_h == 10.0
+    assert fit.pooled["diffuse"] == pytest.approx(0.8, rel=0.05)
