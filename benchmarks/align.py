@@ -115,7 +115,7 @@ def run(sizes: list[int], seeds: int) -> list[list[object]]:
                     sub_err.extend(np.abs(fine - true).max(axis=1)[np.any(true != 0, axis=1)])
                     for align, key in ((False, "plain"), (True, "aligned")):
                         project = work / f"p-{raw}-{size}-{seed}-{align}"
-                        summary = ingest(card, project, quiet=True, align=align)
+                        summary = ingest(card, project, quiet=True, align=align, tz="UTC")
                         if not summary.ok:
                             raise RuntimeError(summary.report())
                         lum[key].append(_lum_errors(manifest, project, None))

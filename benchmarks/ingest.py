@@ -142,14 +142,14 @@ def _speed_rows(work: Path, cards: list[tuple[bool, int, int]], repeats: int) ->
         files = [f for b in manifest.brackets for f in b.files]
         response = None
         if not raw:  # recover once, so the timing is the per-card steady state
-            ingest(card, work / "warm", quiet=True)
+            ingest(card, work / "warm", quiet=True, tz="UTC")
             response = next((work / "warm" / "responses").glob("*.rsp"))
             CameraResponse.load(response)
         counter = iter(range(10**6))
 
         def run_ingest(c=card, r=response, counter=counter):
             project = work / f"p{next(counter)}"
-            summary = ingest(c, project, response_path=r, quiet=True)
+            summary = ingest(c, project, response_path=r, quiet=True, tz="UTC")
             if not summary.ok:
                 raise RuntimeError(summary.report())
             shutil.rmtree(project)

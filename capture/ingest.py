@@ -280,8 +280,8 @@ def ingest(
     card_dir: str | os.PathLike[str],
     project_dir: str | os.PathLike[str],
     *,
+    tz: str,
     response_path: str | os.PathLike[str] | None = None,
-    tz: str = "UTC",
     clock_offset_s: float = 0.0,
     quiet: bool = False,
     progress: bool = True,
@@ -305,7 +305,8 @@ def ingest(
         ``PROJECT/responses/<body>.rsp`` of the camera body, else recovered
         from the first bracket of that body and stored there.
     tz : str
-        IANA time zone of the site (camera clock = local wall-clock time).
+        IANA time zone of the site (camera clock = local wall-clock time);
+        required, never guessed.
     clock_offset_s : float
         Seconds to add to the camera clock to get true local time [s].
     quiet : bool

@@ -171,8 +171,8 @@ def test_silently_corrupt_frame_in_first_bracket(tmp_path):
     victim = card / manifest.brackets[0].files[4].relative_to(clean_card)
     _silent_damage(victim)
 
-    reference = ingest(clean_card, tmp_path / "ref", quiet=True)
-    summary = ingest(card, tmp_path / "proj", quiet=True)
+    reference = ingest(clean_card, tmp_path / "ref", quiet=True, tz="UTC")
+    summary = ingest(card, tmp_path / "proj", quiet=True, tz="UTC")
     assert reference.exit_code == 0 and summary.exit_code == 3
     named = [p for p in summary.problems if p.fatal]
     assert len(named) == 1 and named[0].path.endswith(victim.name)
@@ -197,7 +197,7 @@ def test_silently_corrupt_frame_in_first_bracket(tmp_path):
 
 def test_capture_header_and_summary_carry_the_consistency(tmp_path):
     write_card(tmp_path / "card", brackets=1, size_px=64, seed=2)
-    summary = ingest(tmp_path / "card", tmp_path / "p", quiet=True)
+    summary = ingest(tmp_path / "card", tmp_path / "p", quiet=True, tz="UTC")
     (hdr,) = (tmp_path / "p" / "captures").glob("*.hdr")
     figure = read_hdr(hdr)[1].extra["NDFIELD_CONSISTENCY"]
     fields = dict(part.split("=") for part in figure.split())
@@ -211,13 +211,15 @@ def test_stored_response_that_does_not_fit_is_a_warning_not_a_rescale(tmp_path):
     from ndfield.capture.debevec1997 import CameraResponse
 
     write_card(tmp_path / "card", brackets=2, size_px=64, seed=4)
-    first = ingest(tmp_path / "card", tmp_path / "p", quiet=True)
+    first = ingest(tmp_path / "card", tmp_path / "p", quiet=True, tz="UTC")
     assert first.exit_code == 0
     (rsp,) = (tmp_path / "p" / "responses").glob("*.rsp")
     good = CameraResponse.load(rsp)
     bent = CameraResponse(good.log_inverse * 1.3, good.camera, {"method": "bent (test)"})
     bent_path = bent.save(tmp_path / "bent.rsp")
-    summary = ingest(tmp_path / "card", tmp_path / "q", quiet=True, response_path=bent_path)
+    summary = ingest(
+        tmp_path / "card", tmp_path / "q", quiet=True, response_path=bent_path, tz="UTC"
+    )
     drift = [p for p in summary.problems if "does not fit this bracket" in p.reason]
     assert len(drift) == 2 and not any(p.fatal for p in drift)
     assert all("bracket 2026-03-01T0" in p.reason for p in drift)
@@ -231,7 +233,7 @@ def test_raw_frame_with_lost_rows_is_left_out(tmp_path):
     cut = slice(int(len(data) * 0.3), int(len(data) * 0.7))  # rows of sensor data lost
     data[cut] = bytes(cut.stop - cut.start)
     victim.write_bytes(bytes(data))
-    summary = ingest(tmp_path / "card", tmp_path / "p", quiet=True)
+    summary = ingest(tmp_path / "card", tmp_path / "p", quiet=True, tz="UTC")
     named = [p for p in summary.problems if p.fatal]
     assert len(named) == 1 and named[0].path.endswith(victim.name)
     assert "disagrees with its neighbours" in named[0].reason and summary.brackets_merged == 1

@@ -40,7 +40,7 @@ def clean(tmp_path_factory):
     made["tiff"] = (root / "tiff", write_jpeg_card(root / "tiff", brackets=1, ext="TIF")[0], rsp)
     references = {}
     for kind, (card, _, response) in made.items():
-        summary = ingest(card, root / f"ref-{kind}", quiet=True, response_path=response)
+        summary = ingest(card, root / f"ref-{kind}", quiet=True, response_path=response, tz="UTC")
         assert summary.exit_code == 0, summary.report()
         if response is None and kind == "jpeg":  # the damaged cards use the clean curve
             (response,) = (root / f"ref-{kind}" / "responses").glob("*.rsp")
@@ -65,7 +65,7 @@ def test_damaged_frame_is_named_or_harmless(clean, tmp_path, kind, mode, seed):
     shutil.copytree(card, copy)
     victim = copy / files[seed % len(files)].relative_to(card)
     damage_file(victim, mode, seed=seed)
-    summary = ingest(copy, tmp_path / "p", quiet=True, response_path=response)
+    summary = ingest(copy, tmp_path / "p", quiet=True, response_path=response, tz="UTC")
     named = [p for p in summary.problems if p.fatal and p.path and Path(p.path) == victim]
     assert summary.exit_code in (0, 3)
     if named:

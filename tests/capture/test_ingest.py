@@ -92,10 +92,10 @@ def test_ingest_jpeg_card_writes_captures_matching_truth(tmp_path):
 def test_ingest_idempotent_rerun(tmp_path, rsp):
     card, project = tmp_path / "card", tmp_path / "proj"
     write_jpeg_card(card, brackets=2)
-    first = ingest(card, project, response_path=rsp, quiet=True)
+    first = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     before = _tree_hashes(project / "captures")
     mtimes = {p: p.stat().st_mtime_ns for p in (project / "captures").iterdir()}
-    second = ingest(card, project, response_path=rsp, quiet=True)
+    second = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     assert second.ok and first.ok
     assert (second.brackets_merged, second.brackets_skipped) == (0, 2)
     assert second.outputs == []
@@ -103,7 +103,7 @@ def test_ingest_idempotent_rerun(tmp_path, rsp):
     assert {p: p.stat().st_mtime_ns for p in (project / "captures").iterdir()} == mtimes
     # a deleted output is redone, the rest is not
     (project / "captures" / "2026-03-01T09-00-00.exr").unlink()
-    third = ingest(card, project, response_path=rsp, quiet=True)
+    third = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     assert (third.brackets_merged, third.brackets_skipped) == (1, 1)
     assert _tree_hashes(project / "captures") == before
 
@@ -119,7 +119,7 @@ def test_ingest_card_unchanged_and_read_only(tmp_path, rsp):
         p.chmod(0o555 if p.is_dir() else 0o444)
     card.chmod(0o555)
     try:
-        summary = ingest(card, project, response_path=rsp, quiet=True)
+        summary = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     finally:
         card.chmod(0o755)
         for p, mode in modes.items():
@@ -131,18 +131,23 @@ def test_ingest_card_unchanged_and_read_only(tmp_path, rsp):
 def test_project_inside_card_refused(tmp_path):
     write_jpeg_card(tmp_path / "card", brackets=1)
     with pytest.raises(IngestError, match="inside the card"):
-        ingest(tmp_path / "card", tmp_path / "card" / "proj", quiet=True)
+        ingest(tmp_path / "card", tmp_path / "card" / "proj", quiet=True, tz="UTC")
     with pytest.raises(IngestError, match="does not exist"):
-        ingest(tmp_path / "nope", tmp_path / "proj", quiet=True)
+        ingest(tmp_path / "nope", tmp_path / "proj", quiet=True, tz="UTC")
     with pytest.raises(IngestError, match="not a folder"):
-        ingest(tmp_path / "card" / "DCIM" / "100NDCAM" / "IMG_0001.JPG", tmp_path / "p", quiet=True)
+        ingest(
+            tmp_path / "card" / "DCIM" / "100NDCAM" / "IMG_0001.JPG",
+            tmp_path / "p",
+            quiet=True,
+            tz="UTC",
+        )
     with pytest.raises(IngestError, match="time zone"):
         ingest(tmp_path / "card", tmp_path / "proj", tz="Mars/Olympus", quiet=True)
 
 
 def test_empty_card_is_a_problem(tmp_path):
     (tmp_path / "card" / "DCIM").mkdir(parents=True)
-    summary = ingest(tmp_path / "card", tmp_path / "p", quiet=True)
+    summary = ingest(tmp_path / "card", tmp_path / "p", quiet=True, tz="UTC")
     assert summary.exit_code == 1 and "no camera images" in summary.report()
 
 
@@ -166,7 +171,7 @@ def test_ingest_faulty_card_names_every_problem(tmp_path, rsp):
     # a lone shot, and a file that is not a JPEG at all
     write_tagged_image(d / "IMG_0900.JPG", when="2026:03:01 12:00:00")
     (d / "IMG_0901.JPG").write_bytes(b"\xff\xd8garbage")
-    summary = ingest(card, project, response_path=rsp, quiet=True)
+    summary = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     assert summary.exit_code == 3  # done, with problems in some files
     assert (summary.brackets_found, summary.brackets_merged) == (4, 4)
     report = summary.report()
@@ -222,19 +227,19 @@ def test_clock_offset_and_time_zone_name_outputs(tmp_path, rsp):
 def test_stored_and_given_response_reused(tmp_path):
     card = tmp_path / "card"
     write_jpeg_card(card, brackets=1)
-    ingest(card, tmp_path / "p", quiet=True)
+    ingest(card, tmp_path / "p", quiet=True, tz="UTC")
     rsp = tmp_path / "p" / "responses" / "NDcam_Fisheye-One_0042.rsp"
     card2 = tmp_path / "card2"
     write_jpeg_card(card2, brackets=1, start=datetime(2026, 3, 2, 8, 0, 0))
-    ingest(card2, tmp_path / "p", quiet=True)
+    ingest(card2, tmp_path / "p", quiet=True, tz="UTC")
     with Catalog(tmp_path / "p") as cat:
         sources = [r["merge_json"] for r in cat.brackets()]
     assert "recovered" in sources[0] and "stored responses/" in sources[1]
-    summary = ingest(card2, tmp_path / "q", response_path=rsp, quiet=True)
+    summary = ingest(card2, tmp_path / "q", response_path=rsp, quiet=True, tz="UTC")
     assert summary.ok and not (tmp_path / "q" / "responses").exists()
     with pytest.raises(IngestError, match="bad.rsp"):
         (tmp_path / "bad.rsp").write_text("{}")
-        ingest(card2, tmp_path / "r", response_path=tmp_path / "bad.rsp", quiet=True)
+        ingest(card2, tmp_path / "r", response_path=tmp_path / "bad.rsp", quiet=True, tz="UTC")
 
 
 def test_nominal_scale_mid_grey():
@@ -280,12 +285,12 @@ def test_ingest_killed_mid_run_is_completed_by_next_run(tmp_path, rsp):
     for name in partial:
         if name.endswith(".hdr"):
             read_hdr(captures / name)
-    resumed = ingest(card, killed, response_path=rsp, quiet=True)
+    resumed = ingest(card, killed, response_path=rsp, quiet=True, tz="UTC")
     assert resumed.ok and resumed.brackets_merged >= 1
     assert any("did not finish (killed)" in p.reason for p in resumed.problems)
     assert not list(captures.glob(".*.partial"))
     clean = tmp_path / "clean"
-    ingest(card, clean, response_path=rsp, quiet=True)
+    ingest(card, clean, response_path=rsp, quiet=True, tz="UTC")
     assert _captures(killed) == _captures(clean)
     assert len(_captures(clean)) == 3 * n_brackets
     with Catalog(killed) as cat:
@@ -296,7 +301,7 @@ def test_ingest_killed_mid_run_is_completed_by_next_run(tmp_path, rsp):
 def test_ingest_dng_card_matches_truth(tmp_path):
     card, project = tmp_path / "card", tmp_path / "proj"
     write_dng_card(card, brackets=1)
-    summary = ingest(card, project, quiet=True)
+    summary = ingest(card, project, quiet=True, tz="UTC")
     assert summary.ok, summary.report()
     rgb, meta = read_hdr(project / "captures" / "2026-03-01T08-00-00.hdr")
     assert meta.extra["NDFIELD_INPUT"] == "raw-linear"
@@ -339,7 +344,7 @@ def test_ingest_synthetic_jpeg_card_vs_truth(tmp_path):
     from ndfield.synthetic.card import write_card
 
     manifest = write_card(tmp_path / "card", brackets=1, size_px=128, seed=3)
-    summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
+    summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True, tz="UTC")
     assert summary.ok, summary.report()
     median, p95 = _truth_errors(manifest, tmp_path / "proj")
     assert median < 0.03 and p95 < 0.08, (median, p95)
@@ -349,7 +354,7 @@ def test_ingest_synthetic_dng_card_vs_truth(tmp_path):
     from ndfield.synthetic.card import write_card
 
     manifest = write_card(tmp_path / "card", brackets=1, size_px=128, raw=True, seed=3)
-    summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
+    summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True, tz="UTC")
     assert summary.ok, summary.report()
     # demosaicing mixes the black outside the image circle into its rim: leave 2 px out
     median, p95 = _truth_errors(manifest, tmp_path / "proj", erode_px=2)
@@ -360,7 +365,7 @@ def test_ingest_raw_plus_jpeg_card_merges_raw(tmp_path):
     from ndfield.synthetic.card import write_card
 
     write_card(tmp_path / "card", brackets=1, size_px=64, raw=True, raw_plus_jpeg=True)
-    summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
+    summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True, tz="UTC")
     assert summary.ok and summary.brackets_merged == 1, summary.report()
     _, meta = read_hdr(summary.outputs[0])
     assert meta.extra["NDFIELD_INPUT"] == "raw-linear"
@@ -372,7 +377,7 @@ def test_ingest_synthetic_faulty_card(tmp_path, raw):
     from ndfield.synthetic.card import write_faulty_card
 
     manifest = write_faulty_card(tmp_path / "card", raw=raw, size_px=64)
-    summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True)
+    summary = ingest(tmp_path / "card", tmp_path / "proj", quiet=True, tz="UTC")
     assert summary.exit_code == 3
     # sound, truncated (6 frames left), missing time, mixed f, mixed ISO, unordered, sound
     assert summary.brackets_merged == 7 and summary.brackets_failed == 0
@@ -439,7 +444,7 @@ def test_unwritable_output_fails_one_bracket_only(tmp_path, rsp):
     card, project = tmp_path / "card", tmp_path / "proj"
     write_jpeg_card(card, brackets=2)
     (project / "captures" / "2026-03-01T08-00-00.hdr").mkdir(parents=True)  # blocks the rename
-    summary = ingest(card, project, response_path=rsp, quiet=True)
+    summary = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     assert summary.exit_code == 3
     assert (summary.brackets_merged, summary.brackets_failed) == (1, 1)
     failed = [p for p in summary.problems if p.fatal]
@@ -447,7 +452,7 @@ def test_unwritable_output_fails_one_bracket_only(tmp_path, rsp):
     assert "not ingested" in failed[0].reason
     assert (project / "captures" / "2026-03-01T09-00-00.exr").is_file()
     shutil.rmtree(project / "captures" / "2026-03-01T08-00-00.hdr")
-    again = ingest(card, project, response_path=rsp, quiet=True)
+    again = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     assert again.ok and (again.brackets_merged, again.brackets_skipped) == (1, 1)
 
 
@@ -472,7 +477,7 @@ def test_two_cameras_same_second_get_distinct_names(tmp_path, rsp):
             card / "B" / path.name, serial="0099", exposure=BRACKET_LABELS[i],
             when=f"2026:03:01 08:00:{i:02d}", pixels=np.asarray(Image.open(path)),
         )  # fmt: skip
-    summary = ingest(card, tmp_path / "p", response_path=rsp, quiet=True)
+    summary = ingest(card, tmp_path / "p", response_path=rsp, quiet=True, tz="UTC")
     assert summary.ok and summary.brackets_merged == 2
     names = sorted(p.name for p in summary.outputs if p.suffix == ".hdr")
     assert names[0] == "2026-03-01T08-00-00.hdr" and names[1].startswith("2026-03-01T08-00-00_")
@@ -529,7 +534,7 @@ def _done_stems(project: Path) -> list[str]:
 def test_reingest_after_a_frame_changed_updates_the_capture_in_place(tmp_path, rsp, edit):
     card, project = tmp_path / "card", tmp_path / "proj"
     files = write_jpeg_card(card, brackets=2)
-    assert ingest(card, project, response_path=rsp, quiet=True).exit_code == 0
+    assert ingest(card, project, response_path=rsp, quiet=True, tz="UTC").exit_code == 0
     before = _captures(project)
     victim = files[0][6]
     os.chmod(victim, 0o644)
@@ -542,7 +547,7 @@ def test_reingest_after_a_frame_changed_updates_the_capture_in_place(tmp_path, r
             when="2026:03:01 08:00:06",
             pixels=np.full((24, 48, 3), 60, np.uint8),
         )
-    summary = ingest(card, project, response_path=rsp, quiet=True)
+    summary = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     assert summary.brackets_merged == 1 and summary.brackets_skipped == 1
     assert any("updated in place" in p.reason for p in summary.problems)
     assert _done_stems(project) == ["2026-03-01T08-00-00", "2026-03-01T09-00-00"]
@@ -556,7 +561,7 @@ def test_reingest_after_a_frame_changed_updates_the_capture_in_place(tmp_path, r
     with Catalog(project) as cat:
         statuses = sorted(r["status"] for r in cat.brackets())
         assert statuses == ["done", "done", "superseded"]
-    again = ingest(card, project, response_path=rsp, quiet=True)  # and now it is stable
+    again = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")  # and now it is stable
     assert again.brackets_skipped == 2 and _captures(project) == after
 
 
@@ -566,8 +571,8 @@ def test_another_card_reusing_file_names_is_not_an_edit(tmp_path, rsp):
 
     write_jpeg_card(first, brackets=1)
     write_jpeg_card(second, brackets=1, start=dt(2026, 3, 2, 8, 0, 0))  # same IMG_0001...
-    ingest(first, project, response_path=rsp, quiet=True)
-    summary = ingest(second, project, response_path=rsp, quiet=True)
+    ingest(first, project, response_path=rsp, quiet=True, tz="UTC")
+    summary = ingest(second, project, response_path=rsp, quiet=True, tz="UTC")
     assert not any("updated in place" in p.reason for p in summary.problems)
     assert _done_stems(project) == ["2026-03-01T08-00-00", "2026-03-02T08-00-00"]
 
@@ -592,7 +597,7 @@ def test_run_of_a_dead_process_is_marked_killed(tmp_path, rsp):
             )
             .lastrowid
         )
-    summary = ingest(card, project, response_path=rsp, quiet=True)
+    summary = ingest(card, project, response_path=rsp, quiet=True, tz="UTC")
     assert summary.exit_code == 0
     assert any("run 1 started" in p.reason and "killed" in p.reason for p in summary.problems)
     with Catalog(project) as cat:
@@ -620,7 +625,7 @@ def test_tone_mapped_jpegs_name_the_camera_and_recommend_raw(tmp_path, rsp):
             card / "DCIM" / "100APPLE" / f"IMG_{i + 1:04d}.JPG", exposure=label,
             when=f"2026:03:01 08:00:{2 * i:02d}", pixels=codes,
         )  # fmt: skip
-    summary = ingest(card, tmp_path / "p", response_path=rsp, quiet=True)
+    summary = ingest(card, tmp_path / "p", response_path=rsp, quiet=True, tz="UTC")
     assert summary.brackets_merged == 1
     warning = [p for p in summary.problems if "not photometric" in p.reason]
     assert len(warning) == 1 and not warning[0].fatal and warning[0].path is None

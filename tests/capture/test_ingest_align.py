@@ -50,7 +50,7 @@ def test_ingest_align_handheld_card_vs_truth(tmp_path, raw):
     errors = {}
     for align in (False, True):
         project = tmp_path / f"align-{align}"
-        summary = ingest(card, project, quiet=True, align=align)
+        summary = ingest(card, project, quiet=True, align=align, tz="UTC")
         assert summary.ok, summary.report()
         errors[align] = (_errors(manifest, project), _errors(manifest, project, max_contrast=2.0))
     (plain_med, plain_p95), _ = errors[False]
@@ -68,7 +68,7 @@ def test_ingest_align_records_shifts(tmp_path):
 
     card = tmp_path / "card"
     manifest = write_card(card, brackets=1, handheld=True, size_px=128, seed=1, raw=True)
-    summary = ingest(card, tmp_path / "proj", quiet=True, align=True)
+    summary = ingest(card, tmp_path / "proj", quiet=True, align=True, tz="UTC")
     assert summary.ok, summary.report()
     bracket = manifest.brackets[0]
     order = np.argsort(bracket.exposures_s)

@@ -31,9 +31,9 @@ def card(tmp_path_factory) -> tuple[Path, list[list[Path]]]:
 
 def test_pipelined_outputs_identical_to_serial(card, tmp_path, monkeypatch):
     root, _ = card
-    piped = ingest(root, tmp_path / "piped", quiet=True)
+    piped = ingest(root, tmp_path / "piped", quiet=True, tz="UTC")
     monkeypatch.setattr(ingest_mod, "_DECODE_AHEAD", 0)  # decode, merge, write in turn
-    serial = ingest(root, tmp_path / "serial", quiet=True)
+    serial = ingest(root, tmp_path / "serial", quiet=True, tz="UTC")
     assert piped.ok and serial.ok, piped.report() + serial.report()
     assert piped.brackets_merged == serial.brackets_merged == 3
     assert _captures(tmp_path / "piped") == _captures(tmp_path / "serial")
@@ -60,7 +60,7 @@ def test_pipeline_holds_at_most_two_brackets(card, tmp_path, monkeypatch):
 
     monkeypatch.setattr(ingest_mod._BracketRun, "_prepare", counted_prepare)
     monkeypatch.setattr(ingest_mod._BracketRun, "_finish", counted_finish)
-    summary = ingest(root, tmp_path / "p", quiet=True)
+    summary = ingest(root, tmp_path / "p", quiet=True, tz="UTC")
     assert summary.ok and summary.brackets_merged == 3
     assert peak[0] == 2 and in_memory[0] == 0  # one bracket decoding ahead, never more
 
@@ -90,7 +90,7 @@ def test_frames_decoded_ahead_within_the_memory_allowance(
 
     monkeypatch.setattr(ingest_mod, "_decode_shot", logged_decode)
     monkeypatch.setattr(ingest_mod._BracketRun, "_finish", logged_finish)
-    summary = ingest(root, tmp_path / "p", quiet=True)
+    summary = ingest(root, tmp_path / "p", quiet=True, tz="UTC")
     assert summary.ok and summary.brackets_merged == 3
     for k in (0, 1):  # frames of bracket k+1 decoded before bracket k was written
         early = events[: events.index(("written", k))].count(("decode", k + 1))
@@ -111,7 +111,7 @@ def test_pipeline_undecodable_frame_named_and_left_out(card, tmp_path, monkeypat
         return load(path, *args, **kwargs)
 
     monkeypatch.setattr(decode_mod, "load_frame", failing)
-    summary = ingest(root, tmp_path / "p", quiet=True)
+    summary = ingest(root, tmp_path / "p", quiet=True, tz="UTC")
     assert summary.exit_code == 3  # a frame was lost: the run says so
     fatal = [p for p in summary.problems if p.fatal]
     assert len(fatal) == 1 and fatal[0].path.endswith(bad.name)
@@ -143,7 +143,7 @@ def test_pipeline_library_error_fails_one_bracket_and_resumes(card, tmp_path, mo
 
     monkeypatch.setattr(ingest_mod._BracketRun, "__exit__", counted_close)
     project = tmp_path / "p"
-    summary = ingest(root, project, quiet=True)
+    summary = ingest(root, project, quiet=True, tz="UTC")
     assert left_to_start == [0]  # cancelled frames of the failed bracket are not counted
     assert summary.exit_code == 3
     assert (summary.brackets_merged, summary.brackets_failed) == (2, 1)
@@ -153,9 +153,9 @@ def test_pipeline_library_error_fails_one_bracket_and_resumes(card, tmp_path, mo
     with Catalog(project) as cat:
         assert sorted(r["status"] for r in cat.brackets()) == ["done", "done", "failed"]
     monkeypatch.setattr(decode_mod, "load_frame", load)
-    again = ingest(root, project, quiet=True)
+    again = ingest(root, project, quiet=True, tz="UTC")
     assert again.ok and (again.brackets_merged, again.brackets_skipped) == (1, 2)
-    clean = ingest(root, tmp_path / "clean", quiet=True)
+    clean = ingest(root, tmp_path / "clean", quiet=True, tz="UTC")
     assert clean.ok and _captures(project) == _captures(tmp_path / "clean")
 
 
@@ -197,7 +197,7 @@ def test_catalog_hashes_are_the_files_hashes(card, tmp_path):
     """The .hdr and .png are hashed from the bytes written, the .exr from its file."""
     root, _ = card
     project = tmp_path / "project"
-    summary = ingest(root, project, quiet=True)
+    summary = ingest(root, project, quiet=True, tz="UTC")
     assert summary.ok and summary.brackets_merged == 3
     with Catalog(project) as cat:
         rows = cat.connect().execute("SELECT path, kind, sha256 FROM outputs").fetchall()
@@ -206,7 +206,7 @@ def test_catalog_hashes_are_the_files_hashes(card, tmp_path):
     for row in rows:
         data = (project / row["path"]).read_bytes()
         assert row["sha256"] == hashlib.sha256(data).hexdigest(), row["path"]
-    again = ingest(root, project, quiet=True)  # the recorded hashes make a re-run a no-op
+    again = ingest(root, project, quiet=True, tz="UTC")  # the recorded hashes make a re-run a no-op
     assert again.brackets_skipped == 3 and again.brackets_merged == 0
 
 
@@ -228,7 +228,7 @@ def test_held_back_frames_do_not_hang_an_interrupted_run(card, tmp_path, monkeyp
 
     def run() -> None:
         try:
-            ingest(root, tmp_path / "p", quiet=True)
+            ingest(root, tmp_path / "p", quiet=True, tz="UTC")
         except BaseException as error:  # noqa: BLE001 - the test inspects it
             raised.append(error)
 
