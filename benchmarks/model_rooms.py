@@ -292,8 +292,7 @@ def main(argv: list[str] | None = None) -> int:
             "default, no network); the network of Liu (2019) on the absolute luminance; a "
             "network on the log ratio to the crude render; a network on the log ratio to the "
             f"path-gains render (networks: `{args.preset}` preset, {args.budget_s:g} s "
-            "training budget).  The machine was shared with the truth renders, which "
-            "stretches the seconds, not the errors.\n\n" + _table(rows),
+            "training budget, early stopping on held-out captures).\n\n" + _table(rows),
         )
     return 0
 
