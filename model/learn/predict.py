@@ -143,7 +143,9 @@ def predict_hours(
         "hours": len(conditions),
         "chunk_hours": chunk_hours,
         "precision": precision,
-        "inputs_sha256": _inputs_fingerprint(model, conditions, sun_disc is not None),
+        "inputs_sha256": _inputs_fingerprint(
+            model, conditions, sun_disc is not None, _scene_text(inputs, crude_base)
+        ),
     }
     building = _start_build(root, meta)
     ok, png = cv2.imencode(".png", model.valid.astype(np.uint8) * 255)
@@ -207,9 +209,20 @@ def _index_rows(
     ]
 
 
-def _inputs_fingerprint(model: TrainedModel, conditions: HourConditions, disc: bool) -> str:
-    """SHA-256 of what decides the chunks: the network weights and the hours' conditions."""
-    digest = hashlib.sha256()
+def _scene_text(inputs: object, crude_base: object) -> str:
+    """The crude room and camera the inputs and the base render come from (their reprs)."""
+    parts = [repr(getattr(inputs, "room", None))]
+    render = getattr(crude_base, "render", None)
+    if render is not None:
+        parts += [repr(render.room), repr(np.asarray(render.camera).tolist())]
+    return "|".join(parts)
+
+
+def _inputs_fingerprint(
+    model: TrainedModel, conditions: HourConditions, disc: bool, scene: str = ""
+) -> str:
+    """SHA-256 of what decides the chunks: the model, the crude room and the hours."""
+    digest = hashlib.sha256(scene.encode())
     state = {} if model.net is None else model.net.state_dict()
     for name, tensor in sorted(state.items()):
         digest.update(name.encode())

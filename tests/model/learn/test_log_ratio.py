@@ -192,3 +192,24 @@ def test_a_network_on_the_path_gains_render_keeps_their_gain(setting):
     model, _, both, crude = _score_target(setting, "path_gains_net")
     assert model.net is not None and model.path_gains is not None
     assert both["log10_mse"] < 0.5 * crude["log10_mse"], (both, crude)
+
+
+def test_a_store_is_rebuilt_when_the_crude_room_changes(setting, tmp_path):
+    """Same model and hours, another crude room: no chunk of the old store is reused."""
+    inputs, hours, truth = setting
+    omega = equirect_solid_angles(WIDTH)
+    sky, sun = inputs(hours)
+    data = TrainingSet(hours, truth, sky, sun, np.ones(omega.shape, dtype=bool), omega)
+    model, _ = train_model(data, inputs, TrainOptions(width=WIDTH, target="path_gains"))
+    sub = inputs.annotate(hours)
+    other = ModelInputs(TRUE_ROOM, CAMERA, WIDTH, TRUE_ROOM.ground_reflectance)
+    for room_inputs in (inputs, other):
+        base = crude_base(room_inputs, model.path_gains)
+        store = predict_hours(
+            model, sub, room_inputs, tmp_path / "year", crude_base=base,
+            sun_disc=room_inputs.sun_disc, chunk_hours=8,
+        )  # fmt: skip
+    expected = model.path_gains.apply(
+        {**crude_base(other).render.components(sub), "sun_disc": other.sun_disc(sub)}
+    )
+    np.testing.assert_allclose(store.read(2), expected[2], rtol=1e-5, atol=1e-3)
