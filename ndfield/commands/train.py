@@ -1,4 +1,4 @@
-"""``ndfield train``: learn a room's light transport from a month of calibrated captures."""
+"""``ndfield train``: learn what the crude room model gets wrong from a month of captures."""
 
 from __future__ import annotations
 
@@ -16,12 +16,15 @@ TARGETS = ("path_gains", "path_gains_net", "log_ratio", "absolute")
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "train",
-        help="train the two-branch network on calibrated panoramas of a project",
+        help="learn what the crude room model gets wrong from calibrated panoramas",
         description=(
-            "Train the two-branch dense network (Liu 2019) on a project's calibrated "
-            "panoramas (PROJECT/panoramas/index.csv, or any panorama folder with --panoramas). "
-            "Sky maps and sun patches come from the site's weather and crude room model. "
-            "An interrupted run resumes from its checkpoint."
+            "Fit a model of the room to a project's calibrated panoramas "
+            "(PROJECT/panoramas/index.csv, or any panorama folder with --panoramas). By "
+            "default (--target path_gains) the crude model's render of each hour, split by "
+            "the light's path, gets gains fitted to the captures, and no network is trained; "
+            "the other targets train the two-branch dense network (Liu 2019) as well or "
+            "instead. The sky, sun and crude room come from the site file. An interrupted "
+            "network training resumes from its checkpoint."
         ),
     )
     parser.add_argument("project", help="project folder")
