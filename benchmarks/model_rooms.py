@@ -1,25 +1,28 @@
 """The model on rooms it has never seen: Radiance truth, crude models written two ways.
 
-    python -m benchmarks.model_rooms                  # every packed room, both crude models
-    python -m benchmarks.model_rooms --room south36 --variant by_eye
+    python -m benchmarks.model_rooms --budget-s 240 --year   # every packed room, all variants
+    python -m benchmarks.model_rooms --room south36 --crude-model by_eye --variant path_gains
 
 For each room of :mod:`benchmarks.validation_rooms` whose renders are packed in
-``benchmarks/data/rooms/ROOM/renders.npz``, the network is trained on the
-rendered March month (the truth panoramas, as calibrated captures would be)
-with the physical inputs of a crude model — the **exact** one (everything a
-site file can express, measured right) or the one written **by eye** — and the
-150 rendered test hours of the other months are predicted and scored:
+``benchmarks/data/rooms/ROOM/renders.npz``, each variant (:data:`VARIANTS`: the
+crude render alone, the fitted path gains that ``ndfield train`` uses by
+default, and three networks) learns from the rendered March month (the truth
+panoramas, as calibrated captures would be) with a crude model — the **exact**
+one (everything a site file can express, measured right) or the one written
+**by eye** — and the rendered test hours of the other months are predicted
+and scored:
 
 * solid-angle-weighted log10 MSE over the panorama (:mod:`ndfield.model.learn.metrics`);
 * DGP (:func:`ndfield.model.glare.panorama_dgp.dgp_panoramas`, evalglare's algorithm) of
   10 horizontal views at 36° steps: r² against the truth's DGP and the share of
   (hour, view) pairs in the same DGP class (imperceptible < 0.35 ≤ perceptible
   < 0.40 ≤ disturbing < 0.45 ≤ intolerable);
-* the error of hours flagged as extrapolated against the others.
+* the error of hours flagged as extrapolated against the others;
+* with ``--year``, the time ``ndfield predict`` takes for the whole year (the default).
 
-The truth is Radiance's (``rcontrib``/``rtrace``), not the project's renderer,
-and the crude models differ from it as a hand-written model differs from a
-real room, so these numbers are what a user of ``ndfield train`` can expect.
+The truth is Radiance's ``rtrace -ab 4``, not the project's renderer, and the
+crude models differ from it as a hand-written model differs from a real room,
+so these numbers are what a user of ``ndfield train`` can expect.
 """
 
 from __future__ import annotations
