@@ -166,12 +166,18 @@ def test_path_gains_correct_the_wrong_crude_model_without_a_network(setting, tmp
         np.testing.assert_array_equal(loaded.path_gains.gains[key], gains)
 
 
-def test_path_gains_model_predicts_a_store_and_refuses_no_render(setting, tmp_path):
+def _path_gains_on_every_hour(setting) -> TrainedModel:
     inputs, hours, truth = setting
     omega = equirect_solid_angles(WIDTH)
     sky, sun = inputs(hours)
     data = TrainingSet(hours, truth, sky, sun, np.ones(omega.shape, dtype=bool), omega)
-    model, _ = train_model(data, inputs, TrainOptions(width=WIDTH, target="path_gains"))
+    return train_model(data, inputs, TrainOptions(width=WIDTH, target="path_gains"))[0]
+
+
+def test_path_gains_model_predicts_a_store_and_refuses_no_render(setting, tmp_path):
+    inputs, hours, _ = setting
+    model = _path_gains_on_every_hour(setting)
+    sky, sun = inputs(hours)
     sub = inputs.annotate(hours)
     with pytest.raises(ValueError, match="crude render"):
         predict_arrays(model, sub, sky, sun)
@@ -196,11 +202,8 @@ def test_a_network_on_the_path_gains_render_keeps_their_gain(setting):
 
 def test_a_store_is_rebuilt_when_the_crude_room_changes(setting, tmp_path):
     """Same model and hours, another crude room: no chunk of the old store is reused."""
-    inputs, hours, truth = setting
-    omega = equirect_solid_angles(WIDTH)
-    sky, sun = inputs(hours)
-    data = TrainingSet(hours, truth, sky, sun, np.ones(omega.shape, dtype=bool), omega)
-    model, _ = train_model(data, inputs, TrainOptions(width=WIDTH, target="path_gains"))
+    inputs, hours, _ = setting
+    model = _path_gains_on_every_hour(setting)
     sub = inputs.annotate(hours)
     other = ModelInputs(TRUE_ROOM, CAMERA, WIDTH, TRUE_ROOM.ground_reflectance)
     for room_inputs in (inputs, other):
