@@ -126,6 +126,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ndfield.model.glare.dgp_formulas import (
     DGP_CLASS_LIMITS,
+    GlareOptions,
     dgp_class,
     dgp_formula_wienold2006,
     low_light_factor_wienold2006,
@@ -143,6 +144,7 @@ from ndfield.model.glare.glare_sources import GlareSource, _link_groups
 
 __all__ = [
     "DGP_CLASS_LIMITS",
+    "GlareOptions",
     "FisheyeGeometry",
     "GlareSource",
     "GlareResult",
@@ -274,17 +276,13 @@ def dgp_batch_wienold2006(
     lum_cdm2: ArrayLike,
     geometry: FisheyeGeometry | None = None,
     *,
-    threshold_cdm2: float = 2000.0,
-    threshold_factor: float | None = None,
+    glare: GlareOptions | None = None,
     task_lum_cdm2: ArrayLike | None = None,
-    search_radius_rad: float = 0.2,
-    peak_extraction: bool = True,
-    peak_limit_cdm2: float = 50000.0,
-    low_light: bool = False,
     valid: ArrayLike | None = None,
     labels: Sequence[str] | None = None,
     chunk: int = 32,
     workers: int = 1,
+    **changes,
 ) -> DgpBatch:
     """DGP (Wienold & Christoffersen 2006, as evalglare 3.06) of a stack of fisheye views.
 
@@ -294,22 +292,12 @@ def dgp_batch_wienold2006(
         Luminance [cd/m²], row 0 at the top.  float32 input avoids a copy.
     geometry : FisheyeGeometry, optional
         Pixel geometry; default :func:`fisheye_geometry_vta` (S, 180°).
-    threshold_cdm2 : float
-        Fixed glare-source threshold [cd/m²] (evalglare ``-b x`` with x > 100).
-    threshold_factor : float, optional
-        If given, the threshold is this factor times the task luminance
-        ``task_lum_cdm2`` or, without a task, times the view's mean luminance
-        (evalglare ``-b x`` with x ≤ 100; ``-t`` alone means a factor of 5).
+    glare : GlareOptions, optional
+        evalglare's options (default ``GlareOptions()``, evalglare's defaults);
+        keyword arguments named as its fields change them
+        (``threshold_factor=5``, ``low_light=True`` ...).
     task_lum_cdm2 : array_like, shape (N,) or scalar, optional
-        Task luminance [cd/m²] (see :func:`task_luminance`).
-    search_radius_rad : float
-        evalglare's ``-r`` [rad]; pixels within half of it join one source.
-    peak_extraction : bool
-        Extract pixels ≥ ``peak_limit_cdm2`` as separate sources (``-y``/``-x``).
-    peak_limit_cdm2 : float
-        Peak limit [cd/m²] (``-Y``).
-    low_light : bool
-        Apply the low-light correction (``-C l+``).
+        Task luminance [cd/m²] (see :func:`task_luminance`), for a threshold factor.
     valid : array_like of bool, shape (N, S, S) or (S, S), optional
         Pixels holding data per view (e.g. from a panorama projection); others
         are ignored.  A view left with no valid pixel is an error.
@@ -331,6 +319,7 @@ def dgp_batch_wienold2006(
         If a view has no valid pixels or holds negative, NaN or infinite
         luminance; the message names the view.
     """
+    options = dataclasses.replace(glare or GlareOptions(), **changes)
     lum = np.asarray(lum_cdm2)
     single = lum.ndim == 2
     if single:
@@ -361,8 +350,7 @@ def dgp_batch_wienold2006(
     av = np.empty(n)
     thr = np.empty(n)
     src_parts: list[tuple] = []
-    do_peaks = peak_extraction and geo.search_pixels * search_radius_rad >= 1.0
-    cos_link = math.cos(search_radius_rad / 2.0)
+    do_peaks, cos_link = options.extracts_peaks(geo), options.cos_link
 
     def process(start: int) -> list[tuple]:
         stop = min(n, start + chunk)
@@ -385,11 +373,7 @@ def dgp_batch_wienold2006(
             raise GlareViewError(f"{_view_name(labels, i)}: luminance holds NaN or infinite values")
         ev[start:stop] = e
         av[start:stop] = a / omega_tot
-        if threshold_factor is None:
-            t = np.full(stop - start, float(threshold_cdm2))
-        else:
-            base = task[start:stop] if task is not None else av[start:stop]
-            t = float(threshold_factor) * base
+        t = options.thresholds(av[start:stop], None if task is None else task[start:stop])
         thr[start:stop] = t
         above = flat > t.astype(flat.dtype)[:, None]
         vi, pi = np.divmod(np.flatnonzero(above), s * s)
@@ -406,7 +390,7 @@ def dgp_batch_wienold2006(
         for k in np.nonzero(np.diff(bounds))[0]:
             pix = pi[bounds[k] : bounds[k + 1]]
             vals = flat[k, pix].astype(np.float64)
-            part = _sources_of_view(pix, vals, geo, cos_link, do_peaks, peak_limit_cdm2)
+            part = _sources_of_view(pix, vals, geo, cos_link, do_peaks, options.peak_limit_cdm2)
             parts.append((start + int(k),) + part)
         return parts
 
@@ -424,7 +408,7 @@ def dgp_batch_wienold2006(
         for start in starts:
             src_parts.extend(process(start))
 
-    return _batch_from_sources(n, ev, av, thr, src_parts, low_light)
+    return _batch_from_sources(n, ev, av, thr, src_parts, options.low_light)
 
 
 def _sources_of_view(

@@ -8,6 +8,7 @@ its references.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING
 
@@ -19,6 +20,7 @@ if TYPE_CHECKING:
 
 
 __all__ = [
+    "GlareOptions",
     "DGP_CLASS_LIMITS",
     "position_index_guth_iwata",
     "dgp_formula_wienold2006",
@@ -151,3 +153,51 @@ def task_luminance(
         raise ValueError(f"task area around pixel ({row}, {col}) holds no pixels")
     flat = lum.reshape(lum.shape[:-2] + (-1,))
     return flat @ w / w.sum()
+
+
+@dataclasses.dataclass(frozen=True)
+class GlareOptions:
+    """evalglare's options of a DGP evaluation (its defaults).
+
+    Attributes
+    ----------
+    threshold_cdm2 : float
+        Fixed glare-source threshold [cd/m²] (evalglare ``-b x`` with x > 100).
+    threshold_factor : float, optional
+        If given, the threshold is this factor times the task luminance or,
+        without a task, times the view's mean luminance (``-b x`` with x ≤ 100;
+        ``-t`` alone means a factor of 5).
+    search_radius_rad : float
+        evalglare's ``-r`` [rad]; pixels within half of it join one source.
+    peak_extraction : bool
+        Extract pixels ≥ ``peak_limit_cdm2`` as separate sources (``-y``/``-x``).
+    peak_limit_cdm2 : float
+        Peak limit [cd/m²] (``-Y``).
+    low_light : bool
+        Apply the low-light correction (``-C l+``).
+    """
+
+    threshold_cdm2: float = 2000.0
+    threshold_factor: float | None = None
+    search_radius_rad: float = 0.2
+    peak_extraction: bool = True
+    peak_limit_cdm2: float = 50000.0
+    low_light: bool = False
+
+    def thresholds(
+        self, av_lum_cdm2: NDArray[np.float64], task_lum_cdm2: NDArray[np.float64] | None
+    ) -> NDArray[np.float64]:
+        """Glare-source threshold of each view [cd/m²] from its mean (or task) luminance."""
+        if self.threshold_factor is None:
+            return np.full(len(av_lum_cdm2), float(self.threshold_cdm2))
+        base = av_lum_cdm2 if task_lum_cdm2 is None else task_lum_cdm2
+        return float(self.threshold_factor) * np.asarray(base, dtype=np.float64)
+
+    def extracts_peaks(self, geometry: FisheyeGeometry) -> bool:
+        """Whether peaks are extracted: on, and the search radius at least a pixel."""
+        return self.peak_extraction and geometry.search_pixels * self.search_radius_rad >= 1.0
+
+    @property
+    def cos_link(self) -> float:
+        """Cosine of half the search radius: pixels closer than that join one source."""
+        return math.cos(self.search_radius_rad / 2.0)

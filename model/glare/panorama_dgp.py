@@ -12,7 +12,7 @@ fed by panorama pixels above the threshold are evaluated).
 from __future__ import annotations
 
 import contextlib
-import math
+import dataclasses
 from collections.abc import Callable, Sequence
 
 import cv2
@@ -26,6 +26,7 @@ from ndfield.model.glare.dgp import (
     default_view_yaws_deg,
     dgp_batch_wienold2006,
 )
+from ndfield.model.glare.dgp_formulas import GlareOptions
 from ndfield.model.glare.fisheye_geometry import (
     FisheyeGeometry,
     GlareViewError,
@@ -247,15 +248,11 @@ def _dgp_panoramas_linear(
     pvalid: NDArray[np.bool_] | None,
     names: list[str],
     *,
-    threshold_cdm2: float = 2000.0,
-    threshold_factor: float | None = None,
+    glare: GlareOptions | None = None,
     task_lum_cdm2: ArrayLike | None = None,
-    search_radius_rad: float = 0.2,
-    peak_extraction: bool = True,
-    peak_limit_cdm2: float = 50000.0,
-    low_light: bool = False,
     chunk: int = 32,
     workers: int = 1,
+    **changes,
 ) -> DgpBatch:
     """:func:`dgp_panoramas` without forming the fisheyes (see there); same options.
 
@@ -263,6 +260,7 @@ def _dgp_panoramas_linear(
     has no effect here; ``workers`` threads share the hours.
     """
     del chunk
+    options = dataclasses.replace(glare or GlareOptions(), **changes)
     n_hours, n_views = pano.shape[0], yaws.size
     n = n_hours * n_views
     s = projector.size_px
@@ -296,18 +294,12 @@ def _dgp_panoramas_linear(
         raise GlareViewError(f"{names[int(empty[0])]}: no valid pixels in the view")
     ev = ev.reshape(-1)
     av = (lum_sum / omega_tot).reshape(-1)
-    if threshold_factor is None:
-        thr = np.full(n, float(threshold_cdm2))
-    else:
-        base = (
-            av
-            if task_lum_cdm2 is None
-            else np.broadcast_to(np.asarray(task_lum_cdm2, dtype=np.float64), (n,))
-        )
-        thr = float(threshold_factor) * base
+    task = None
+    if task_lum_cdm2 is not None:
+        task = np.broadcast_to(np.asarray(task_lum_cdm2, dtype=np.float64), (n,))
+    thr = options.thresholds(av, task)
     candidate_thr = (thr - _CANDIDATE_MARGIN * np.abs(thr)).reshape(n_hours, n_views)
-    do_peaks = peak_extraction and geo.search_pixels * search_radius_rad >= 1.0
-    cos_link = math.cos(search_radius_rad / 2.0)
+    do_peaks, cos_link = options.extracts_peaks(geo), options.cos_link
     ops = [projector.operator(float(yaw), pitch_deg) for yaw in yaws]
 
     def hour_parts(t: int) -> list[tuple]:
@@ -328,7 +320,7 @@ def _dgp_panoramas_linear(
             if not above.any():
                 continue
             part = _sources_of_view(
-                rows[above], vals[above], geo, cos_link, do_peaks, peak_limit_cdm2, True
+                rows[above], vals[above], geo, cos_link, do_peaks, options.peak_limit_cdm2, True
             )
             parts.append((i,) + part)
         return parts
@@ -348,7 +340,7 @@ def _dgp_panoramas_linear(
         else:
             for t in range(n_hours):
                 src_parts.extend(hour_parts(t))
-    return _batch_from_sources(n, ev, av, thr, src_parts, low_light)
+    return _batch_from_sources(n, ev, av, thr, src_parts, options.low_light)
 
 
 def _blas_single_thread() -> contextlib.AbstractContextManager:
