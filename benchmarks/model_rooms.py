@@ -233,6 +233,29 @@ def _predict_year(case: RoomCase, model) -> dict[str, float]:
         shutil.rmtree(folder, ignore_errors=True)
 
 
+def _missing_renders(room: str, folder: Path) -> str:
+    """What the room's packed renders lack ("" when complete and refined)."""
+    from benchmarks.validation_rooms import grazing_sun
+
+    path = DATA / room / "renders.npz"
+    if not path.exists():
+        return "no renders packed"
+    site = _site(room, "exact", folder)
+    hours, train, test = room_hours(site)
+    with np.load(path) as data:
+        roles = data["role"].tolist()
+        refined = int(data["reference"].sum()) if "reference" in data else 0
+    lacking = []
+    if roles.count("train") < len(train):
+        lacking.append(f"{len(train) - roles.count('train')} March hours")
+    if roles.count("test") < len(test):
+        lacking.append(f"{len(test) - roles.count('test')} test hours")
+    grazing = int(grazing_sun(site, hours)[test].sum())
+    if refined < grazing:
+        lacking.append(f"{grazing - refined} grazing-sun test hours at the reference settings")
+    return "missing " + ", ".join(lacking) if lacking else ""
+
+
 def _table(rows: list[dict]) -> str:
     header = [
         "room", "crude model", "variant", "log10 MSE", "DGP r²", "same DGP class",
@@ -263,10 +286,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--year", action="store_true", help="also time predicting the year (the default target)"
     )
+    parser.add_argument(
+        "--partial", action="store_true", help="also score rooms whose renders are incomplete"
+    )
     args = parser.parse_args(argv)
-    rooms = [r for r in (args.room or ROOMS) if (DATA / r / "renders.npz").exists()]
     folder = ROOT / "bench-out" / "model_rooms"
     folder.mkdir(parents=True, exist_ok=True)
+    rooms = []
+    for room in args.room or ROOMS:
+        missing = _missing_renders(room, folder)
+        if missing and not args.partial:
+            print(f"{room}: skipped, {missing} (--partial scores what is packed)", flush=True)
+        else:
+            rooms.append(room)
     rows = []
     for room in rooms:
         for crude_model in args.crude_model or ("exact", "by_eye"):
