@@ -263,7 +263,11 @@ class CrudeRender:
         return out
 
     def components(
-        self, hours: HourConditions | PerezSkyParameters, chunk_hours: int = 256
+        self,
+        hours: HourConditions | PerezSkyParameters,
+        chunk_hours: int = 256,
+        *,
+        sun_disc: bool = True,
     ) -> dict[str, NDArray[np.float32]]:
         """The render of N hours split by the light's path, each (N, H, W) float32 [cd/m²].
 
@@ -272,18 +276,20 @@ class CrudeRender:
         after its first reflection), ``"sun_direct"`` (surfaces the camera sees
         lit by the sun: the sharp sun patches), ``"sun_disc"`` (the disc seen
         through the glazing).  They sum to :meth:`render` (before its clip at 0).
+        ``sun_disc=False`` leaves the disc at zero without tracing it (for a
+        caller that adds its own).
         """
         params = self.sky_parameters(hours)
         out = {
             key: np.zeros((len(params), self.height, self.width), dtype=np.float32)
             for key in COMPONENTS
         }
-        for start, pieces in self._chunks(params, chunk_hours):
+        for start, pieces in self._chunks(params, chunk_hours, sun_disc):
             for key, value in pieces.items():
                 out[key][start : start + len(value)] = value.reshape(-1, self.height, self.width)
         return out
 
-    def _chunks(self, params: PerezSkyParameters, chunk_hours: int):
+    def _chunks(self, params: PerezSkyParameters, chunk_hours: int, sun_disc: bool = True):
         """(first hour, {component: (n, H·W) [cd/m²]}) for consecutive chunks of hours."""
         for start in range(0, len(params), chunk_hours):
             part = params.select(slice(start, start + chunk_hours))
@@ -292,7 +298,8 @@ class CrudeRender:
             diffuse += self._window_sky(part)
             if self._targets:
                 diffuse += self._shaded_ground(part).astype(np.float32) @ self._d_faces.T
-            yield start, {"diffuse": diffuse, **self._sun_parts(part, self._sun_bounce_pixels)}
+            sun = self._sun_parts(part, self._sun_bounce_pixels, sun_disc)
+            yield start, {"diffuse": diffuse, **sun}
 
     def _sun_bounce_pixels(self, e_sun: NDArray[np.float64]) -> NDArray[np.float32]:
         """Interreflected sunlight (n, H·W) [cd/m²] from the patches' direct-sun illuminance."""
@@ -302,7 +309,9 @@ class CrudeRender:
         exitance = e_sun[:, lit].astype(np.float32) @ self._sun_bounce[:, lit].T  # (n, P)
         return (self._view @ exitance.T).T.astype(np.float32) / np.float32(np.pi)
 
-    def _sun_parts(self, params: PerezSkyParameters, bounce: Callable) -> dict[str, NDArray]:
+    def _sun_parts(
+        self, params: PerezSkyParameters, bounce: Callable, sun_disc: bool = True
+    ) -> dict[str, NDArray]:
         """Everything the direct sun adds, by path, each (n, H·W) [cd/m²], exact direction.
 
         ``bounce`` turns the patches' direct-sun illuminance (n, P) [lux] into
@@ -312,12 +321,14 @@ class CrudeRender:
         sun_room = self.room.to_room(sun.direction)
         edn = sun.direct_normal_lux
         parts = {"sun_bounce": bounce(patch_sun_lux(self.room, self.patches, sun_room, edn))}
+        zero = np.zeros_like(parts["sun_bounce"])
         if not np.any(edn > 0):
-            zero = np.zeros_like(parts["sun_bounce"])
             return {**parts, "sun_direct": zero, "sun_disc": zero}
         parts["sun_direct"] = view_sun_cdm2(self.room, self.rays, sun_room, edn)
-        disc = self._disc.sun_disc_many(sun.altitude_deg, sun.azimuth_deg, edn)
-        parts["sun_disc"] = disc.reshape(len(params), -1)
+        parts["sun_disc"] = zero
+        if sun_disc:
+            disc = self._disc.sun_disc_many(sun.altitude_deg, sun.azimuth_deg, edn)
+            parts["sun_disc"] = disc.reshape(len(params), -1)
         return parts
 
     def _shaded_ground(self, params: PerezSkyParameters) -> NDArray[np.float64]:

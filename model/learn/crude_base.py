@@ -95,8 +95,7 @@ class CrudeBase:
         self.gains = gains
 
     def __call__(self, conditions: HourConditions) -> NDArray[np.float32]:
-        parts = self.render.components(conditions)
-        parts["sun_disc"] = np.zeros_like(parts["sun_disc"])
+        parts = self.render.components(conditions, sun_disc=False)
         if self.gains is not None:
             return self.gains.apply(parts)
         return np.maximum(sum(parts.values()), 0.0).astype(np.float32)
