@@ -2,7 +2,7 @@
 
     python -m benchmarks.validation_rooms render              # every room, resumable
     python -m benchmarks.validation_rooms render --room south36 --limit 20
-    python -m benchmarks.validation_rooms refine              # grazing-sun test hours again
+    python -m benchmarks.validation_rooms refine --every-test-hour  # test hours at the reference
     python -m benchmarks.validation_rooms pack                # hour files -> renders.npz
     python -m benchmarks.validation_rooms status
 
@@ -80,6 +80,12 @@ TRAIN_MONTH = 3
 SEED = 20261217
 #: rtrace ambient settings of the truth renders, and the tighter ones they are checked against
 #: (``check``: median |log10| difference 0.012 on a sunny hour, 11x faster).
+#: The fast settings (about 13 s an hour at 128 x 64 on one core).  Their ambient cache
+#: makes a render noisy as a whole, not pixel by pixel: two renders of one overcast
+#: March hour of south36 gave interior means of 124 and 73 cd/m² (reference: 74), and
+#: most outliers are too bright.  Good enough for the training month (captures are
+#: noisy too), not for the scores: ``refine --every-test-hour`` renders every test
+#: hour again with ``RTRACE_REFERENCE`` (about 65 s an hour).
 RTRACE = ("-ab", "4", "-ad", "512", "-as", "256", "-aa", "0.15", "-ar", "256", "-lw", "2e-4")
 RTRACE_REFERENCE = (
     "-ab", "4", "-ad", "1024", "-as", "512", "-aa", "0.1", "-ar", "512", "-lw", "1e-4",
@@ -607,14 +613,23 @@ def render(
     return len(todo)
 
 
-def refine(room_name: str, work: Path, shard: tuple[int, int] = (0, 1)) -> int:
-    """Render the grazing-sun test hours again with ``RTRACE_REFERENCE`` (``NNNNN.ref.npy``)."""
+def refine(
+    room_name: str, work: Path, shard: tuple[int, int] = (0, 1), every_test_hour: bool = False
+) -> int:
+    """Render test hours again with ``RTRACE_REFERENCE`` (``NNNNN.ref.npy``).
+
+    By default the grazing-sun test hours (:func:`grazing_sun`);
+    ``every_test_hour`` renders all of them (the reference the scores need:
+    ``RTRACE`` is noisy in every hour, see :data:`RTRACE`), grazing ones first.
+    """
     room = ROOMS[room_name]
     folder = _work_folder(work, room_name)
     site = read_site(write_site(room, "exact", folder))
     truth, hours, _ = _truth(room_name, work)
     _, _, test = room_hours(site)
-    todo = [int(i) for i in test[grazing_sun(site, hours)[test]]][shard[0] :: shard[1]]
+    grazing = grazing_sun(site, hours)[test]
+    chosen = np.concatenate([test[grazing], test[~grazing]]) if every_test_hour else test[grazing]
+    todo = [int(i) for i in chosen][shard[0] :: shard[1]]
     todo = [i for i in todo if not (folder / f"{i:05d}.ref.npy").exists()]
     began = time.perf_counter()
     for n, i in enumerate(todo, 1):
@@ -719,9 +734,13 @@ def status(work: Path) -> None:
     for name, room in ROOMS.items():
         site = read_site(write_site(room, "exact", _work_folder(work, name)))
         hours, train, test = room_hours(site)
-        files = {int(hours.record[int(f.stem)]) for f in (work / name).glob("*.npy")}
+        files = {int(hours.record[int(f.name[:5])]) for f in (work / name).glob("*.npy")}
         done = len(files | set(packed_records(name)))
-        print(f"{name}: {done} of {len(train) + len(test)} hours rendered ({len(train)} in March)")
+        refined = sum(1 for _ in (work / name).glob("*.ref.npy"))
+        print(
+            f"{name}: {done} of {len(train) + len(test)} hours rendered ({len(train)} in March),"
+            f" {refined} of the {len(test)} test hours at the reference settings"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -736,6 +755,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--test-first", action="store_true", help="render the test hours before the month"
     )
+    parser.add_argument(
+        "--every-test-hour",
+        action="store_true",
+        help="refine: every test hour at the reference settings, not only the grazing-sun ones",
+    )
     args = parser.parse_args(argv)
     names = args.room or list(ROOMS)
     if args.action == "status":
@@ -746,7 +770,7 @@ def main(argv: list[str] | None = None) -> int:
             render(name, args.work, args.limit, (k, n), args.test_first)
         elif args.action == "refine":
             k, n = (int(v) for v in args.shard.split("/"))
-            refine(name, args.work, (k, n))
+            refine(name, args.work, (k, n), args.every_test_hour)
         elif args.action == "check":
             check(name, args.work, args.limit or 2)
         elif args.action == "pack":

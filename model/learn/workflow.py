@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ndfield.io.panorama_folder import read_index
+from ndfield.model.inputs.crude_render import CrudeRender
 from ndfield.model.inputs.hour_inputs import ModelInputs
 from ndfield.model.inputs.hours import site_daylight_hours
 from ndfield.model.inputs.site import Site
@@ -40,6 +41,7 @@ from ndfield.model.inputs.sunpatch import direct_sun_reaches_room
 from ndfield.model.inputs.weather import WeatherData
 from ndfield.model.learn.coverage import TrainingCoverage
 from ndfield.model.learn.crude_base import TARGETS, CrudeBase, LogRatioTarget
+from ndfield.model.learn.crude_check import CrudeCheck, check_crude_model
 from ndfield.model.learn.dataset import (
     HourConditions,
     TrainingSet,
@@ -174,9 +176,13 @@ def train_model(
     if data.learn is None:
         data = dataclasses.replace(data, learn=~sun_disc_pixels(inputs.sun_disc(data.conditions)))
     sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
-    gains = fit_gains(data, inputs) if options.target.startswith("path_gains") else None
+    crude = CapturedCrude.of(data, inputs)
+    check = crude.check()
+    gains = crude.fit_gains() if options.target.startswith("path_gains") else None
     if options.target == "path_gains":
-        return _path_gains_model(data, inputs, options, gains, sky_pixels, began)
+        model, log = _path_gains_model(data, inputs, options, gains, sky_pixels, began)
+        model.info["crude_check"] = check.to_dict()
+        return model, log
     net_pixels = data.valid & ~sky_pixels
     n = len(data.conditions)
     train_idx, val_idx = split_hours(n, options.validation_fraction, options.seed)
@@ -246,6 +252,7 @@ def train_model(
             "best_validation_loss": min(log.val_loss) if log.val_loss else None,
             "epochs": len(log.val_loss),
             "stopped_because": log.stopped_because,
+            "crude_check": check.to_dict(),
             "seconds": time.perf_counter() - began,
         },
     )
@@ -316,19 +323,36 @@ def crude_base(inputs: ModelInputs, gains: PathGains | None = None) -> CrudeBase
     return CrudeBase(inputs.room, camera_m, inputs.width, gains)
 
 
-def fit_gains(data: TrainingSet, inputs: ModelInputs) -> PathGains:
-    """The crude render's path gains fitted to a training set (:mod:`.path_gains`).
+@dataclasses.dataclass(frozen=True)
+class CapturedCrude:
+    """The crude render of the captured hours, split by path, and the samples to compare.
 
-    The samples are the valid pixels the network could learn from (not the sun
-    disc); the folds that choose the ridge strength keep each day whole.
+    ``usable`` holds the valid pixels the network could learn from (not the sun
+    disc) where the capture has light.
     """
-    crude = crude_base(inputs).render
-    parts = crude.components(data.conditions)
-    usable = data.valid[None] & (data.lum_cdm2 > 0)
-    if data.learn is not None:
-        usable &= data.learn
-    day = np.array([t.toordinal() for t in data.conditions.times])
-    return fit_path_gains(parts, data.lum_cdm2, usable, pixel_surfaces(crude), day)
+
+    data: TrainingSet
+    render: CrudeRender
+    parts: dict[str, NDArray[np.float32]]
+    usable: NDArray[np.bool_]
+
+    @classmethod
+    def of(cls, data: TrainingSet, inputs: ModelInputs) -> CapturedCrude:
+        crude = crude_base(inputs).render
+        usable = data.valid[None] & (data.lum_cdm2 > 0)
+        if data.learn is not None:
+            usable &= data.learn
+        return cls(data, crude, crude.components(data.conditions), usable)
+
+    def check(self) -> CrudeCheck:
+        """The crude model's glazing, surfaces and window views against the captures."""
+        return check_crude_model(self.render, self.parts, self.data.lum_cdm2, self.usable)
+
+    def fit_gains(self) -> PathGains:
+        """The path gains (:mod:`.path_gains`); the ridge's folds keep each day whole."""
+        day = np.array([t.toordinal() for t in self.data.conditions.times])
+        faces = pixel_surfaces(self.render)
+        return fit_path_gains(self.parts, self.data.lum_cdm2, self.usable, faces, day)
 
 
 def _path_gains_model(

@@ -161,6 +161,7 @@ def run(args: argparse.Namespace) -> int:
     model.save(out)
     checkpoint.unlink(missing_ok=True)
     print(_summary(model.info, log.stopped_because))
+    print("\n".join(_crude_check_lines(model.info.get("crude_check"))))
     print(f"model: {out}")
     return exit_status.OK
 
@@ -182,6 +183,18 @@ def _summary(info: dict, stopped_because: str) -> str:
         f"{'on' if info['sun_branch'] else 'off (no direct sun enters)'}, "
         f"{info['sky_pixels']} sky pixels from the sky map"
     )
+
+
+def _crude_check_lines(check: dict | None) -> list[str]:
+    """What the captures said about the crude model, and its warnings."""
+    from ndfield.model.learn.crude_check import CrudeCheck
+
+    if not check:
+        return []
+    found = CrudeCheck.from_dict(check)
+    return [f"crude model: {line}" for line in found.lines()] + [
+        f"warning: {w}" for w in found.warnings
+    ]
 
 
 def _default_panoramas(project):  # noqa: ANN001, ANN202 - Path in, Path out
