@@ -14,6 +14,12 @@ the median over the captured hours of ``log10(L_captured / L_crude)``:
   captures than the rest of its view (by more than :data:`DARK_VIEW_DECADES`)
   show something the model lacks there: a frame, a blind, an obstruction,
   or the window drawn in the wrong place;
+* **sun patches** - in the hours where the crude model puts a sun patch in
+  a pixel (the sharp sun is most of its light), a capture far darker (by
+  more than :data:`DARK_VIEW_DECADES`) says something the model lacks
+  stands in front of that spot or over it (a desk, a cupboard, a
+  partition): the warning says where, in room coordinates, so that a box
+  can be added;
 * **surfaces** - over the pixels wholly on one surface (the walls, the floor,
   the ceiling, each box), the log ratio less the glazing's is the error of
   the light that surface reflects: ``ρ_apparent = ρ_given · 10^(median −
@@ -39,6 +45,7 @@ from ndfield.model.inputs.crude_render import CrudeRender
 __all__ = [
     "DARK_VIEW_DECADES",
     "CrudeCheck",
+    "SunPatchCheck",
     "SurfaceCheck",
     "WindowCheck",
     "check_crude_model",
@@ -54,6 +61,10 @@ MAX_GLAZING_FACTOR = 1.5
 MAX_SURFACE_FACTOR = 2.0
 #: Luminance below which a capture or render sample is not compared [cd/m²].
 MIN_LUM_CDM2 = 1.0
+#: A group of missing sun-patch pixels is reported from this share of the lit ones [-] ...
+MIN_REGION_SHARE = 0.1
+#: ... and this many pixels.
+MIN_REGION_PIXELS = 4
 #: A pixel needs this many compared hours to have a median [-].
 MIN_HOURS = 3
 
@@ -96,18 +107,54 @@ class SurfaceCheck:
 
 
 @dataclasses.dataclass(frozen=True)
+class SunPatchCheck:
+    """Where the crude model's sun patches are missing from the captures.
+
+    Attributes
+    ----------
+    pixels : int
+        Pixels in which the crude model shows a sun patch in enough hours.
+    missing : int
+        Of those, the pixels whose captures are far darker in those hours.
+    regions : list of dict
+        The large connected groups of missing pixels (at least
+        :data:`MIN_REGION_SHARE` of ``pixels``), largest first: ``pixels`` and
+        ``lo_m``, ``hi_m``, the bounding box (x, y, z) in room coordinates [m]
+        of where their patches fall in the crude model.
+    """
+
+    pixels: int
+    missing: int
+    regions: list[dict]
+
+    @property
+    def missing_share(self) -> float:
+        return self.missing / self.pixels if self.pixels else 0.0
+
+    def line(self) -> str:
+        if not self.pixels:
+            return "sun patches: none in the captured hours"
+        return (
+            f"sun patches: {self.missing} of the {self.pixels} pixels the crude model lights "
+            "are dark in the captures"
+        )
+
+
+@dataclasses.dataclass(frozen=True)
 class CrudeCheck:
     """What the captures say about the crude model (see the module docstring)."""
 
     windows: tuple[WindowCheck, ...]
     surfaces: tuple[SurfaceCheck, ...]
     warnings: tuple[str, ...]
+    sun_patches: SunPatchCheck = SunPatchCheck(0, 0, [])
 
     def lines(self) -> list[str]:
         """Human-readable findings, one per line (no warnings)."""
         reflect = "; ".join(s.line() for s in self.surfaces)
         out = [w.line() for w in self.windows]
-        return out + ([f"reflectances: {reflect}"] if reflect else [])
+        out += [f"reflectances: {reflect}"] if reflect else []
+        return out + [self.sun_patches.line()]
 
     @classmethod
     def from_dict(cls, data: dict) -> CrudeCheck:
@@ -116,6 +163,7 @@ class CrudeCheck:
             tuple(WindowCheck(**w) for w in data["windows"]),
             tuple(SurfaceCheck(**s) for s in data["surfaces"]),
             tuple(data["warnings"]),
+            SunPatchCheck(**data["sun_patches"]) if "sun_patches" in data else cls.sun_patches,
         )
 
     def to_dict(self) -> dict:
@@ -124,6 +172,7 @@ class CrudeCheck:
             "windows": [dataclasses.asdict(w) for w in self.windows],
             "surfaces": [dataclasses.asdict(s) for s in self.surfaces],
             "warnings": list(self.warnings),
+            "sun_patches": dataclasses.asdict(self.sun_patches),
         }
 
 
@@ -146,7 +195,8 @@ def check_crude_model(
     usable : ndarray (N, H, W) bool
         Samples that may be compared (valid pixels, not the sun disc).
     """
-    ratio = _median_log_ratio(sum(parts.values()), captured_cdm2, usable)
+    rendered = sum(parts.values())
+    ratio = _median_log_ratio(rendered, captured_cdm2, usable)
     rays = crude.rays
     windows, glazing_logs, warnings = [], [], []
     for w, window in enumerate(crude.room.windows):
@@ -167,7 +217,9 @@ def check_crude_model(
     glazing = _weighted_mean(glazing_logs)
     surfaces = _surface_checks(crude, ratio, glazing)
     warnings += [_surface_warning(s) for s in surfaces if _surface_off(s)]
-    return CrudeCheck(tuple(windows), tuple(surfaces), tuple(warnings))
+    patches = _sun_patch_check(crude, parts["sun_direct"], rendered, captured_cdm2, usable)
+    warnings += [_sun_patch_warning(r, patches.pixels) for r in patches.regions]
+    return CrudeCheck(tuple(windows), tuple(surfaces), tuple(warnings), patches)
 
 
 def _median_log_ratio(rendered, captured, usable) -> NDArray[np.float64]:
@@ -182,6 +234,45 @@ def _median_log_ratio(rendered, captured, usable) -> NDArray[np.float64]:
     if enough.any():
         out[enough] = np.nanmedian(logs[:, enough], axis=0)
     return out
+
+
+def _sun_patch_check(crude, sun_direct, rendered, captured, usable) -> SunPatchCheck:
+    """Pixels whose crude sun patches the captures do not show (see the module docstring)."""
+    from scipy import ndimage
+
+    patch_hours = usable & (sun_direct > 0.5 * rendered)
+    ratio = _median_log_ratio(rendered, captured, patch_hours)
+    lit = np.isfinite(ratio)
+    missing = lit & (ratio < -DARK_VIEW_DECADES)
+    labels, n = ndimage.label(missing)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:]
+    rays = crude.rays
+    regions = []
+    for k in np.argsort(sizes)[::-1]:
+        if sizes[k] < max(MIN_REGION_PIXELS, MIN_REGION_SHARE * lit.sum()):
+            break
+        on = (labels.ravel() == k + 1)[rays.pixel] & ~rays.through
+        where = rays.point[on]
+        regions.append(
+            {
+                "pixels": int(sizes[k]),
+                "lo_m": where.min(axis=0).round(2).tolist(),
+                "hi_m": where.max(axis=0).round(2).tolist(),
+            }
+        )
+    return SunPatchCheck(int(lit.sum()), int(missing.sum()), regions)
+
+
+def _sun_patch_warning(region: dict, lit_pixels: int) -> str:
+    (x0, y0, z0), (x1, y1, z1) = region["lo_m"], region["hi_m"]
+    return (
+        f"{region['pixels']} of the {lit_pixels} pixels where the crude model puts a sun patch "
+        f"are over {10**DARK_VIEW_DECADES:.0f}x darker in the captures, together; those patches "
+        f"fall at x {x0:.1f}-{x1:.1f} m, y {y0:.1f}-{y1:.1f} m, z {z0:.1f}-{z1:.1f} m (room "
+        "coordinates): something the model lacks stands there or in front of it (a desk, a "
+        "cupboard, a partition?): add it as a [[room.boxes]] (or a window is drawn in the "
+        "wrong place)"
+    )
 
 
 def _weighted_mean(values: list[tuple[float, int]]) -> float:

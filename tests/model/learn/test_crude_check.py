@@ -89,8 +89,10 @@ def test_a_window_drawn_in_the_wrong_place_is_a_warning():
     true_room = _with_window(ROOM, offset_m=2.0, width_m=1.5)
     check = _check(ROOM, true_room)
     assert check.windows[0].dark_share > 0.15
-    (warning,) = [w for w in check.warnings if "darker in the captures" in w]
-    assert "'south window'" in warning and "offset" in warning
+    (warning,) = [
+        w for w in check.warnings if "pixels that see the sky through 'south window'" in w
+    ]
+    assert "offset" in warning
 
 
 def test_a_transmittance_far_off_is_a_warning():
@@ -106,3 +108,18 @@ def test_the_train_summary_prints_the_findings_and_warnings():
     assert any(line.startswith("warning: the captures see the sky") for line in lines)
     assert CrudeCheck.from_dict(check.to_dict()) == check
     assert _crude_check_lines(None) == []
+
+
+def test_furniture_the_model_lacks_is_found_from_its_missing_sun_patches():
+    """The real room has a cabinet where the crude model's floor takes the sun: the warning
+    says where, and the model without it is otherwise confirmed."""
+    cabinet = Box((0.8, 2.4, 0.0), (2.4, 1.0, 0.75), reflectance=0.3, name="cabinet")
+    check = _check(ROOM, dataclasses.replace(ROOM, boxes=(*ROOM.boxes, cabinet)))
+    patches = check.sun_patches
+    assert patches.missing > 0.1 * patches.pixels and patches.regions
+    region = patches.regions[0]
+    (x0, y0, _), (x1, y1, _) = region["lo_m"], region["hi_m"]
+    assert x0 < 3.2 and x1 > 0.8 and y0 < 3.4 and y1 > 2.4  # overlaps the cabinet's footprint
+    (warning,) = [w for w in check.warnings if "[[room.boxes]]" in w]
+    assert f"x {x0:.1f}-{x1:.1f} m" in warning
+    assert _check(ROOM, ROOM).sun_patches.regions == []
