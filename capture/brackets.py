@@ -13,9 +13,11 @@ split
 * at a pause longer than ``max_gap_s``;
 * where the aperture or ISO changes for two frames or more (a single odd frame is
   named and left out of its bracket instead);
-* where the sweep restarts: a frame repeats an exposure time already in the run, or
-  a monotonic sweep turns back (a second bracket shot right after the first, up or
-  down).  A frame with the exposure time of the one just before it is a repeated
+* where the sweep restarts: a frame repeats an exposure already in the run, falls
+  inside the range of exposures the run covers (every frame of a sweep or of a
+  camera's centre-out order extends it), or a monotonic sweep turns back (a second
+  bracket shot right after the first, up or down).  The sweep is followed in
+  photographic exposure ``t·S/N²``.  A frame with the exposure time of the one just before it is a repeated
   frame (named and left out), unless the sweep goes on back down from it.
 
 Whether neighbouring frames show the same scene is checked on the decoded pixels
@@ -279,31 +281,50 @@ def _setting_runs(session: list[ShotInfo]) -> list[list[ShotInfo]]:
     return [sorted(grouped[j], key=lambda s: s.capture_time) for j in long]
 
 
+def _exposure(shot: ShotInfo) -> float:
+    """The frame's photographic exposure ``t·(S/100)/N²`` (its time when a factor is missing).
+
+    The sweep is followed in exposure, not shutter time: a camera that meets its
+    shutter limit mid-bracket lowers the ISO instead (a Sony RX100 VI's −1.3 EV frame
+    at 1/30 s and ISO 4000 after its −0.7 EV frame at 1/30 s and ISO 6400).
+    """
+    return float(shot.relative_exposure or shot.exposure_s or 0.0)
+
+
 def _same_time(a: ShotInfo, b: ShotInfo) -> bool:
-    """Exposure times within 1 % (the sweep varies the shutter time only)."""
-    return math.isclose(float(a.exposure_s or 0.0), float(b.exposure_s or 0.0), rel_tol=0.01)
+    """Exposures within 1 % (a repeated frame)."""
+    return math.isclose(_exposure(a), _exposure(b), rel_tol=0.01)
 
 
 def _step(a: ShotInfo, b: ShotInfo) -> int:
-    """+1 if ``b`` has the longer exposure time, -1 if the shorter, 0 within 1 % (a repeat)."""
+    """+1 if ``b`` has the larger exposure, -1 if the smaller, 0 within 1 % (a repeat)."""
     if _same_time(a, b):
         return 0
-    return 1 if float(b.exposure_s or 0.0) > float(a.exposure_s or 0.0) else -1
+    return 1 if _exposure(b) > _exposure(a) else -1
 
 
 def _in_run(shot: ShotInfo, run: list[ShotInfo]) -> bool:
     return any(_same_time(shot, other) for other in run)
 
 
+def _inside(shot: ShotInfo, run: list[ShotInfo]) -> bool:
+    """Whether the frame's exposure lies strictly inside the range the run covers."""
+    values = [_exposure(s) for s in run]
+    return min(values) * 1.01 < _exposure(shot) < max(values) / 1.01
+
+
 def _restarts(run: list[ShotInfo], shot: ShotInfo, after: ShotInfo | None) -> bool:
     """Whether ``shot`` starts a new sweep instead of continuing ``run``.
 
-    A sweep restarts when the frame repeats an exposure already in the run (other than
-    the one just before it), or when a monotonic sweep (two steps or more the same way)
-    turns back.  A frame with the exposure of the one just before it is a repeated
-    frame, unless the frame ``after`` it goes on the way back (a sweep shot down right
-    after one shot up).  Cameras' auto-bracketing order (0, −, +, −2, +2 …) never
-    repeats an exposure and never runs two steps the same way, so it stays one run.
+    Every frame of a bracket extends the range of exposures covered so far: a
+    sweep up or down, and cameras' auto-bracketing order from the centre out
+    (0, −, +, −2, +2 …).  So a sweep restarts when the frame repeats an exposure
+    already in the run (other than the one just before it), falls inside the
+    range already covered (a camera's next bracket starting at 0 after its −
+    frame), or when a monotonic sweep (two steps or more the same way) turns
+    back.  A frame with the exposure of the one just before it is a repeated
+    frame, unless the frame ``after`` it goes on the way back (a sweep shot down
+    right after one shot up).
     """
     steps = [_step(a, b) for a, b in zip(run, run[1:], strict=False)]
     step = _step(run[-1], shot)
@@ -311,7 +332,7 @@ def _restarts(run: list[ShotInfo], shot: ShotInfo, after: ShotInfo | None) -> bo
         if after is None or not steps or _same_time(after, shot):
             return False
         return _step(shot, after) == -steps[-1] and _in_run(after, run[:-1])
-    if _in_run(shot, run[:-1]):
+    if _in_run(shot, run[:-1]) or _inside(shot, run):
         return True
     turns = [s for s in steps if s != 0]
     monotonic = len(turns) >= 2 and len(set(turns)) == 1
@@ -319,15 +340,29 @@ def _restarts(run: list[ShotInfo], shot: ShotInfo, after: ShotInfo | None) -> bo
 
 
 def _split_sweeps(run: list[ShotInfo]) -> list[list[ShotInfo]]:
-    """Split a run of one setting where the exposure sweep restarts."""
+    """Split a run of one setting where the exposure sweep restarts.
+
+    Frames of another aperture or ISO (to be named and left out by
+    :func:`_check_run`) ride along with the sweep they were shot in, without
+    taking part in finding where it restarts.
+    """
+    setting = Counter(_setting_key(s) for s in run).most_common(1)[0][0]
+    frames = [s for s in run if _setting_key(s) == setting]
     sweeps: list[list[ShotInfo]] = []
-    for i, shot in enumerate(run):
-        after = run[i + 1] if i + 1 < len(run) else None
-        if sweeps and not _restarts(sweeps[-1], shot, after):
+    odd: list[ShotInfo] = []  # odd frames waiting for the sweep they belong to
+    for shot in run:
+        if _setting_key(shot) != setting:
+            (sweeps[-1] if sweeps else odd).append(shot)
+            continue
+        i = frames.index(shot)
+        after = frames[i + 1] if i + 1 < len(frames) else None
+        sweep = [s for s in sweeps[-1] if _setting_key(s) == setting] if sweeps else []
+        if sweep and not _restarts(sweep, shot, after):
             sweeps[-1].append(shot)
         else:
-            sweeps.append([shot])
-    return sweeps
+            sweeps.append([*odd, shot])
+            odd = []
+    return sweeps or [odd]
 
 
 def _split_runs(members: list[ShotInfo], max_gap_s: float) -> list[list[ShotInfo]]:
@@ -389,16 +424,7 @@ def _check_run(
         problems.extend(Problem(str(s.path), reason) for s in kept)
         return None, problems
 
-    ordered = sorted(kept, key=lambda s: s.relative_exposure or 0.0)
-    bracket = Bracket(shots=ordered)
-    by_time = sorted(kept, key=lambda s: s.capture_time)
-    if [id(s) for s in by_time] != [id(s) for s in ordered] and [id(s) for s in by_time] != [
-        id(s) for s in reversed(ordered)
-    ]:
-        names = ", ".join(Path(s.path).name for s in by_time)
-        bracket.notes.append(
-            f"frames were not taken in exposure order ({names}); ordered by t·S/N²"
-        )
+    bracket = Bracket(shots=sorted(kept, key=lambda s: s.relative_exposure or 0.0))
     bid = bracket.bracket_id
     problems = [dataclasses.replace(p, bracket_id=bid) for p in problems]
     return bracket, problems

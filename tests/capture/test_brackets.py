@@ -69,7 +69,7 @@ def test_frames_ordered_by_relative_exposure_not_name():
         "IMG_0001.JPG",
         "IMG_0003.JPG",
     ]
-    assert brackets[0].notes
+    assert not brackets[0].notes  # a camera's own order is no news
 
 
 def test_bracket_mixing_apertures_names_the_odd_frame():
@@ -235,3 +235,43 @@ def test_bad_bracket_gap_refused():
     for gap in (0.0, -1.0, float("nan")):
         with pytest.raises(ValueError, match="bracket gap"):
             group_brackets(_phone_bracket(T0), max_gap_s=gap)
+
+
+def _sony_rx100m6_card():
+    """The EXIF of a real card (Sony DSC-RX100M6, auto bracketing 0, -0.7, +0.7, -1.3, +1.3
+    EV with auto-ISO, f/3.2): three single shots, a bracket cut short after two frames,
+    then two full brackets 8 s and 18 s later; the camera met its 1/30 s shutter limit
+    and took each -1.3 EV frame at ISO 4000 instead of 6400."""
+    rows = [  # name, exposure time [s], f-number, ISO, seconds after the first shot
+        ("DSC08191.JPG", 1 / 4, 2.8, 3200, 0), ("DSC08192.JPG", 1 / 4, 2.8, 3200, 3),
+        ("DSC08193.JPG", 1 / 4, 3.2, 2500, 27), ("DSC08194.JPG", 1 / 15, 3.2, 6400, 39),
+        ("DSC08195.JPG", 1 / 25, 3.2, 6400, 39), ("DSC08196.JPG", 1 / 20, 3.2, 6400, 47),
+        ("DSC08197.JPG", 1 / 30, 3.2, 6400, 47), ("DSC08198.JPG", 1 / 13, 3.2, 6400, 47),
+        ("DSC08199.JPG", 1 / 30, 3.2, 4000, 47), ("DSC08200.JPG", 1 / 8, 3.2, 6400, 48),
+        ("DSC08201.JPG", 1 / 20, 3.2, 6400, 66), ("DSC08202.JPG", 1 / 30, 3.2, 6400, 66),
+        ("DSC08203.JPG", 1 / 13, 3.2, 6400, 67), ("DSC08204.JPG", 1 / 30, 3.2, 4000, 67),
+        ("DSC08205.JPG", 1 / 8, 3.2, 6400, 67),
+    ]  # fmt: skip
+    return [_shot(name, t, T0 + timedelta(seconds=s), f=f, iso=iso) for name, t, f, iso, s in rows]
+
+
+def test_a_real_cameras_auto_brackets_are_found_in_its_own_order():
+    brackets, problems = group_brackets(_sony_rx100m6_card())
+    names = [sorted(s.path.name[3:8] for s in b.shots) for b in brackets]
+    assert names == [
+        ["08194", "08195"],
+        ["08196", "08197", "08198", "08200"],
+        ["08201", "08202", "08203", "08205"],
+    ]
+    assert not any(b.notes for b in brackets)
+    left_out = {Path(p.path).name: p.reason for p in problems}
+    assert "ISO 4000" in left_out["DSC08199.JPG"] and "ISO 4000" in left_out["DSC08204.JPG"]
+    assert set(left_out) == {f"DSC0819{i}.JPG" for i in (1, 2, 3, 9)} | {"DSC08204.JPG"}
+
+
+def test_a_frame_inside_the_range_already_covered_starts_the_next_bracket():
+    """A camera's centre-out bracket cut short after 0 and -1 EV, then a full one whose
+    metering moved by half a stop: its 0 EV falls between the first two frames."""
+    times = [2.0**-7, 2.0**-8, 2.0**-7.5, 2.0**-8.5, 2.0**-6.5]
+    brackets, problems = group_brackets(_bracket(T0, times=times))
+    assert problems == [] and [len(b.shots) for b in brackets] == [2, 3]

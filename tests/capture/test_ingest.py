@@ -388,9 +388,8 @@ def test_ingest_synthetic_faulty_card(tmp_path, raw):
         else:
             for victim in bracket.fault_files:
                 assert victim.name in fatal, (bracket.fault, summary.report())
-    unordered = next(b for b in manifest.brackets if b.fault == "unordered")
-    notes = [p.reason for p in summary.problems if not p.fatal and "exposure order" in p.reason]
-    assert len(notes) == 1 and unordered.files[0].name in notes[0]
+    # a camera's centre-out order (0, -, +, ...) is merged in exposure order, without a note
+    assert not [p for p in summary.problems if "exposure order" in p.reason]
 
 
 def test_cli_time_zone_from_site_file(tmp_path, rsp):
