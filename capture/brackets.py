@@ -17,8 +17,9 @@ split
   inside the range of exposures the run covers (every frame of a sweep or of a
   camera's centre-out order extends it), or a monotonic sweep turns back (a second
   bracket shot right after the first, up or down).  The sweep is followed in
-  photographic exposure ``t·S/N²``.  A frame with the exposure time of the one just before it is a repeated
-  frame (named and left out), unless the sweep goes on back down from it.
+  photographic exposure ``t·S/N²``.  A frame with the exposure of the one just
+  before it is a repeated frame (named and left out), unless the sweep goes on back
+  down from it.
 
 Whether neighbouring frames show the same scene is checked on the decoded pixels
 (:mod:`ndfield.capture.frame_checks`): a frame that does not is left out of its

@@ -2,10 +2,13 @@
 
 Modules, in the order a training set travels:
 
-- :mod:`~ndfield.model.learn.path_gains` — the crude render's light paths re-weighted by
-  gains fitted to the captures (the default model: no network)
-- :mod:`~ndfield.model.learn.crude_base` — the crude (or path-gains) render a log-ratio
-  network corrects, and the training targets
+- :mod:`~ndfield.model.learn.crude` — learning relative to the crude model:
+  :mod:`~ndfield.model.learn.crude.check` (its glazing, reflectances, window views
+  and missing furniture checked against the captures),
+  :mod:`~ndfield.model.learn.crude.path_gains` (its light paths re-weighted by gains
+  fitted to the captures: the default model, no network) and
+  :mod:`~ndfield.model.learn.crude.base` (the crude or path-gains render a log-ratio
+  network corrects, and the training targets)
 - :mod:`~ndfield.model.learn.preprocess` — feature scaling and the luminance transform
 - :mod:`~ndfield.model.learn.dataset` — per-pixel training sets and feature tables
 - :mod:`~ndfield.model.learn.training_set` — a training set from a panorama folder

@@ -7,8 +7,8 @@ valid-pixel mask, which pixels are taken from the sky map instead of the
 network, the per-pixel training average, the site, the training period and the
 sun-position/sky coverage of the training data, and what the network predicts
 (``target``: absolute luminance, or the log10 ratio to the crude render,
-:mod:`ndfield.model.learn.crude_base`; a file without it is absolute), and the
-path gains fitted to the captures (:mod:`ndfield.model.learn.path_gains`) when
+:mod:`ndfield.model.learn.crude.base`; a file without it is absolute), and the
+path gains fitted to the captures (:mod:`ndfield.model.learn.crude.path_gains`) when
 the target uses them; a ``path_gains`` model has no network.
 """
 
@@ -25,9 +25,9 @@ from numpy.typing import NDArray
 
 from ndfield.io.atomic import atomic_path
 from ndfield.model.learn.coverage import TrainingCoverage
-from ndfield.model.learn.crude_base import TARGETS, LogRatioTarget
+from ndfield.model.learn.crude.base import TARGETS, LogRatioTarget
+from ndfield.model.learn.crude.path_gains import PathGains
 from ndfield.model.learn.network import NetworkShape, TwoBranchDense
-from ndfield.model.learn.path_gains import PathGains
 from ndfield.model.learn.preprocess import FeatureRanges, LuminanceTransform
 
 __all__ = ["TrainedModel", "ModelFileError"]

@@ -121,7 +121,7 @@ def predict_hours(
     crude_base : callable, optional
         The crude render of a chunk of hours without the sun disc [cd/m²],
         re-weighted by the model's path gains when it has them, needed by every
-        model but an absolute one (:class:`~ndfield.model.learn.crude_base.CrudeBase`).
+        model but an absolute one (:class:`~ndfield.model.learn.crude.base.CrudeBase`).
     """
     root = Path(out_dir)
     if len(conditions) == 0:

@@ -10,10 +10,10 @@
 * invalid pixels (no data in the captures) are never trained on or predicted;
 * ``target="log_ratio"`` trains the network on the log10 ratio of the captures
   to the crude model's full render of each hour and predicts that render times
-  the learned correction (:mod:`ndfield.model.learn.crude_base`); the sky and
+  the learned correction (:mod:`ndfield.model.learn.crude.base`); the sky and
   sun-disc pixels above still bypass the network;
 * ``target="path_gains"`` fits gains on the crude render's light paths to the
-  captures and trains no network (:mod:`ndfield.model.learn.path_gains`);
+  captures and trains no network (:mod:`ndfield.model.learn.crude.path_gains`);
   ``"path_gains_net"`` trains the log-ratio network on that render.
 
 ``benchmarks/model.py`` measures what each choice saves and costs.
@@ -40,15 +40,15 @@ from ndfield.model.inputs.site import Site
 from ndfield.model.inputs.sunpatch import direct_sun_reaches_room
 from ndfield.model.inputs.weather import WeatherData
 from ndfield.model.learn.coverage import TrainingCoverage
-from ndfield.model.learn.crude_base import TARGETS, CrudeBase, LogRatioTarget
-from ndfield.model.learn.crude_check import CrudeCheck, check_crude_model
+from ndfield.model.learn.crude.base import TARGETS, CrudeBase, LogRatioTarget
+from ndfield.model.learn.crude.check import CrudeCheck, check_crude_model
+from ndfield.model.learn.crude.path_gains import PathGains, fit_path_gains, pixel_surfaces
 from ndfield.model.learn.dataset import (
     HourConditions,
     TrainingSet,
     split_hours,
 )
 from ndfield.model.learn.model_file import TrainedModel
-from ndfield.model.learn.path_gains import PathGains, fit_path_gains, pixel_surfaces
 from ndfield.model.learn.predict import PredictionStore, predict_hours
 from ndfield.model.learn.preprocess import FeatureRanges, LuminanceTransform, choose_gamma
 from ndfield.model.learn.selection import select_hours
@@ -83,7 +83,7 @@ class TrainOptions:
     validation_fraction: float = 0.2
     device: str | None = None
     checkpoint: Path | None = None
-    #: what the captures teach (:data:`~ndfield.model.learn.crude_base.TARGETS`): the crude
+    #: what the captures teach (:data:`~ndfield.model.learn.crude.base.TARGETS`): the crude
     #: render's path gains (no network; the default, best on Radiance rooms it was never tuned
     #: on, docs/benchmarks.md), a network on top of them, a network on the crude render's log
     #: ratio, or a network of the absolute log luminance

@@ -8,7 +8,7 @@ import re
 from ndfield import exit_status
 from ndfield.commands.common import Number, output_file, seed
 
-#: ``--target`` choices (as :data:`ndfield.model.learn.crude_base.TARGETS`, not imported here
+#: ``--target`` choices (as :data:`ndfield.model.learn.crude.base.TARGETS`, not imported here
 #: so that ``--help`` stays fast).
 TARGETS = ("path_gains", "path_gains_net", "log_ratio", "absolute")
 
@@ -187,7 +187,7 @@ def _summary(info: dict, stopped_because: str) -> str:
 
 def _crude_check_lines(check: dict | None) -> list[str]:
     """What the captures said about the crude model, and its warnings."""
-    from ndfield.model.learn.crude_check import CrudeCheck
+    from ndfield.model.learn.crude.check import CrudeCheck
 
     if not check:
         return []

@@ -11,7 +11,7 @@ from ndfield.commands.train import _crude_check_lines
 from ndfield.model.inputs.crude_render import CrudeRender
 from ndfield.model.inputs.room import Box, RoomModel, Window
 from ndfield.model.inputs.sky_perez1993 import sky_parameters_perez1993
-from ndfield.model.learn.crude_check import CrudeCheck, check_crude_model
+from ndfield.model.learn.crude.check import CrudeCheck, check_crude_model
 
 WINDOW = Window("front", 0.5, 0.8, 3.0, 1.6, 0.7, name="south window")
 ROOM = RoomModel(

@@ -13,7 +13,7 @@ from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.hour_inputs import ModelInputs
 from ndfield.model.inputs.hours import conditions_sky
 from ndfield.model.inputs.room import RoomModel, Window
-from ndfield.model.learn.crude_base import LogRatioTarget
+from ndfield.model.learn.crude.base import LogRatioTarget
 from ndfield.model.learn.dataset import TrainingSet
 from ndfield.model.learn.metrics import log10_errors
 from ndfield.model.learn.model_file import TrainedModel

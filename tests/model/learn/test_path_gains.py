@@ -10,7 +10,7 @@ import pytest
 from ndfield.model.inputs.crude_render import CrudeRender
 from ndfield.model.inputs.room import Box, RoomModel, Window
 from ndfield.model.inputs.sky_perez1993 import sky_parameters_perez1993
-from ndfield.model.learn.path_gains import FITTED_PATHS, fit_path_gains, pixel_surfaces
+from ndfield.model.learn.crude.path_gains import FITTED_PATHS, fit_path_gains, pixel_surfaces
 
 ROOM = RoomModel(
     4.0, 5.0, 3.0, 180.0, windows=(Window("front", 0.5, 0.8, 3.0, 1.6, 0.7),),
@@ -109,7 +109,7 @@ def test_pixels_that_never_show_their_sun_patches_learn_it(monkeypatch):
     """Captures of the room with a cabinet the crude model lacks, where the crude floor
     takes the sun: the pixels that see the cabinet's shaded front keep a sharp-sun gain
     near 0, and other days are predicted better than with one gain per surface."""
-    import ndfield.model.learn.path_gains as path_gains
+    import ndfield.model.learn.crude.path_gains as path_gains
 
     cabinet = Box((1.5, 2.4, 0.0), (2.0, 0.8, 0.7), reflectance=0.3, name="cabinet")
     crude = CrudeRender.for_room(ROOM, CAMERA, 32, patch_m=0.5)

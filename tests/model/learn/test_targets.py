@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ndfield.campaign import config
 from ndfield.commands import train
-from ndfield.model.learn.crude_base import TARGETS
+from ndfield.model.learn.crude.base import TARGETS
 from ndfield.model.learn.workflow import TrainOptions
 
 

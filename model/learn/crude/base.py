@@ -15,7 +15,7 @@ what the crude model gets wrong (glazing, reflectances, furniture).
   decades (:class:`LogRatioTarget`).
 
 With ``path_gains`` the crude render's light paths are re-weighted by gains
-fitted to the captures (:mod:`ndfield.model.learn.path_gains`) and no network
+fitted to the captures (:mod:`ndfield.model.learn.crude.path_gains`) and no network
 is trained; ``path_gains_net`` trains the log-ratio network on that render.
 """
 
@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.crude_render import CrudeRender
 from ndfield.model.inputs.room import RoomModel
-from ndfield.model.learn.path_gains import PathGains
+from ndfield.model.learn.crude.path_gains import PathGains
 
 __all__ = ["BASE_FLOOR_CDM2", "RATIO_SPAN_DECADES", "LogRatioTarget", "CrudeBase", "TARGETS"]
 
@@ -83,7 +83,7 @@ class CrudeBase:
     width : int
         Panorama width [px]; height = width / 2.
     gains : PathGains, optional
-        Path gains fitted to the captures (:mod:`ndfield.model.learn.path_gains`):
+        Path gains fitted to the captures (:mod:`ndfield.model.learn.crude.path_gains`):
         the base is then the crude render with its paths re-weighted.
     """
 
