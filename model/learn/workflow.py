@@ -177,12 +177,27 @@ def train_model(
         data = dataclasses.replace(data, learn=~sun_disc_pixels(inputs.sun_disc(data.conditions)))
     sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
     crude = CapturedCrude.of(data, inputs)
-    check = crude.check()
     gains = crude.fit_gains() if options.target.startswith("path_gains") else None
     if options.target == "path_gains":
-        model, log = _path_gains_model(data, inputs, options, gains, sky_pixels, began)
-        model.info["crude_check"] = check.to_dict()
-        return model, log
+        model, log = _path_gains_model(data, inputs, options, gains, sky_pixels)
+    else:
+        use_sun = _needs_sun_branch(data, inputs, options, year_conditions)
+        model, log = _network_model(data, inputs, options, gains, sky_pixels, use_sun, on_epoch)
+    model.info["crude_check"] = crude.check().to_dict()
+    model.info["seconds"] = time.perf_counter() - began
+    return model, log
+
+
+def _network_model(
+    data: TrainingSet,
+    inputs: ModelInputs,
+    options: TrainOptions,
+    gains: PathGains | None,
+    sky_pixels: NDArray[np.bool_],
+    use_sun: bool,
+    on_epoch: Callable[[int, float, float, float], None] | None,
+) -> tuple[TrainedModel, TrainingLog]:
+    """Liu's network on the absolute luminance, or on the log ratio to a crude base."""
     net_pixels = data.valid & ~sky_pixels
     n = len(data.conditions)
     train_idx, val_idx = split_hours(n, options.validation_fraction, options.seed)
@@ -193,7 +208,6 @@ def train_model(
     gamma = choose_gamma(data.lum_cdm2[train_idx][:, net_pixels], weights)
     transform = LuminanceTransform(gamma=gamma)
     ranges = FeatureRanges()
-    use_sun = _needs_sun_branch(data, inputs, options, year_conditions)
     ratio = LogRatioTarget()
     if options.target in ("log_ratio", "path_gains_net"):
         base = crude_base(inputs, gains)(data.conditions)
@@ -252,8 +266,6 @@ def train_model(
             "best_validation_loss": min(log.val_loss) if log.val_loss else None,
             "epochs": len(log.val_loss),
             "stopped_because": log.stopped_because,
-            "crude_check": check.to_dict(),
-            "seconds": time.perf_counter() - began,
         },
     )
     return model, log
@@ -361,7 +373,6 @@ def _path_gains_model(
     options: TrainOptions,
     gains: PathGains,
     sky_pixels: NDArray[np.bool_],
-    began: float,
 ) -> tuple[TrainedModel, TrainingLog]:
     """A model without a network: the crude render, its paths re-weighted by ``gains``."""
     ranges = FeatureRanges()
@@ -396,7 +407,6 @@ def _path_gains_model(
             "epochs": 0,
             "window_features": options.window_features,
             "sun_disc": "physics",
-            "seconds": time.perf_counter() - began,
         },
     )
     return model, log
