@@ -199,6 +199,7 @@ def run(
         pred, flagged, epochs, model = _train(case, variant, preset, budget_s)
     fit_s = time.perf_counter() - began
     year = _predict_year(case, model) if year_timing and variant == "path_gains" else {}
+    check = {"crude_check": model.info["crude_check"]} if variant == "path_gains" else {}
     return {
         "room": case.room,
         "crude_model": case.crude_model,
@@ -209,6 +210,7 @@ def run(
         "epochs": epochs,
         "fit_s": fit_s,
         **year,
+        **check,
         **score(pred, case.test_truth(), flagged),
     }
 
@@ -234,9 +236,7 @@ def _predict_year(case: RoomCase, model) -> dict[str, float]:
 
 
 def _missing_renders(room: str, folder: Path) -> str:
-    """What the room's packed renders lack ("" when complete and refined)."""
-    from benchmarks.validation_rooms import grazing_sun
-
+    """What the room's packed renders lack ("" when complete, every test hour at the reference)."""
     path = DATA / room / "renders.npz"
     if not path.exists():
         return "no renders packed"
@@ -250,9 +250,8 @@ def _missing_renders(room: str, folder: Path) -> str:
         lacking.append(f"{len(train) - roles.count('train')} March hours")
     if roles.count("test") < len(test):
         lacking.append(f"{len(test) - roles.count('test')} test hours")
-    grazing = int(grazing_sun(site, hours)[test].sum())
-    if refined < grazing:
-        lacking.append(f"{grazing - refined} grazing-sun test hours at the reference settings")
+    if refined < len(test):
+        lacking.append(f"{len(test) - refined} test hours at the reference settings")
     return "missing " + ", ".join(lacking) if lacking else ""
 
 
@@ -272,6 +271,24 @@ def _table(rows: list[dict]) -> str:
         for r in rows
     ]  # fmt: skip
     return markdown_table(header, body)
+
+
+def _check_table(rows: list[dict]) -> str:
+    """What the crude-model check of ``ndfield train`` found, per room and crude model."""
+    from ndfield.model.learn.crude.check import CrudeCheck
+
+    body = []
+    for r in rows:
+        if "crude_check" not in r:
+            continue
+        found = CrudeCheck.from_dict(r["crude_check"])
+        body.append(
+            [
+                r["room"], r["crude_model"].replace("_", " "), "<br>".join(found.lines()),
+                "<br>".join(found.warnings) or "none",
+            ]
+        )  # fmt: skip
+    return markdown_table(["room", "crude model", "the captures say", "warnings"], body)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -310,6 +327,8 @@ def main(argv: list[str] | None = None) -> int:
                     with open(args.json, "a") as handle:
                         handle.write(json.dumps(rows[-1]) + "\n")
     print(_table(rows))
+    checks = _check_table(rows)
+    print(checks)
     if not args.no_write and rows:
         update_section(
             "model-rooms",
@@ -327,7 +346,11 @@ def main(argv: list[str] | None = None) -> int:
             "default, no network); the network of Liu (2019) on the absolute luminance; a "
             "network on the log ratio to the crude render; a network on the log ratio to the "
             f"path-gains render (networks: `{args.preset}` preset, {args.budget_s:g} s "
-            "training budget, early stopping on held-out captures).\n\n" + _table(rows),
+            "training budget, early stopping on held-out captures).\n\n"
+            + _table(rows)
+            + "\n\nWhat `ndfield train` reports about each crude model from the same March "
+            "renders (glazing fitted from the pixels that see the sky through the window, "
+            "apparent reflectances, sun patches the captures never show):\n\n" + checks,
         )
     return 0
 

@@ -19,11 +19,11 @@ new model of the room::
 * ``g_direct`` is per surface the pixel shows (a face of the room or of a
   box): a sun patch moves with the season, so what the captures can say about
   it is the sunlit surface's brightness (its reflectance × the glazing), which
-  holds wherever the patch falls in the months the captures never saw.  Each
-  pixel's own gain is then pulled toward its surface's with
-  :data:`PIXEL_DIRECT_STRENGTH_H`: a pixel whose sun patches the captures never
-  show (it sees a desk the crude model lacks, whose front no sun reaches) keeps
-  a gain near 0, while a pixel with few patches keeps its surface's;
+  holds wherever the patch falls in the months the captures never saw (a gain
+  per pixel was tried: on the validation room south36 with a crude model
+  written by eye, pixels whose March patches the captures never showed learned
+  gains near 0, and the sun patches of the other months there went missing:
+  DGP r² fell from 0.994 to 0.973);
 * the sun disc stays physics.
 
 Every gain is non-negative and pulled toward the room's pooled gain of its
@@ -57,7 +57,6 @@ from ndfield.model.inputs.crude_render import CrudeRender
 
 __all__ = [
     "FITTED_PATHS",
-    "PIXEL_DIRECT_STRENGTH_H",
     "RIDGE_STRENGTHS_H",
     "PathGains",
     "fit_path_gains",
@@ -68,8 +67,6 @@ __all__ = [
 FITTED_PATHS = ("diffuse", "sun_bounce", "sun_direct")
 #: Candidate ridge strengths [hours of full-path evidence].
 RIDGE_STRENGTHS_H = (2.0, 10.0, 50.0)
-#: Ridge strength of each pixel's sharp-sun gain toward its surface's [hours of evidence].
-PIXEL_DIRECT_STRENGTH_H = 10.0
 _FOLDS = 4
 _ITERATIONS = 6
 #: Residuals beyond this many decades count linearly, not squared (Huber).
@@ -218,18 +215,17 @@ def _pooled_gains(x: dict, y: NDArray) -> dict[str, float]:
 
 
 def _face_gains(x, y, pooled, pixel_face, strength) -> NDArray[np.float64]:
-    """Gain of the sharp sun per pixel, ridged toward its surface's gain, (H, W)."""
+    """Per-surface gain of the sharp sun, expanded to (H, W)."""
     rest = y - pooled["diffuse"] * x["diffuse"] - pooled["sun_bounce"] * x["sun_bounce"]
     xs = x["sun_direct"]
     sxx = (xs * xs).sum(axis=0)
     sxy = (xs * rest).sum(axis=0)
-    surface = np.full(pixel_face.shape, pooled["sun_direct"])
+    out = np.full(pixel_face.shape, pooled["sun_direct"])
     for face in np.unique(pixel_face[pixel_face >= 0]):
         on = pixel_face == face
         g = (sxy[on].sum() + strength * pooled["sun_direct"]) / (sxx[on].sum() + strength)
-        surface[on] = max(g, 0.0)
-    pixel = (sxy + PIXEL_DIRECT_STRENGTH_H * surface) / (sxx + PIXEL_DIRECT_STRENGTH_H)
-    return np.maximum(pixel, 0.0)
+        out[on] = max(g, 0.0)
+    return out
 
 
 def _pixel_gains(xd, xb, rest, pooled, strength) -> tuple[NDArray, NDArray]:

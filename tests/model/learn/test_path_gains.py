@@ -103,33 +103,3 @@ def test_one_day_of_captures_takes_the_middle_strength(crude):
     fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
     assert fit.fold_mse == {} and fit.ridge_h == 10.0
     assert fit.pooled["diffuse"] == pytest.approx(0.8, rel=0.05)
-
-
-def test_pixels_that_never_show_their_sun_patches_learn_it(monkeypatch):
-    """Captures of the room with a cabinet the crude model lacks, where the crude floor
-    takes the sun: the pixels that see the cabinet's shaded front keep a sharp-sun gain
-    near 0, and other days are predicted better than with one gain per surface."""
-    import ndfield.model.learn.crude.path_gains as path_gains
-
-    cabinet = Box((1.5, 2.4, 0.0), (2.0, 0.8, 0.7), reflectance=0.3, name="cabinet")
-    crude = CrudeRender.for_room(ROOM, CAMERA, 32, patch_m=0.5)
-    real = CrudeRender.for_room(
-        dataclasses.replace(ROOM, boxes=(*ROOM.boxes, cabinet)), CAMERA, 32, patch_m=0.5
-    )
-    params, day = _month()
-    parts, real_parts = crude.components(params), real.components(params)
-    captured = sum(real_parts.values())
-    others, _ = _month(6, seed=1)
-    parts2, truth2 = crude.components(others), real.render(others)
-    lit = truth2 > 1.0
-
-    def error(fit):
-        pred = np.maximum(fit.apply(parts2), 1.0)[lit]
-        return float(np.mean(np.log10(pred / truth2[lit]) ** 2))
-
-    fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
-    shaded = (parts["sun_direct"].max(axis=0) > 0) & (real_parts["sun_direct"].max(axis=0) == 0)
-    assert shaded.sum() >= 3 and np.all(fit.gains["sun_direct"][shaded] < 0.3)
-    monkeypatch.setattr(path_gains, "PIXEL_DIRECT_STRENGTH_H", 1e12)  # one gain per surface
-    per_surface = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
-    assert error(fit) < 0.8 * error(per_surface)  # measured: 1.3e-3 against 2.4e-3
