@@ -8,9 +8,11 @@ For each room of :mod:`benchmarks.validation_rooms` whose renders are packed in
 crude render alone, the fitted path gains that ``ndfield train`` uses by
 default, and three networks) learns from the rendered March month (the truth
 panoramas, as calibrated captures would be) with a crude model — the **exact**
-one (everything a site file can express, measured right) or the one written
-**by eye** — and the rendered test hours of the other months are predicted
-and scored:
+one (everything a site file can express, measured right), the one written
+**by eye**, or (where ``ndfield train`` warned of furniture the by-eye model
+lacks) the by-eye one **furnished** with what the warning pointed at, measured
+by eye — and the rendered test hours of the other months are predicted and
+scored:
 
 * solid-angle-weighted log10 MSE over the panorama (:mod:`ndfield.model.learn.metrics`);
 * DGP (:func:`ndfield.model.glare.panorama_dgp.dgp_panoramas`, evalglare's algorithm) of
@@ -294,7 +296,9 @@ def _check_table(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--room", choices=sorted(ROOMS), action="append")
-    parser.add_argument("--crude-model", choices=("exact", "by_eye"), action="append")
+    parser.add_argument(
+        "--crude-model", choices=("exact", "by_eye", "by_eye_furnished"), action="append"
+    )
     parser.add_argument("--variant", choices=VARIANTS, action="append")
     parser.add_argument("--preset", default="fast")
     parser.add_argument("--budget-s", type=float, default=600.0)
@@ -318,7 +322,8 @@ def main(argv: list[str] | None = None) -> int:
             rooms.append(room)
     rows = []
     for room in rooms:
-        for crude_model in args.crude_model or ("exact", "by_eye"):
+        furnished = ("by_eye_furnished",) if ROOMS[room].furnished else ()
+        for crude_model in args.crude_model or ("exact", "by_eye", *furnished):
             case = prepare(room, crude_model, folder)
             for variant in args.variant or VARIANTS:
                 rows.append(run(case, variant, args.preset, args.budget_s, args.year))

@@ -102,17 +102,20 @@ SUN_DIAMETER_DEG = 0.533
 
 @dataclasses.dataclass(frozen=True)
 class ValidationRoom:
-    """A truth room and the two crude models written for it.
+    """A truth room and the crude models written for it.
 
     ``site_toml`` is the exact crude model (what a site file can express);
     ``by_eye`` replaces parts of its text to make the by-eye model; the truth
-    adds ``mullions``.
+    adds ``mullions``.  ``furnished`` holds the boxes a researcher adds to the
+    by-eye model, measured by eye, after ``ndfield train`` warned of furniture
+    it lacks (the ``"by_eye_furnished"`` crude model; empty when no warning).
     """
 
     name: str
     site_toml: str
     by_eye: tuple[tuple[str, str], ...]
     mullions: tuple[Box, ...]
+    furnished: str = ""
 
 
 def _weather(name: str) -> str:
@@ -197,6 +200,14 @@ reflectance = 0.35
             ),
         ),
         mullions=(Box((2.47, 5.94, 0.8), (0.06, 0.06, 1.6), 0.6, "mullion"),),
+        # the warning: patches missing at x 2.9-5.0 m, y 3.6-5.9 m, z 0-0.7 m
+        furnished="""
+[[room.boxes]]
+name = "right desk, added after the warning"
+origin = [3.1, 3.75, 0.0]
+size = [1.3, 0.75, 0.72]
+reflectance = 0.5
+""",
     ),
     "west55": ValidationRoom(
         name="west55",
@@ -345,8 +356,12 @@ def crude_site_text(room: ValidationRoom, variant: str) -> str:
     """The site file of the ``"exact"`` or ``"by_eye"`` crude model."""
     if variant == "exact":
         return room.site_toml
+    if variant == "by_eye_furnished":
+        return crude_site_text(room, "by_eye").rstrip("\n") + "\n" + room.furnished
     if variant != "by_eye":
-        raise ValueError(f"unknown crude-model variant {variant!r} (exact, by_eye)")
+        raise ValueError(
+            f"unknown crude-model variant {variant!r} (exact, by_eye, by_eye_furnished)"
+        )
     text = room.site_toml
     for old, new in room.by_eye:
         if old not in text:
@@ -700,7 +715,7 @@ def pack(room_name: str, work: Path) -> Path | None:
     records = np.array(sorted(logs))
     role = np.where(np.isin(records, hours.record[train]), "train", "test")
     out.parent.mkdir(parents=True, exist_ok=True)
-    for variant in ("exact", "by_eye"):
+    for variant in ("exact", "by_eye", *(("by_eye_furnished",) if room.furnished else ())):
         (out.parent / f"site_{variant}.toml").write_text(
             crude_site_text(room, variant).replace(_weather_path(room), _weather_name(room))
         )

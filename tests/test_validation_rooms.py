@@ -83,3 +83,13 @@ def test_grazing_sun_hours_are_those_the_window_meets_edge_on(tmp_path):
     expected = (cos_i < np.cos(np.radians(vr.GRAZING_DEG))) & (c.dni_wm2 > 0)
     np.testing.assert_array_equal(grazing, expected)
     assert 0 < grazing[test].sum() < len(test)
+
+
+def test_the_furnished_model_adds_what_the_warning_asked_for(tmp_path):
+    room = vr.ROOMS["south36"]
+    by_eye = read_site(vr.write_site(room, "by_eye", tmp_path)).room()
+    furnished = read_site(vr.write_site(room, "by_eye_furnished", tmp_path)).room()
+    assert len(furnished.boxes) == len(by_eye.boxes) + 1
+    assert furnished.windows == by_eye.windows
+    with pytest.raises(ValueError, match="by_eye_furnished"):
+        vr.crude_site_text(room, "furnished")
