@@ -340,28 +340,13 @@ def ingest(
         response file.
     """
     started = time.monotonic()
-    card = Path(card_dir).resolve()
-    project = Path(project_dir).resolve()
-    if not card.exists():
-        raise IngestError(f"{card_dir}: card folder does not exist")
-    if not card.is_dir():
-        raise IngestError(f"{card_dir}: not a folder (give the card's root folder)")
-    if project == card or card in project.parents:
-        raise IngestError(f"{project_dir}: the project must not be inside the card {card_dir}")
+    card, project = _checked_folders(card_dir, project_dir)
     zone = _zone(tz)
     _check_options(clock_offset_s, max_gap_s, view)
     show = progress and not quiet
     if color != "srgb":
         raise IngestError(f"color {color!r}: captures are written with sRGB primaries only")
-
-    explicit_response = None
-    if response_path is not None:
-        from ndfield.capture.debevec1997 import CameraResponse, ResponseFormatError
-
-        try:
-            explicit_response = CameraResponse.load(response_path)
-        except ResponseFormatError as error:
-            raise IngestError(str(error)) from None
+    explicit_response = _explicit_response(response_path)
 
     from ndfield.io import remove_partials
 
@@ -384,12 +369,7 @@ def ingest(
         killed = cat.mark_killed_runs()
         run_id = cat.start_run("ingest", str(card), options)
         summary.run_id = run_id
-        for dead in killed:
-            summary.problems.append(
-                Problem(None, f"{dead['command']} run {dead['run_id']} started "
-                        f"{dead['started_utc']} did not finish (killed); marked killed, "
-                        "and this run completes its work", fatal=False)
-            )  # fmt: skip
+        summary.problems.extend(_killed_run_notes(killed))
 
         try:
             _ingest_card(cat, card, project, run_id, summary, show, exact_times, f_number,
@@ -402,17 +382,62 @@ def ingest(
             cat.finish_run(run_id, status, summary.to_json())
             raise
         summary.seconds = time.monotonic() - started
-        with cat.transaction():
-            for problem in summary.problems:
-                cat.record_problem(
-                    run_id,
-                    _rel(problem.path, card) if problem.path else None,
-                    problem.reason,
-                    bracket_id=problem.bracket_id,
-                    fatal=problem.fatal,
-                )
+        _record_problems(cat, run_id, card, summary.problems)
         cat.finish_run(run_id, summary.status, summary.to_json())
     return summary
+
+
+def _checked_folders(
+    card_dir: str | os.PathLike[str], project_dir: str | os.PathLike[str]
+) -> tuple[Path, Path]:
+    """The card and project folders, resolved; a missing card or a project inside it refused."""
+    card = Path(card_dir).resolve()
+    project = Path(project_dir).resolve()
+    if not card.exists():
+        raise IngestError(f"{card_dir}: card folder does not exist")
+    if not card.is_dir():
+        raise IngestError(f"{card_dir}: not a folder (give the card's root folder)")
+    if project == card or card in project.parents:
+        raise IngestError(f"{project_dir}: the project must not be inside the card {card_dir}")
+    return card, project
+
+
+def _explicit_response(response_path: str | os.PathLike[str] | None) -> Any:
+    """The camera response given with ``--response`` (None when not given)."""
+    if response_path is None:
+        return None
+    from ndfield.capture.debevec1997 import CameraResponse, ResponseFormatError
+
+    try:
+        return CameraResponse.load(response_path)
+    except ResponseFormatError as error:
+        raise IngestError(str(error)) from None
+
+
+def _killed_run_notes(killed: list[Any]) -> list[Problem]:
+    """A note for each earlier run found killed (this run completes its work)."""
+    return [
+        Problem(
+            None,
+            f"{dead['command']} run {dead['run_id']} started {dead['started_utc']} did not "
+            "finish (killed); marked killed, and this run completes its work",
+            fatal=False,
+        )
+        for dead in killed
+    ]
+
+
+def _record_problems(cat: Catalog, run_id: int, card: Path, problems: list[Problem]) -> None:
+    """Every problem of the run into the catalog, with its file relative to the card."""
+    with cat.transaction():
+        for problem in problems:
+            cat.record_problem(
+                run_id,
+                _rel(problem.path, card) if problem.path else None,
+                problem.reason,
+                bracket_id=problem.bracket_id,
+                fatal=problem.fatal,
+            )
 
 
 # --------------------------------------------------------------------------- steps
