@@ -310,7 +310,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--partial", action="store_true", help="also score rooms whose renders are incomplete"
     )
+    parser.add_argument(
+        "--from-json", type=Path, help="write the tables from the results of a --json run"
+    )
     args = parser.parse_args(argv)
+    if args.from_json:
+        rows = [json.loads(line) for line in args.from_json.read_text().splitlines() if line]
+        _write(rows, args)
+        return 0
     folder = ROOT / "bench-out" / "model_rooms"
     folder.mkdir(parents=True, exist_ok=True)
     rooms = []
@@ -331,6 +338,12 @@ def main(argv: list[str] | None = None) -> int:
                 if args.json:
                     with open(args.json, "a") as handle:
                         handle.write(json.dumps(rows[-1]) + "\n")
+    _write(rows, args)
+    return 0
+
+
+def _write(rows: list[dict], args: argparse.Namespace) -> None:
+    """Print the tables and (unless ``--no-write``) put them in docs/benchmarks.md."""
     print(_table(rows))
     checks = _check_table(rows)
     print(checks)
@@ -341,9 +354,12 @@ def main(argv: list[str] | None = None) -> int:
             f"Reproduce: `python -m benchmarks.model_rooms --budget-s {args.budget_s:g} --year`.  "
             + machine_line()
             + "  The March renders of each room (every hour with the sun above 5°, as "
-            "calibrated captures would hold them) teach each variant with the crude model "
-            "named; the rendered test hours of the other months are scored against the "
-            "Radiance truth of `benchmarks/validation_rooms.py` (solid-angle-weighted log10 "
+            "calibrated captures would hold them; the fast settings) teach each variant with "
+            "the crude model named: exact, by eye, or by eye furnished (the by-eye model with "
+            "the furniture that `ndfield train`'s warning pointed at added, measured by eye).  "
+            "The test hours of the other months are scored against the Radiance truth of "
+            "`benchmarks/validation_rooms.py`, every one at its reference settings "
+            "(solid-angle-weighted log10 "
             "MSE; DGP of 10 horizontal views by evalglare's algorithm, r² and the share of "
             "(hour, view) pairs in the same class; the MSE of hours flagged as outside the "
             "training conditions over the others).  Variants: the crude render alone "
@@ -357,7 +373,6 @@ def main(argv: list[str] | None = None) -> int:
             "renders (glazing fitted from the pixels that see the sky through the window, "
             "apparent reflectances, sun patches the captures never show):\n\n" + checks,
         )
-    return 0
 
 
 if __name__ == "__main__":
