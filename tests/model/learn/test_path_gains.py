@@ -103,3 +103,23 @@ def test_one_day_of_captures_takes_the_middle_strength(crude):
     fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
     assert fit.fold_mse == {} and fit.ridge_h == 10.0
     assert fit.pooled["diffuse"] == pytest.approx(0.8, rel=0.05)
+
+
+def test_a_few_hours_calibrated_wrong_do_not_shift_the_gains(crude, monkeypatch):
+    """One hour in eight captured 1.8x too bright (a grey card misread): the gains stay
+    those of the other hours, where weighting every hour alike shifts them."""
+    import ndfield.model.learn.crude.path_gains as path_gains
+
+    params, day = _month()
+    parts = crude.components(params)
+    truth_gain = {"diffuse": 0.8, "sun_bounce": 1.25, "sun_direct": 0.9}
+    captured = sum(truth_gain[k] * parts[k] for k in FITTED_PATHS) + parts["sun_disc"]
+    captured[::8] *= 1.8
+
+    def worst_error(fit):
+        return max(abs(fit.pooled[k] / v - 1.0) for k, v in truth_gain.items())
+
+    fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
+    monkeypatch.setattr(path_gains, "_HOUR_HUBER_DECADES", np.inf)  # every hour alike
+    alike = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
+    assert worst_error(fit) < 0.03 < worst_error(alike)  # measured: 1.8 % and 9.2 %
