@@ -177,13 +177,15 @@ def train_model(
         data = dataclasses.replace(data, learn=~sun_disc_pixels(inputs.sun_disc(data.conditions)))
     sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
     crude = CapturedCrude.of(data, inputs)
+    check = crude.check()
     gains = crude.fit_gains() if options.target.startswith("path_gains") else None
+    del crude  # its (N, H, W) light paths are not needed while a network trains
     if options.target == "path_gains":
         model, log = _path_gains_model(data, inputs, options, gains, sky_pixels)
     else:
         use_sun = _needs_sun_branch(data, inputs, options, year_conditions)
         model, log = _network_model(data, inputs, options, gains, sky_pixels, use_sun, on_epoch)
-    model.info["crude_check"] = crude.check().to_dict()
+    model.info["crude_check"] = check.to_dict()
     model.info["seconds"] = time.perf_counter() - began
     return model, log
 

@@ -253,6 +253,8 @@ def _sun_patch_check(crude, sun_direct, rendered, captured, usable) -> SunPatchC
             break
         on = (labels.ravel() == k + 1)[rays.pixel] & ~rays.through
         where = rays.point[on]
+        if not len(where):
+            continue
         regions.append(
             {
                 "pixels": int(sizes[k]),
