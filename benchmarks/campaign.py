@@ -177,7 +177,8 @@ Reproduce: `{command}`.
 
 Rooms: {args.rooms} synthetic rooms (`ndfield synth-campaign`: orientation, window,
 size and latitude differ), each captured from March 1 for {args.days} day(s) at
-{args.size}, trained with the fast preset for {args.epochs} epoch(s); each room
+{args.size}, fitted with the default target (path gains, no network; `--epochs` only
+matters for a campaign that names a network target); each room
 predicts every daylight hour of the weather year, its glare table has 10 views at
 64 px, then its report.  Generating the rooms took
 {generate_s:.0f} s (not in the table).  Step seconds are the mean over rooms, as the
