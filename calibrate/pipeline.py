@@ -411,69 +411,107 @@ def _calibrate_capture(
     setup: CameraSetup,
     readings: Any,
 ) -> _Calibrated:
-    from ndfield.calibrate.grey_card import GreyCardWarning, apply_grey_card, grey_card_factor
-    from ndfield.calibrate.vignetting import correct_vignetting, load_profile
-    from ndfield.geometry import detect_image_circle
-
     image, meta, overflow = _read_capture(info)
     notes: list[str] = []
     prov: dict[str, Any] = {"capture": info.path.name, "time": info.time.isoformat()}
     projection, fov, lens_source = _lens_of(setup, meta)
     prov["lens"] = f"{projection} {fov:g} deg ({lens_source})"
-    centre: tuple[float, float] | None = None
-    radius: float | None = None
+    centre, radius = _image_circle(image, setup, prov)
+    # 1. ND filter
+    if setup.nd_factor != 1.0:
+        image = (image * np.float32(setup.nd_factor)).astype(np.float32)
+    prov["nd_factor"] = setup.nd_factor
+    # 2. vignetting (stored profiles only)
+    try:
+        lens = FisheyeLens(projection, fov, centre_px=centre, radius_px=radius)
+    except ValueError as error:
+        raise _CaptureError(f"lens: {error}") from None
+    image = _vignetting_step(image, meta, setup, lens, prov, notes)
+    # 3. grey card
+    image, grey_factor = _grey_card_step(image, overflow, setup, readings, lens, prov, notes)
+    prov["grey_factor"] = grey_factor
+    prov["reading_ids"] = list(readings.reading_ids) if readings is not None else []
+    return _Calibrated(
+        info, image, overflow, meta, projection, fov, centre, radius, prov, grey_factor, notes
+    )
+
+
+def _image_circle(
+    image: NDArray[np.float32], setup: CameraSetup, prov: dict[str, Any]
+) -> tuple[tuple[float, float] | None, float | None]:
+    """The fisheye's image circle: detected, from the set-up, or inscribed (None, None)."""
+    from ndfield.geometry import detect_image_circle
+
     if setup.circle == "auto":
         try:
             centre, radius = detect_image_circle(image)
         except ValueError as error:
             raise _CaptureError(f"image circle not found: {error}") from None
         prov["circle"] = f"detected centre ({centre[0]:.1f}, {centre[1]:.1f}) r {radius:.1f} px"
-    elif isinstance(setup.circle, tuple):
+        return centre, radius
+    if isinstance(setup.circle, tuple):
         centre, radius = setup.circle
         prov["circle"] = f"set-up centre ({centre[0]:g}, {centre[1]:g}) r {radius:g} px"
-    else:
-        prov["circle"] = "inscribed"
+        return centre, radius
+    prov["circle"] = "inscribed"
+    return None, None
 
-    # 1. ND filter
-    if setup.nd_factor != 1.0:
-        image = (image * np.float32(setup.nd_factor)).astype(np.float32)
-    prov["nd_factor"] = setup.nd_factor
 
-    # 2. vignetting (stored profiles only)
+def _vignetting_step(
+    image: NDArray[np.float32],
+    meta: Any,
+    setup: CameraSetup,
+    lens: FisheyeLens,
+    prov: dict[str, Any],
+    notes: list[str],
+) -> NDArray[np.float32]:
+    """The image corrected with the stored vignetting profile of its lens and f-number."""
+    from ndfield.calibrate.vignetting import correct_vignetting, load_profile
+
     if setup.vignetting_profiles is None:
         prov["vignetting"] = "not corrected: no vignetting profile configured in the set-up"
         notes.append("vignetting not corrected (no stored profile configured)")
-    else:
-        f_number = setup.vignetting_f_number
-        if f_number is None:
-            try:
-                f_number = float(meta.extra.get("NDFIELD_FNUMBER", "nan"))
-            except ValueError:
-                f_number = math.nan
-        if not (f_number and math.isfinite(f_number) and f_number > 0):
-            raise _CaptureError(
-                "the capture header has no f-number (NDFIELD_FNUMBER) to pick the vignetting "
-                "profile; set [vignetting] f_number in the set-up"
-            )
+        return image
+    f_number = setup.vignetting_f_number
+    if f_number is None:
         try:
-            profile = load_profile(setup.vignetting_profiles, setup.vignetting_lens or "", f_number)
-        except (KeyError, ValueError, OSError) as error:
-            message = error.args[0] if isinstance(error, KeyError) else str(error)
-            raise _CaptureError(f"vignetting: {message}") from None
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            image = correct_vignetting(
-                image, profile, FisheyeLens(projection, fov, centre_px=centre, radius_px=radius)
-            )
-        notes += [str(w.message) for w in caught]
-        coeffs = ",".join(f"{c:.6g}" for c in profile.coefficients)
-        prov["vignetting"] = (
-            f"profile {profile.key!r} from {setup.vignetting_profiles.name} "
-            f"(V coefficients {coeffs}, to {profile.theta_max_deg:g} deg)"
+            f_number = float(meta.extra.get("NDFIELD_FNUMBER", "nan"))
+        except ValueError:
+            f_number = math.nan
+    if not (f_number and math.isfinite(f_number) and f_number > 0):
+        raise _CaptureError(
+            "the capture header has no f-number (NDFIELD_FNUMBER) to pick the vignetting "
+            "profile; set [vignetting] f_number in the set-up"
         )
+    try:
+        profile = load_profile(setup.vignetting_profiles, setup.vignetting_lens or "", f_number)
+    except (KeyError, ValueError, OSError) as error:
+        message = error.args[0] if isinstance(error, KeyError) else str(error)
+        raise _CaptureError(f"vignetting: {message}") from None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        image = correct_vignetting(image, profile, lens)
+    notes += [str(w.message) for w in caught]
+    coeffs = ",".join(f"{c:.6g}" for c in profile.coefficients)
+    prov["vignetting"] = (
+        f"profile {profile.key!r} from {setup.vignetting_profiles.name} "
+        f"(V coefficients {coeffs}, to {profile.theta_max_deg:g} deg)"
+    )
+    return image
 
-    # 3. grey card
-    grey_factor = None
+
+def _grey_card_step(
+    image: NDArray[np.float32],
+    overflow: NDArray[np.bool_] | None,
+    setup: CameraSetup,
+    readings: Any,
+    lens: FisheyeLens,
+    prov: dict[str, Any],
+    notes: list[str],
+) -> tuple[NDArray[np.float32], float | None]:
+    """The image scaled so its grey card matches the luminance meter, and the factor."""
+    from ndfield.calibrate.grey_card import GreyCardWarning, apply_grey_card, grey_card_factor
+
     if readings is not None and readings.unstable:
         changes = [
             f"{name} {100 * value:+.0f} %"
@@ -486,36 +524,30 @@ def _calibrate_capture(
         )
     if setup.grey_card is None:
         prov["grey_card"] = "not scaled: no grey-card region in the set-up"
-    elif readings is None or readings.grey_cdm2 is None:
+        return image, None
+    if readings is None or readings.grey_cdm2 is None:
         prov["grey_card"] = "not scaled: no luminance reading matched to the bracket"
         notes.append("grey card not scaled: no luminance reading matched to the bracket")
-    else:
-        before = readings.grey_before_cdm2
-        after = readings.grey_after_cdm2
-        first, second = (before, after) if before is not None else (after, None)
-        valid = None if overflow is None else ~overflow
-        _check_grey_region(setup.grey_card, image.shape, centre, radius)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", GreyCardWarning)
-            try:
-                result = grey_card_factor(image, setup.grey_card, first, second, valid=valid)
-            except ValueError as error:
-                raise _CaptureError(f"grey card: {error}") from None
-        _check_grey_factor(result.factor, result.image_cdm2, result.meter_cdm2)
-        notes += [str(w.message) for w in caught if issubclass(w.category, GreyCardWarning)]
-        image = apply_grey_card(image, result)
-        grey_factor = result.factor
-        readings_text = " / ".join(f"{v:g}" for v in result.readings_cdm2)
-        prov["grey_card"] = (
-            f"factor {result.factor:.6g} = meter {result.meter_cdm2:.6g} / picture "
-            f"{result.image_cdm2:.6g} cd/m2 over {result.n_pixels} px "
-            f"(readings {readings_text} cd/m2)"
-        )
-    prov["grey_factor"] = grey_factor
-    prov["reading_ids"] = list(readings.reading_ids) if readings is not None else []
-    return _Calibrated(
-        info, image, overflow, meta, projection, fov, centre, radius, prov, grey_factor, notes
+        return image, None
+    before, after = readings.grey_before_cdm2, readings.grey_after_cdm2
+    first, second = (before, after) if before is not None else (after, None)
+    valid = None if overflow is None else ~overflow
+    _check_grey_region(setup.grey_card, image.shape, lens.centre_px, lens.radius_px)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", GreyCardWarning)
+        try:
+            result = grey_card_factor(image, setup.grey_card, first, second, valid=valid)
+        except ValueError as error:
+            raise _CaptureError(f"grey card: {error}") from None
+    _check_grey_factor(result.factor, result.image_cdm2, result.meter_cdm2)
+    notes += [str(w.message) for w in caught if issubclass(w.category, GreyCardWarning)]
+    readings_text = " / ".join(f"{v:g}" for v in result.readings_cdm2)
+    prov["grey_card"] = (
+        f"factor {result.factor:.6g} = meter {result.meter_cdm2:.6g} / picture "
+        f"{result.image_cdm2:.6g} cd/m2 over {result.n_pixels} px "
+        f"(readings {readings_text} cd/m2)"
     )
+    return apply_grey_card(image, result), result.factor
 
 
 def _check_grey_region(
