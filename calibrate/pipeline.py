@@ -713,36 +713,79 @@ def _process_set(
     width_px: int | None,
     supersample: int | None,
 ) -> tuple[list[Path], dict[str, Any], dict[str, str], list[tuple[str, str]]]:
-    from ndfield.calibrate.stitch import auto_panorama_width, stitch_fisheyes
-
     cals = []
     for shot, match in zip(shots, readings, strict=True):
         try:
             cals.append(_calibrate_capture(shot, setup, match))
         except _CaptureError as error:
             raise _CaptureError(f"{shot.path.name}: {error}") from None
-    scaled = [c.grey_factor for c in cals if c.grey_factor is not None]
-    if scaled and len(scaled) < len(cals):
-        mean_factor = float(np.mean(scaled))
-        for cal in cals:
-            if cal.grey_factor is None:
-                cal.image = (cal.image * np.float32(mean_factor)).astype(np.float32)
-                cal.grey_factor = mean_factor
-                cal.provenance["grey_card"] = (
-                    f"factor {mean_factor:.6g}: mean of the other shots of the set "
-                    "(no reading of its own)"
-                )
-                cal.provenance["grey_factor"] = mean_factor
-                cal.warnings = [w for w in cal.warnings if not w.startswith("grey card not")]
-                cal.warnings.append(
-                    f"grey card: no reading of its own; scaled by the set's mean factor "
-                    f"{mean_factor:.4g}"
-                )
+    _share_grey_factor(cals)
     for cal, match in zip(cals, readings, strict=True):
         try:
             _overflow_step(cal, setup, match)
         except _CaptureError as error:
             raise _CaptureError(f"{cal.capture.path.name}: {error}") from None
+    result, width = _stitch(cals, setup, width_px, supersample)
+    written: list[Path] = []
+    for cal in cals:
+        written += _write_fisheye(project, cal)
+    panorama, mask_path = _write_panorama(project, cals, setup, result)
+    written += panorama
+    first = cals[0]
+    provenance = {
+        "setup": setup_to_dict(setup),
+        "shots": [c.provenance for c in cals],
+        "stitch": {
+            "yaw_deg": result.yaw_deg,
+            "pitch_deg": result.pitch_deg,
+            "roll_deg": result.roll_deg,
+            "nominal_yaw_deg": result.nominal_yaw_deg,
+            "corrections_deg": result.corrections_deg,
+            "inliers": result.inliers,
+            "notes": result.notes,
+            "width_px": width,
+        },
+    }
+    statuses = {c.provenance.get("overflow_status", "") for c in cals}
+    index = {
+        "file": f"{first.capture.stem}.hdr",
+        "time": first.capture.time.isoformat(),
+        "valid": mask_path.name,
+        "ev_meter_lux": _join_values(c.provenance.get("ev_meter_lux") for c in cals),
+        "grey_factor": _join_values(c.grey_factor for c in cals),
+        "overflow": "/".join(sorted(s for s in statuses if s)),
+    }
+    shot_warnings = [(c.capture.stem, w) for c in cals for w in c.warnings]
+    return written, provenance, index, shot_warnings
+
+
+def _share_grey_factor(cals: list[_Calibrated]) -> None:
+    """Shots of a set without a grey-card reading take the mean factor of the others."""
+    scaled = [c.grey_factor for c in cals if c.grey_factor is not None]
+    if not scaled or len(scaled) == len(cals):
+        return
+    mean_factor = float(np.mean(scaled))
+    for cal in cals:
+        if cal.grey_factor is not None:
+            continue
+        cal.image = (cal.image * np.float32(mean_factor)).astype(np.float32)
+        cal.grey_factor = mean_factor
+        cal.provenance["grey_card"] = (
+            f"factor {mean_factor:.6g}: mean of the other shots of the set (no reading of its own)"
+        )
+        cal.provenance["grey_factor"] = mean_factor
+        cal.warnings = [w for w in cal.warnings if not w.startswith("grey card not")]
+        cal.warnings.append(
+            f"grey card: no reading of its own; scaled by the set's mean factor {mean_factor:.4g}"
+        )
+
+
+def _stitch(
+    cals: list[_Calibrated], setup: CameraSetup, width_px: int | None, supersample: int | None
+) -> tuple[Any, int]:
+    """The set's shots stitched into one panorama (one lens for all), and its width [px]."""
+    from ndfield.calibrate.stitch import auto_panorama_width, stitch_fisheyes
+
     lenses = {(c.projection, c.fov_deg) for c in cals}
     if len(lenses) > 1:
         raise _CaptureError(f"the shots of one set have different lenses {sorted(lenses)}")
@@ -764,9 +807,14 @@ def _process_set(
         feather_deg=setup.feather_deg,
         supersample=supersample,
     )
-    written: list[Path] = []
-    for cal in cals:
-        written += _write_fisheye(project, cal)
+    return result, width
+
+
+def _write_panorama(
+    project: Path, cals: list[_Calibrated], setup: CameraSetup, result: Any
+) -> tuple[list[Path], Path]:
+    """PROJECT/panoramas/STEM.hdr, .exr and .valid.png with the set's provenance header."""
+    first = cals[0]
     stem = first.capture.stem
     extra = {"NDFIELD_PROJECTION": "equirect", "NDFIELD_CALIBRATION": PIPELINE_VERSION}
     extra["NDFIELD_CAPTURES"] = _ascii(",".join(c.capture.path.name for c in cals))
@@ -782,46 +830,22 @@ def _process_set(
                 extra[key if len(cals) == 1 else f"{key}_{k}"] = value
     meta = ImageMeta(primaries=first.meta.primaries, capdate=first.capture.time, extra=extra)
     pano_dir = project / "panoramas"
-    written.append(write_hdr(pano_dir / f"{stem}.hdr", result.pano, meta))
-    written.append(
+    written = [
+        write_hdr(pano_dir / f"{stem}.hdr", result.pano, meta),
         write_exr(
             pano_dir / f"{stem}.exr",
             result.pano,
             meta,
             planes={"valid": result.valid.astype(np.float32)},
-        )
-    )
+        ),
+    ]
     ok, png = cv2.imencode(".png", result.valid.astype(np.uint8) * 255)
     if not ok:
         raise _CaptureError("cannot encode the validity mask as PNG")
     mask_path = pano_dir / f"{stem}.valid.png"
     write_bytes_atomic(mask_path, png.tobytes())
     written.append(mask_path)
-    provenance = {
-        "setup": setup_to_dict(setup),
-        "shots": [c.provenance for c in cals],
-        "stitch": {
-            "yaw_deg": result.yaw_deg,
-            "pitch_deg": result.pitch_deg,
-            "roll_deg": result.roll_deg,
-            "nominal_yaw_deg": result.nominal_yaw_deg,
-            "corrections_deg": result.corrections_deg,
-            "inliers": result.inliers,
-            "notes": result.notes,
-            "width_px": width,
-        },
-    }
-    statuses = {c.provenance.get("overflow_status", "") for c in cals}
-    index = {
-        "file": f"{stem}.hdr",
-        "time": first.capture.time.isoformat(),
-        "valid": mask_path.name,
-        "ev_meter_lux": _join_values(c.provenance.get("ev_meter_lux") for c in cals),
-        "grey_factor": _join_values(c.grey_factor for c in cals),
-        "overflow": "/".join(sorted(s for s in statuses if s)),
-    }
-    shot_warnings = [(c.capture.stem, w) for c in cals for w in c.warnings]
-    return written, provenance, index, shot_warnings
+    return written, mask_path
 
 
 def _join_values(values: Any) -> str:
