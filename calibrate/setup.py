@@ -192,6 +192,26 @@ def setup_from_dict(
     """
     name = str(source) if source is not None else "set-up"
     base = Path(source).parent if source is not None else Path.cwd()
+    _check_sections(table, name)
+    kw: dict[str, Any] = {"source": Path(source) if source is not None else None}
+    kw.update(_lens_section(table.get("lens", {}), name), lens_given="lens" in table)
+    kw.update(_head_section(table.get("head", {}), name))
+    kw.update(_grey_card_section(table.get("grey_card", {}), name))
+    kw.update(_vignetting_section(table.get("vignetting", {}), name, base))
+    over = table.get("overflow", {})
+    if "threshold_cdm2" in over:
+        kw["overflow_threshold_cdm2"] = _number(
+            over["threshold_cdm2"], f"{name}: [overflow] threshold_cdm2", positive=True
+        )
+    kw["nd_factor"] = _number(
+        table.get("filter", {}).get("nd_factor", 1.0), f"{name}: [filter] nd_factor", lo=1.0
+    )
+    kw.update(_panorama_section(table.get("panorama", {}), name))
+    return CameraSetup(**kw)
+
+
+def _check_sections(table: dict[str, Any], name: str) -> None:
+    """Refuse unknown sections and keys, naming the known ones."""
     for section, entries in table.items():
         if section not in _SECTIONS:
             raise SetupError(f"{name}: unknown section [{section}]; known: {sorted(_SECTIONS)}")
@@ -203,9 +223,9 @@ def setup_from_dict(
                 f"{name}: unknown key(s) {sorted(unknown)} in [{section}]; "
                 f"known: {sorted(_SECTIONS[section])}"
             )
-    kw: dict[str, Any] = {"source": Path(source) if source is not None else None}
 
-    lens = table.get("lens", {})
+
+def _lens_section(lens: dict[str, Any], name: str) -> dict[str, Any]:
     projection = lens.get("projection", "equidistant")
     if projection not in PROJECTIONS:
         raise SetupError(
@@ -217,7 +237,7 @@ def setup_from_dict(
             f"{name}: [lens] fov_deg {fov:g} exceeds {PROJECTIONS[projection]:g} deg for the "
             f"{projection} projection"
         )
-    kw.update(projection=projection, fov_deg=fov, lens_given="lens" in table)
+    kw: dict[str, Any] = {"projection": projection, "fov_deg": fov}
     circle = lens.get("circle", "inscribed")
     if isinstance(circle, str):
         if circle not in ("inscribed", "auto"):
@@ -231,22 +251,28 @@ def setup_from_dict(
         kw["circle"] = ((cx, cy), radius)
     else:
         raise SetupError(f"{name}: [lens] circle must be 'inscribed', 'auto' or a table")
+    return kw
 
-    head = table.get("head", {})
-    kw["heading_deg"] = _number(head.get("heading_deg", 0.0), f"{name}: [head] heading_deg") % 360
+
+def _head_section(head: dict[str, Any], name: str) -> dict[str, Any]:
+    heading = _number(head.get("heading_deg", 0.0), f"{name}: [head] heading_deg") % 360
     pitch = _number(head.get("pitch_deg", 0.0), f"{name}: [head] pitch_deg")
     if abs(pitch) > 90:
         raise SetupError(f"{name}: [head] pitch_deg {pitch:g} is outside -90..90")
-    kw["pitch_deg"] = pitch
     yaws = _numbers(head.get("yaw_deg", [0.0]), f"{name}: [head] yaw_deg")
     if not yaws:
         raise SetupError(f"{name}: [head] yaw_deg needs at least one angle")
-    kw["yaw_deg"] = tuple(yaws)
-    kw["set_max_gap_s"] = _number(
-        head.get("set_max_gap_s", 120.0), f"{name}: [head] set_max_gap_s", positive=True
-    )
+    return {
+        "heading_deg": heading,
+        "pitch_deg": pitch,
+        "yaw_deg": tuple(yaws),
+        "set_max_gap_s": _number(
+            head.get("set_max_gap_s", 120.0), f"{name}: [head] set_max_gap_s", positive=True
+        ),
+    }
 
-    card = table.get("grey_card", {})
+
+def _grey_card_section(card: dict[str, Any], name: str) -> dict[str, Any]:
     if "box" in card and "circle" in card:
         raise SetupError(f"{name}: [grey_card] give either box or circle, not both")
     if "box" in card:
@@ -256,14 +282,17 @@ def setup_from_dict(
         x0, y0, x1, y1 = (int(v) for v in values)
         if not (0 <= x0 < x1 and 0 <= y0 < y1):
             raise SetupError(f"{name}: [grey_card] box {values} needs 0 <= x0 < x1, 0 <= y0 < y1")
-        kw["grey_card"] = BoxRegion(x0=x0, y0=y0, x1=x1, y1=y1)
-    elif "circle" in card:
+        return {"grey_card": BoxRegion(x0=x0, y0=y0, x1=x1, y1=y1)}
+    if "circle" in card:
         cx, cy, radius = _numbers(card["circle"], f"{name}: [grey_card] circle", 3)
         if radius <= 0:
             raise SetupError(f"{name}: [grey_card] circle radius must be positive")
-        kw["grey_card"] = CircleRegion(cx=cx, cy=cy, radius=radius)
+        return {"grey_card": CircleRegion(cx=cx, cy=cy, radius=radius)}
+    return {}
 
-    vig = table.get("vignetting", {})
+
+def _vignetting_section(vig: dict[str, Any], name: str, base: Path) -> dict[str, Any]:
+    kw: dict[str, Any] = {}
     if "profiles" in vig:
         if not isinstance(vig["profiles"], str) or not vig["profiles"].strip():
             raise SetupError(f"{name}: [vignetting] profiles must be a file name")
@@ -277,36 +306,30 @@ def setup_from_dict(
         kw["vignetting_f_number"] = _number(
             vig["f_number"], f"{name}: [vignetting] f_number", positive=True
         )
+    return kw
 
-    over = table.get("overflow", {})
-    if "threshold_cdm2" in over:
-        kw["overflow_threshold_cdm2"] = _number(
-            over["threshold_cdm2"], f"{name}: [overflow] threshold_cdm2", positive=True
-        )
-    kw["nd_factor"] = _number(
-        table.get("filter", {}).get("nd_factor", 1.0), f"{name}: [filter] nd_factor", lo=1.0
-    )
 
-    pano = table.get("panorama", {})
+def _panorama_section(pano: dict[str, Any], name: str) -> dict[str, Any]:
     width = _number(pano.get("width_px", 1024), f"{name}: [panorama] width_px", lo=0)
     if width != int(width) or (width and (width < 4 or int(width) % 2)):
         raise SetupError(f"{name}: [panorama] width_px must be 0 or an even number >= 4")
-    kw["width_px"] = int(width)
-    kw["feather_deg"] = _number(
-        pano.get("feather_deg", 10.0), f"{name}: [panorama] feather_deg", positive=True
-    )
     refine = pano.get("refine", True)
     if not isinstance(refine, bool):
         raise SetupError(f"{name}: [panorama] refine must be true or false")
-    kw["refine"] = refine
     dof = pano.get("refine_dof", "yaw")
     if dof not in ("yaw", "full"):
         raise SetupError(f"{name}: [panorama] refine_dof must be 'yaw' or 'full', got {dof!r}")
-    kw["refine_dof"] = dof
-    kw["max_refine_deg"] = _number(
-        pano.get("max_refine_deg", 5.0), f"{name}: [panorama] max_refine_deg", positive=True
-    )
-    return CameraSetup(**kw)
+    return {
+        "width_px": int(width),
+        "feather_deg": _number(
+            pano.get("feather_deg", 10.0), f"{name}: [panorama] feather_deg", positive=True
+        ),
+        "refine": refine,
+        "refine_dof": dof,
+        "max_refine_deg": _number(
+            pano.get("max_refine_deg", 5.0), f"{name}: [panorama] max_refine_deg", positive=True
+        ),
+    }
 
 
 def read_setup(path: str | os.PathLike[str]) -> CameraSetup:
