@@ -349,13 +349,14 @@ def _split_sweeps(run: list[ShotInfo]) -> list[list[ShotInfo]]:
     """
     setting = Counter(_setting_key(s) for s in run).most_common(1)[0][0]
     frames = [s for s in run if _setting_key(s) == setting]
+    position = {id(s): k for k, s in enumerate(frames)}
     sweeps: list[list[ShotInfo]] = []
     odd: list[ShotInfo] = []  # odd frames waiting for the sweep they belong to
     for shot in run:
         if _setting_key(shot) != setting:
             (sweeps[-1] if sweeps else odd).append(shot)
             continue
-        i = frames.index(shot)
+        i = position[id(shot)]
         after = frames[i + 1] if i + 1 < len(frames) else None
         sweep = [s for s in sweeps[-1] if _setting_key(s) == setting] if sweeps else []
         if sweep and not _restarts(sweep, shot, after):
