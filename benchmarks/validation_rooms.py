@@ -601,19 +601,19 @@ def render(
 ) -> int:
     """Render the room's missing hours (training month first, then test hours).
 
-    ``shard = (k, n)`` renders every n-th hour from the k-th, so that n processes
-    can share a room's hours (each hour is its own file); ``test_first`` renders
+    ``shard = (k, n)`` renders every n-th missing hour from the k-th, so that n
+    processes started together share a room's hours evenly (each hour is its
+    own file); ``test_first`` renders
     the test hours before the training month.
     """
     truth, hours, wanted = _truth(room_name, work, test_first)
     folder = _work_folder(work, room_name)
-    wanted = wanted[shard[0] :: shard[1]]
     packed = set(packed_records(room_name))
     todo = [
         int(i)
         for i in wanted
         if not (folder / f"{i:05d}.npy").exists() and int(hours.record[i]) not in packed
-    ]
+    ][shard[0] :: shard[1]]
     todo = todo[:limit] if limit is not None else todo
     began = time.perf_counter()
     for n, i in enumerate(todo, 1):
@@ -644,8 +644,8 @@ def refine(
     _, _, test = room_hours(site)
     grazing = grazing_sun(site, hours)[test]
     chosen = np.concatenate([test[grazing], test[~grazing]]) if every_test_hour else test[grazing]
-    todo = [int(i) for i in chosen][shard[0] :: shard[1]]
-    todo = [i for i in todo if not (folder / f"{i:05d}.ref.npy").exists()]
+    todo = [int(i) for i in chosen if not (folder / f"{int(i):05d}.ref.npy").exists()]
+    todo = todo[shard[0] :: shard[1]]
     began = time.perf_counter()
     for n, i in enumerate(todo, 1):
         lum = truth.render(hours.conditions, i, RTRACE_REFERENCE)

@@ -320,14 +320,7 @@ def dgp_batch_wienold2006(
         luminance; the message names the view.
     """
     options = dataclasses.replace(glare or GlareOptions(), **changes)
-    lum = np.asarray(lum_cdm2)
-    single = lum.ndim == 2
-    if single:
-        lum = lum[None]
-    if lum.ndim != 3 or lum.shape[1] != lum.shape[2]:
-        raise ValueError(f"expected (N, S, S) square fisheye luminance, got shape {lum.shape}")
-    if lum.dtype != np.float32 and lum.dtype != np.float64:
-        lum = lum.astype(np.float32)
+    lum = _view_stack(lum_cdm2)
     n, s = lum.shape[0], lum.shape[1]
     if labels is not None and len(labels) != n:
         raise ValueError(f"{len(labels)} labels for {n} views")
@@ -338,77 +331,137 @@ def dgp_batch_wienold2006(
         raise GlareViewError(
             f"{_view_name(labels, 0)}: the {geo.projection} view has no valid pixels"
         )
-    valid_stack = None
-    if valid is not None:
-        valid_stack = np.broadcast_to(np.asarray(valid, dtype=bool), (n, s, s))
-    task = None
-    if task_lum_cdm2 is not None:
-        task = np.broadcast_to(np.asarray(task_lum_cdm2, dtype=np.float64), (n,))
+    job = _BatchJob(
+        flat=lum.reshape(n, s * s),
+        geo=geo,
+        options=options,
+        valid=None if valid is None else np.broadcast_to(np.asarray(valid, dtype=bool), (n, s, s)),
+        task=None
+        if task_lum_cdm2 is None
+        else np.broadcast_to(np.asarray(task_lum_cdm2, dtype=np.float64), (n,)),
+        labels=labels,
+        chunk=chunk,
+    )
+    return job.run(workers)
 
-    flat_all = lum.reshape(n, s * s)
-    ev = np.empty(n)
-    av = np.empty(n)
-    thr = np.empty(n)
-    src_parts: list[tuple] = []
-    do_peaks, cos_link = options.extracts_peaks(geo), options.cos_link
 
-    def process(start: int) -> list[tuple]:
-        stop = min(n, start + chunk)
-        parts: list[tuple] = []
-        flat = flat_all[start:stop]
-        if valid_stack is None:
-            e, a = (flat @ geo.weights.astype(flat.dtype, copy=False)).T
-            omega_tot = np.full(stop - start, geo.omega_total_sr)
+def _view_stack(lum_cdm2: ArrayLike) -> NDArray[np.floating]:
+    """Luminance as an (N, S, S) float stack (one view gains a leading axis)."""
+    lum = np.asarray(lum_cdm2)
+    if lum.ndim == 2:
+        lum = lum[None]
+    if lum.ndim != 3 or lum.shape[1] != lum.shape[2]:
+        raise ValueError(f"expected (N, S, S) square fisheye luminance, got shape {lum.shape}")
+    if lum.dtype != np.float32 and lum.dtype != np.float64:
+        lum = lum.astype(np.float32)
+    return lum
+
+
+@dataclasses.dataclass
+class _BatchJob:
+    """One DGP batch, worked through in blocks of ``chunk`` views.
+
+    ``flat`` holds the views as rows of S² pixels; ``valid`` (N, S, S) and
+    ``task`` (N,) are optional.  Blocks fill ``ev``/``av``/``thr`` in place and
+    return the glare sources of their views, so threads can share one job.
+    """
+
+    flat: NDArray[np.floating]
+    geo: FisheyeGeometry
+    options: GlareOptions
+    valid: NDArray[np.bool_] | None
+    task: NDArray[np.float64] | None
+    labels: Sequence[str] | None
+    chunk: int
+    ev: NDArray[np.float64] = dataclasses.field(init=False)
+    av: NDArray[np.float64] = dataclasses.field(init=False)
+    thr: NDArray[np.float64] = dataclasses.field(init=False)
+
+    def __post_init__(self) -> None:
+        n = self.flat.shape[0]
+        self.ev, self.av, self.thr = np.empty(n), np.empty(n), np.empty(n)
+
+    def run(self, workers: int) -> DgpBatch:
+        """Every block, on ``workers`` threads when there are several blocks."""
+        for cached in ("weights", "flat_valid", "flat_dirs", "flat_omega", "flat_row_col"):
+            getattr(self.geo, cached)  # fill the caches before threads share the geometry
+        _ = self.geo.position_index
+        n = self.flat.shape[0]
+        starts = list(range(0, n, self.chunk))
+        src_parts: list[tuple] = []
+        if workers > 1 and len(starts) > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(workers) as pool:
+                for parts in pool.map(self.block, starts):
+                    src_parts.extend(parts)
         else:
-            vmask = valid_stack[start:stop].reshape(stop - start, -1) & geo.flat_valid
+            for start in starts:
+                src_parts.extend(self.block(start))
+        return _batch_from_sources(n, self.ev, self.av, self.thr, src_parts, self.options.low_light)
+
+    def block(self, start: int) -> list[tuple]:
+        """Ev, mean luminance and threshold of one block, then its sources."""
+        stop = min(self.flat.shape[0], start + self.chunk)
+        flat = self.flat[start:stop]
+        vmask = None
+        if self.valid is not None:
+            vmask = self.valid[start:stop].reshape(stop - start, -1)
+        self._levels(start, flat, vmask)
+        neg = np.nonzero(flat.min(axis=1) < 0)[0]
+        if neg.size:
+            raise GlareViewError(
+                f"{_view_name(self.labels, start + int(neg[0]))}: negative luminance values"
+            )
+        return self._sources(start, flat, vmask)
+
+    def _levels(
+        self, start: int, flat: NDArray[np.floating], vmask: NDArray[np.bool_] | None
+    ) -> None:
+        """Fill Ev [lux], mean luminance and threshold [cd/m²] of the block's views."""
+        geo, stop = self.geo, start + flat.shape[0]
+        if vmask is None:
+            e, a = (flat @ geo.weights.astype(flat.dtype, copy=False)).T
+            omega_tot = np.full(flat.shape[0], geo.omega_total_sr)
+        else:
+            vmask = vmask & geo.flat_valid
             wflat = np.where(vmask, flat, 0)
             e = wflat @ geo.ev_weights.astype(flat.dtype)
             a = wflat @ geo.omega_weights.astype(flat.dtype)
             omega_tot = (vmask.astype(np.float32) @ geo.omega_weights).astype(np.float64)
         bad = ~np.isfinite(e) | ~np.isfinite(a)
         for k in np.nonzero(bad | (omega_tot <= 0))[0]:
-            i = start + int(k)
+            name = _view_name(self.labels, start + int(k))
             if omega_tot[k] <= 0:
-                raise GlareViewError(f"{_view_name(labels, i)}: no valid pixels in the view")
-            raise GlareViewError(f"{_view_name(labels, i)}: luminance holds NaN or infinite values")
-        ev[start:stop] = e
-        av[start:stop] = a / omega_tot
-        t = options.thresholds(av[start:stop], None if task is None else task[start:stop])
-        thr[start:stop] = t
-        above = flat > t.astype(flat.dtype)[:, None]
-        vi, pi = np.divmod(np.flatnonzero(above), s * s)
+                raise GlareViewError(f"{name}: no valid pixels in the view")
+            raise GlareViewError(f"{name}: luminance holds NaN or infinite values")
+        self.ev[start:stop] = e
+        self.av[start:stop] = a / omega_tot
+        task = None if self.task is None else self.task[start:stop]
+        self.thr[start:stop] = self.options.thresholds(self.av[start:stop], task)
+
+    def _sources(
+        self, start: int, flat: NDArray[np.floating], vmask: NDArray[np.bool_] | None
+    ) -> list[tuple]:
+        """The glare sources of each view of the block, from its pixels above threshold."""
+        geo, options = self.geo, self.options
+        thr = self.thr[start : start + flat.shape[0]]
+        vi, pi = np.divmod(np.flatnonzero(flat > thr.astype(flat.dtype)[:, None]), flat.shape[1])
         keep = geo.flat_valid[pi]
-        if valid_stack is not None:
-            keep &= valid_stack[start:stop].reshape(stop - start, -1)[vi, pi]
+        if vmask is not None:
+            keep &= vmask[vi, pi]
         vi, pi = vi[keep], pi[keep]
-        neg = np.nonzero(flat.min(axis=1) < 0)[0]
-        if neg.size:
-            raise GlareViewError(
-                f"{_view_name(labels, start + int(neg[0]))}: negative luminance values"
-            )
-        bounds = np.searchsorted(vi, np.arange(stop - start + 1))
+        do_peaks = options.extracts_peaks(geo)
+        bounds = np.searchsorted(vi, np.arange(flat.shape[0] + 1))
+        parts: list[tuple] = []
         for k in np.nonzero(np.diff(bounds))[0]:
             pix = pi[bounds[k] : bounds[k + 1]]
             vals = flat[k, pix].astype(np.float64)
-            part = _sources_of_view(pix, vals, geo, cos_link, do_peaks, options.peak_limit_cdm2)
+            part = _sources_of_view(
+                pix, vals, geo, options.cos_link, do_peaks, options.peak_limit_cdm2
+            )
             parts.append((start + int(k),) + part)
         return parts
-
-    for cached in ("weights", "flat_valid", "flat_dirs", "flat_omega", "flat_row_col"):
-        getattr(geo, cached)  # fill the caches before threads share the geometry
-    _ = geo.position_index
-    starts = list(range(0, n, chunk))
-    if workers > 1 and len(starts) > 1:
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(workers) as pool:
-            for parts in pool.map(process, starts):
-                src_parts.extend(parts)
-    else:
-        for start in starts:
-            src_parts.extend(process(start))
-
-    return _batch_from_sources(n, ev, av, thr, src_parts, options.low_light)
 
 
 def _sources_of_view(
