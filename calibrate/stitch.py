@@ -56,6 +56,7 @@ Crystallographica A32 (1976) 922-923. https://doi.org/10.1107/S0567739476001873
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -410,60 +411,12 @@ def refine_rotations(
         px_per_deg = max(lens.radius_px / (lens.fov_deg / 2.0) for lens in lenses)
         proxy_width = int(np.clip(360.0 * px_per_deg, _PROXY_MIN_WIDTH, _PROXY_MAX_WIDTH))
     proxy_width += proxy_width % 2
-    proxies = _tone_map_8bit(imgs, valids)
-    scale = [max(1.0, (lens.radius_px / (lens.fov_deg / 2.0)) / (proxy_width / 360.0))
-             for lens in lenses]  # fmt: skip
-    small, small_lenses, small_valid = [], [], []
-    for proxy, lens, ok, factor in zip(proxies, lenses, valids, scale, strict=True):
-        if factor > 1.5:  # shrink big fisheyes to the proxy's resolution first
-            size = (max(1, round(lens.shape[1] / factor)), max(1, round(lens.shape[0] / factor)))
-            proxy = cv2.resize(proxy, size, interpolation=cv2.INTER_AREA)
-            ok = cv2.resize(ok.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
-            fx, fy = size[0] / lens.shape[1], size[1] / lens.shape[0]
-            lens = _Lens(
-                (size[1], size[0]),
-                lens.projection,
-                lens.fov_deg,
-                (lens.centre_px[0] * fx, lens.centre_px[1] * fy),
-                lens.radius_px * fx,
-            )
-        small.append(proxy)
-        small_lenses.append(lens)
-        small_valid.append(ok)
-    rng = np.random.default_rng(seed)
-    threshold = math.radians(3.0 * 360.0 / proxy_width)
-    pairs: list[tuple[int, int, NDArray, NDArray]] = []
-    for i in range(n):
-        for j in range(i + 1, n):
-            made = _proxy_pair(small, rots, small_lenses, small_valid, i, j, proxy_width, 1.0)
-            if made is None:
-                continue
-            img_a, img_b, mask, frame = made
-            if not mask.any():
-                continue
-            pts_a, pts_b = _match_pair(img_a, img_b, mask)
-            d_a = _proxy_px_to_world(pts_a, proxy_width, frame)
-            d_b = _proxy_px_to_world(pts_b, proxy_width, frame)
-            inl = _ransac_rotation(d_a, d_b, threshold, rng)
-            inliers[f"{i}-{j}"] = int(inl.sum())
-            if inl.sum() >= MIN_INLIERS:
-                pairs.append((i, j, d_a[inl], d_b[inl]))
-            else:
-                notes.append(
-                    f"shots {i} and {j}: {int(inl.sum())} consistent feature matches (fewer "
-                    f"than {MIN_INLIERS}); their overlap does not constrain the rotation"
-                )
+    small = _matching_proxies(imgs, lenses, valids, proxy_width)
+    pairs, inliers, notes = _matched_pairs(small, rots, proxy_width, seed)
     if not pairs:
         notes.append("no overlap with enough feature matches: nominal rotations kept")
         return rots, inliers, notes
-    linked = {0}
-    grew = True
-    while grew:
-        grew = False
-        for i, j, _, _ in pairs:
-            if (i in linked) != (j in linked):
-                linked |= {i, j}
-                grew = True
+    linked = _linked_to_reference(pairs)
     pairs = [p for p in pairs if p[0] in linked and p[1] in linked]
     if len(linked) == 1:
         notes.append("no matched overlap links the reference shot: nominal rotations kept")
@@ -484,6 +437,90 @@ def refine_rotations(
         out[k] = corrections[k] @ rots[k]
         notes.append(f"shot {k}: rotation refined by {angle:.3f} deg ({dof})")
     return out, inliers, notes
+
+
+_Proxies = tuple[list[NDArray[np.uint8]], list[_Lens], list[NDArray[np.bool_]]]
+_MatchedPair = tuple[int, int, NDArray[np.float64], NDArray[np.float64]]
+
+
+def _matching_proxies(
+    imgs: list[NDArray[np.float32]],
+    lenses: list[_Lens],
+    valids: list[NDArray[np.bool_]],
+    proxy_width: int,
+) -> _Proxies:
+    """8-bit tone-mapped shots, big fisheyes shrunk to the proxy's resolution.
+
+    Returns the proxies with their lenses (scaled with them) and valid masks.
+    """
+    proxies = _tone_map_8bit(imgs, valids)
+    small, small_lenses, small_valid = [], [], []
+    for proxy, lens, ok in zip(proxies, lenses, valids, strict=True):
+        factor = max(1.0, (lens.radius_px / (lens.fov_deg / 2.0)) / (proxy_width / 360.0))
+        if factor > 1.5:
+            size = (max(1, round(lens.shape[1] / factor)), max(1, round(lens.shape[0] / factor)))
+            proxy = cv2.resize(proxy, size, interpolation=cv2.INTER_AREA)
+            ok = cv2.resize(ok.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
+            fx, fy = size[0] / lens.shape[1], size[1] / lens.shape[0]
+            lens = _Lens(
+                (size[1], size[0]),
+                lens.projection,
+                lens.fov_deg,
+                (lens.centre_px[0] * fx, lens.centre_px[1] * fy),
+                lens.radius_px * fx,
+            )
+        small.append(proxy)
+        small_lenses.append(lens)
+        small_valid.append(ok)
+    return small, small_lenses, small_valid
+
+
+def _matched_pairs(
+    proxies: _Proxies, rots: list[NDArray[np.float64]], proxy_width: int, seed: int
+) -> tuple[list[_MatchedPair], dict[str, int], list[str]]:
+    """Feature matches in every overlapping pair of shots, as world directions.
+
+    Returns the pairs with at least :data:`MIN_INLIERS` RANSAC inliers (shot
+    indices and the matched directions of each), the inlier count of every pair
+    tried (``"i-j"``) and a note per pair with too few.
+    """
+    small, small_lenses, small_valid = proxies
+    rng = np.random.default_rng(seed)
+    threshold = math.radians(3.0 * 360.0 / proxy_width)
+    pairs: list[_MatchedPair] = []
+    inliers: dict[str, int] = {}
+    notes: list[str] = []
+    for i, j in itertools.combinations(range(len(small)), 2):
+        made = _proxy_pair(small, rots, small_lenses, small_valid, i, j, proxy_width, 1.0)
+        if made is None or not made[2].any():
+            continue
+        img_a, img_b, mask, frame = made
+        pts_a, pts_b = _match_pair(img_a, img_b, mask)
+        d_a = _proxy_px_to_world(pts_a, proxy_width, frame)
+        d_b = _proxy_px_to_world(pts_b, proxy_width, frame)
+        inl = _ransac_rotation(d_a, d_b, threshold, rng)
+        inliers[f"{i}-{j}"] = int(inl.sum())
+        if inl.sum() >= MIN_INLIERS:
+            pairs.append((i, j, d_a[inl], d_b[inl]))
+        else:
+            notes.append(
+                f"shots {i} and {j}: {int(inl.sum())} consistent feature matches (fewer "
+                f"than {MIN_INLIERS}); their overlap does not constrain the rotation"
+            )
+    return pairs, inliers, notes
+
+
+def _linked_to_reference(pairs: list[_MatchedPair]) -> set[int]:
+    """Shots joined to shot 0 through a chain of matched pairs."""
+    linked = {0}
+    grew = True
+    while grew:
+        grew = False
+        for i, j, _, _ in pairs:
+            if (i in linked) != (j in linked):
+                linked |= {i, j}
+                grew = True
+    return linked
 
 
 # --------------------------------------------------------------------------- warping
