@@ -457,7 +457,51 @@ def read_tmy3(path: str | os.PathLike[str], year: int | None = None) -> WeatherD
         rows = list(csv.reader(handle))
     if len(rows) < 3:
         raise _fail(path, len(rows) + 1, "header", "a TMY3 file has 2 header lines and data")
-    station = rows[0]
+    meta = _tmy3_meta(path, rows[0])
+    records = _Tmy3Records.read(path, rows)
+    ghi = _missing(records.columns["ghi"], None)
+    lux = {
+        k: _missing(records.columns[k], None)
+        for k in ("global_lux", "direct_normal_lux", "diffuse_lux")
+    }
+    lux = _lux_from_hundreds(path, ghi, lux)
+    return WeatherData(
+        meta=meta,
+        times=_times(
+            path,
+            records.lines,
+            records.years,
+            records.months,
+            records.days,
+            records.hours,
+            meta.tzinfo,
+            year,
+        ),
+        month=np.array(records.months, dtype=np.int64),
+        day=np.array(records.days, dtype=np.int64),
+        hour=np.array(records.hours, dtype=np.int64),
+        ghi_wm2=ghi,
+        dni_wm2=_missing(records.columns["dni"], None),
+        dhi_wm2=_missing(records.columns["dhi"], None),
+        **lux,
+    )
+
+
+# The TMY3 columns read, by their header names.
+_TMY3_COLUMNS = {
+    "date": "Date (MM/DD/YYYY)",
+    "time": "Time (HH:MM)",
+    "ghi": "GHI (W/m^2)",
+    "dni": "DNI (W/m^2)",
+    "dhi": "DHI (W/m^2)",
+    "global_lux": "GH illum (lx)",
+    "direct_normal_lux": "DN illum (lx)",
+    "diffuse_lux": "DH illum (lx)",
+}
+
+
+def _tmy3_meta(path: Path, station: list[str]) -> WeatherMeta:
+    """The station line: 'USAF,name,state,time zone,latitude,longitude,elevation'."""
     if len(station) < 7:
         raise _fail(
             path, 1, "station", "expected 'USAF,name,state,time zone,latitude,longitude,elevation'"
@@ -466,72 +510,7 @@ def read_tmy3(path: str | os.PathLike[str], year: int | None = None) -> WeatherD
     tz_h, lat, lon, elev = (
         _number(path, 1, name, text) for name, text in zip(names, station[3:7], strict=True)
     )
-    header = [name.strip() for name in rows[1]]
-    wanted = {
-        "date": "Date (MM/DD/YYYY)",
-        "time": "Time (HH:MM)",
-        "ghi": "GHI (W/m^2)",
-        "dni": "DNI (W/m^2)",
-        "dhi": "DHI (W/m^2)",
-        "global_lux": "GH illum (lx)",
-        "direct_normal_lux": "DN illum (lx)",
-        "diffuse_lux": "DH illum (lx)",
-    }
-    index = {}
-    for key, name in wanted.items():
-        if name not in header:
-            raise _fail(path, 2, name, "column missing from the header line")
-        index[key] = header.index(name)
-    needed = max(index.values()) + 1
-    lines, years, months, days, hours = [], [], [], [], []
-    columns: dict[str, list[float]] = {k: [] for k in list(wanted)[2:]}
-    for row_index, row in enumerate(rows[2:], start=3):
-        if not row or (len(row) == 1 and not row[0].strip()):
-            continue
-        if len(row) < needed:
-            raise _fail(
-                path,
-                row_index,
-                f"{len(row) + 1}",
-                f"record has {len(row)} fields, the header has {len(header)}",
-            )
-        _same_width(path, row_index, row, len(header), "the header has")
-        date_text, time_text = row[index["date"]], row[index["time"]]
-        parts = date_text.split("/")
-        if len(parts) != 3:
-            raise _fail(path, row_index, wanted["date"], f"expected MM/DD/YYYY, got {date_text!r}")
-        months.append(_integer(path, row_index, wanted["date"] + " month", parts[0], 1, 12))
-        days.append(_integer(path, row_index, wanted["date"] + " day", parts[1], 1, 31))
-        years.append(_integer(path, row_index, wanted["date"] + " year", parts[2], 1, 9999))
-        hour_text = time_text.split(":")[0]
-        hours.append(_integer(path, row_index, wanted["time"], hour_text, 1, 24))
-        lines.append(row_index)
-        for key in columns:
-            columns[key].append(_number(path, row_index, wanted[key], row[index[key]]))
-    if len(lines) not in (8760, 8784):
-        last = lines[-1] if lines else 3
-        raise _fail(
-            path,
-            last,
-            "records",
-            f"{len(lines)} hourly records: a TMY3 file holds one whole year (8760; truncated?)",
-        )
-    ghi = _missing(columns["ghi"], None)
-    lux = {
-        k: _missing(columns[k], None) for k in ("global_lux", "direct_normal_lux", "diffuse_lux")
-    }
-    bright = (ghi > 200.0) & (lux["global_lux"] > 0.0)
-    if np.count_nonzero(bright) >= 10:
-        efficacy = float(np.median(lux["global_lux"][bright] / ghi[bright]))
-        if efficacy < 10.0:
-            warnings.warn(
-                f"{path}: illuminance columns look like hundreds of lux (median global "
-                f"efficacy {efficacy:.2f} lm/W as stored, daylight is 90-130 lm/W); "
-                "multiplying them by 100",
-                stacklevel=2,
-            )
-            lux = {k: v * 100.0 for k, v in lux.items()}
-    meta = WeatherMeta(
+    return WeatherMeta(
         path=path,
         file_format="tmy3",
         station=f"{station[1].strip()} {station[0].strip()}".strip(),
@@ -540,17 +519,92 @@ def read_tmy3(path: str | os.PathLike[str], year: int | None = None) -> WeatherD
         utc_offset_h=tz_h,
         elevation_m=elev,
     )
-    return WeatherData(
-        meta=meta,
-        times=_times(path, lines, years, months, days, hours, meta.tzinfo, year),
-        month=np.array(months, dtype=np.int64),
-        day=np.array(days, dtype=np.int64),
-        hour=np.array(hours, dtype=np.int64),
-        ghi_wm2=ghi,
-        dni_wm2=_missing(columns["dni"], None),
-        dhi_wm2=_missing(columns["dhi"], None),
-        **lux,
+
+
+@dataclasses.dataclass
+class _Tmy3Records:
+    """The hourly records of a TMY3 file: file line, date, hour and values."""
+
+    lines: list[int] = dataclasses.field(default_factory=list)
+    years: list[int] = dataclasses.field(default_factory=list)
+    months: list[int] = dataclasses.field(default_factory=list)
+    days: list[int] = dataclasses.field(default_factory=list)
+    hours: list[int] = dataclasses.field(default_factory=list)
+    columns: dict[str, list[float]] = dataclasses.field(
+        default_factory=lambda: {k: [] for k in list(_TMY3_COLUMNS)[2:]}
     )
+
+    @classmethod
+    def read(cls, path: Path, rows: list[list[str]]) -> _Tmy3Records:
+        """Every record after the two header lines; a whole year is required."""
+        header = [name.strip() for name in rows[1]]
+        index = {}
+        for key, name in _TMY3_COLUMNS.items():
+            if name not in header:
+                raise _fail(path, 2, name, "column missing from the header line")
+            index[key] = header.index(name)
+        records = cls()
+        for row_index, row in enumerate(rows[2:], start=3):
+            if row and not (len(row) == 1 and not row[0].strip()):
+                records.add(path, row_index, row, header, index)
+        if len(records.lines) not in (8760, 8784):
+            last = records.lines[-1] if records.lines else 3
+            raise _fail(
+                path,
+                last,
+                "records",
+                f"{len(records.lines)} hourly records: a TMY3 file holds one whole year "
+                "(8760; truncated?)",
+            )
+        return records
+
+    def add(
+        self, path: Path, row_index: int, row: list[str], header: list[str], index: dict[str, int]
+    ) -> None:
+        """Check and append one record (``row_index`` is its line in the file)."""
+        if len(row) < max(index.values()) + 1:
+            raise _fail(
+                path,
+                row_index,
+                f"{len(row) + 1}",
+                f"record has {len(row)} fields, the header has {len(header)}",
+            )
+        _same_width(path, row_index, row, len(header), "the header has")
+        date_name, date_text = _TMY3_COLUMNS["date"], row[index["date"]]
+        parts = date_text.split("/")
+        if len(parts) != 3:
+            raise _fail(path, row_index, date_name, f"expected MM/DD/YYYY, got {date_text!r}")
+        self.months.append(_integer(path, row_index, date_name + " month", parts[0], 1, 12))
+        self.days.append(_integer(path, row_index, date_name + " day", parts[1], 1, 31))
+        self.years.append(_integer(path, row_index, date_name + " year", parts[2], 1, 9999))
+        hour_text = row[index["time"]].split(":")[0]
+        self.hours.append(_integer(path, row_index, _TMY3_COLUMNS["time"], hour_text, 1, 24))
+        self.lines.append(row_index)
+        for key, values in self.columns.items():
+            values.append(_number(path, row_index, _TMY3_COLUMNS[key], row[index[key]]))
+
+
+def _lux_from_hundreds(
+    path: Path, ghi_wm2: NDArray[np.float64], lux: dict[str, NDArray[np.float64]]
+) -> dict[str, NDArray[np.float64]]:
+    """Illuminance columns ×100 when they are stored in hundreds of lux.
+
+    Decided by the median global efficacy of bright hours (GHI > 200 W/m²):
+    below 10 lm/W as stored, where daylight is 90-130 lm/W.
+    """
+    bright = (ghi_wm2 > 200.0) & (lux["global_lux"] > 0.0)
+    if np.count_nonzero(bright) < 10:
+        return lux
+    efficacy = float(np.median(lux["global_lux"][bright] / ghi_wm2[bright]))
+    if efficacy >= 10.0:
+        return lux
+    warnings.warn(
+        f"{path}: illuminance columns look like hundreds of lux (median global "
+        f"efficacy {efficacy:.2f} lm/W as stored, daylight is 90-130 lm/W); "
+        "multiplying them by 100",
+        stacklevel=3,
+    )
+    return {k: v * 100.0 for k, v in lux.items()}
 
 
 # TMY2 record layout (0-based slices of each data line; the line starts with a blank).
