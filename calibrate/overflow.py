@@ -197,13 +197,7 @@ def correct_overflow_jakubiec2016(
             ev_image,
             ev_image,
         )
-    mask = np.asarray(overflow_mask, dtype=bool)
-    if mask.shape != lum.shape:
-        raise ValueError(f"overflow mask has shape {mask.shape}, picture {lum.shape}")
-    _, inside = fisheye_off_axis_deg(lum.shape, lens)
-    sel = mask & inside & (weights > 0)
-    if valid is not None:
-        sel &= np.asarray(valid, dtype=bool)
+    sel = _overflow_pixels(overflow_mask, lens, weights, valid)
     n_sel = int(sel.sum())
     if n_sel == 0:
         return OverflowResult(
@@ -228,28 +222,63 @@ def correct_overflow_jakubiec2016(
             None,
             n_sel,
         )
-    w_sel = float(np.sum(weights[sel]))
-    e_sel = float(np.sum(lum_ok[sel] * weights[sel]))
-    lum_set = (meter - ev_image + e_sel) / w_sel
-    status, reason = (
-        "corrected",
-        f"{n_sel} overflow pixels set to {lum_set:.4g} cd/m2 so that Ev matches the meter "
-        f"({ev_image:.0f} -> {meter:.0f} lx)",
+    return _fill_overflow(
+        data, sel, weights * lum_ok, weights, meter, ev_image, lum_cap_cdm2, method
     )
-    if lum_set > lum_cap_cdm2:
-        lum_set = float(lum_cap_cdm2)
-        status = "capped"
+
+
+def _overflow_pixels(
+    overflow_mask: ArrayLike,
+    lens: FisheyeLens,
+    weights: NDArray[np.float64],
+    valid: ArrayLike | None,
+) -> NDArray[np.bool_]:
+    """Mask pixels in front of the lens (and valid) that can take the missing light."""
+    mask = np.asarray(overflow_mask, dtype=bool)
+    if mask.shape != weights.shape:
+        raise ValueError(f"overflow mask has shape {mask.shape}, picture {weights.shape}")
+    _, inside = fisheye_off_axis_deg(weights.shape, lens)
+    sel = mask & inside & (weights > 0)
+    if valid is not None:
+        sel &= np.asarray(valid, dtype=bool)
+    return sel
+
+
+def _fill_overflow(
+    data: NDArray[np.float32],
+    sel: NDArray[np.bool_],
+    ev_parts_lux: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    meter: float,
+    ev_image: float,
+    lum_cap_cdm2: float,
+    method: str,
+) -> OverflowResult:
+    """Set the selected pixels to the one luminance that makes Ev match the meter.
+
+    ``ev_parts_lux`` is each pixel's share of the picture's Ev (L·cosθ·ω) and
+    ``weights`` its cosθ·ω [sr]; the luminance is capped at ``lum_cap_cdm2``.
+    """
+    n_sel = int(sel.sum())
+    w_sel = float(np.sum(weights[sel]))
+    e_sel = float(np.sum(ev_parts_lux[sel]))
+    lum_set = (meter - ev_image + e_sel) / w_sel
+    status = "capped" if lum_set > lum_cap_cdm2 else "corrected"
+    lum_set = min(lum_set, float(lum_cap_cdm2))
     out = data.copy()
-    grey = radiance_from_luminance(np.float64(lum_set))
-    if out.ndim == 3:
-        out[sel] = grey
-    else:
-        out[sel] = np.float32(lum_set)
+    out[sel] = (
+        radiance_from_luminance(np.float64(lum_set)) if out.ndim == 3 else np.float32(lum_set)
+    )
     ev_after = ev_image - e_sel + lum_set * w_sel
     if status == "capped":
         reason = (
             f"{n_sel} overflow pixels capped at {lum_set:.3g} cd/m2; Ev reaches {ev_after:.0f} "
             f"of the meter's {meter:.0f} lx (mask too small?)"
+        )
+    else:
+        reason = (
+            f"{n_sel} overflow pixels set to {lum_set:.4g} cd/m2 so that Ev matches the meter "
+            f"({ev_image:.0f} -> {meter:.0f} lx)"
         )
     return OverflowResult(out, status, reason, method, meter, ev_image, ev_after, lum_set, n_sel)
 
