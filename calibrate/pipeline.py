@@ -61,7 +61,7 @@ import re
 import warnings
 from datetime import datetime, timedelta
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -83,6 +83,9 @@ from ndfield.io import (
 )
 from ndfield.io.radiance_view import fisheye_view, parse_view
 from ndfield.provenance import sha256_file
+
+if TYPE_CHECKING:
+    from ndfield.capture.meter_log import BracketReadings
 
 __all__ = [
     "calibrate_project",
@@ -894,7 +897,6 @@ def calibrate_project(
         The set-up file is invalid.
     """
     from ndfield.calibrate.setup import read_setup
-    from ndfield.capture.meter_log import load_readings, match_readings
     from ndfield.io.panorama_folder import write_index
     from ndfield.progress import progress
 
@@ -915,18 +917,7 @@ def calibrate_project(
         return summary
     sets, set_problems = _group_sets(captures, setup.shots_per_set, setup.set_max_gap_s)
     summary.failed += set_problems
-    readings = load_readings(root) if captures else []
-    # The meters are read once per set, before its first shot and after its last: the
-    # readings belong to the set's first shot (yaw_deg[0]), whose view holds the grey
-    # target and whose direction the illuminance meter faces.  The other shots take its
-    # grey-card factor and have no vertical-illuminance reading of their own.
-    windows = [(shots[0].time, shots[-1].end) for shots in sets]
-    set_matched = match_readings(readings, windows, max_gap_s=max_gap_s)
-    unmatched = match_readings([], [(c.time, c.end) for c in captures], max_gap_s=max_gap_s)
-    by_stem = {c.stem: m for c, m in zip(captures, unmatched, strict=True)}
-    for shots, match in zip(sets, set_matched, strict=True):
-        by_stem[shots[0].stem] = match
-
+    by_stem = _readings_by_stem(root, captures, sets, max_gap_s)
     with Catalog(root) as cat:
         run_id = cat.start_run(
             "calibrate",
@@ -934,34 +925,9 @@ def calibrate_project(
             {"setup": str(setup.source) if setup.source else None, "width_px": width_px},
         )
         for shots in progress(sets, total=len(sets), desc="calibrate", unit="set", quiet=quiet):
-            stem = shots[0].stem
-            rel_pano = f"panoramas/{stem}.hdr"
             shot_readings = [by_stem[s.stem] for s in shots]
-            try:
-                signature = _signature(shots, setup, shot_readings, width_px or 0)
-            except OSError as error:
-                summary.failed.append((stem, f"cannot read the capture: {error}"))
-                continue
-            row = cat.calibration(rel_pano)
-            if _up_to_date(root, row, signature):
-                summary.up_to_date.append(stem)
-                continue
-            try:
-                written, provenance, index, shot_warnings = _process_set(
-                    root, shots, setup, shot_readings, width_px, supersample
-                )
-            except (_CaptureError, ValueError) as error:
-                reason = str(error)
-                summary.failed.append((stem, reason))
-                _record(cat, rel_pano, shots, signature, "failed", reason, {}, {}, {}, run_id)
-                continue
-            outputs = {p.relative_to(root).as_posix(): _sha256(p) for p in written}
-            _record(
-                cat, rel_pano, shots, signature, "done", None, provenance, outputs, index, run_id
-            )
-            summary.calibrated.append(stem)
-            summary.outputs += written
-            summary.warnings += shot_warnings
+            job = _SetJob(root, cat, run_id, setup, width_px, supersample)
+            job.calibrate(shots, shot_readings, summary)
         index_rows = cat.calibration_index_rows()
         index_rows = [r for r in index_rows if (root / "panoramas" / r["file"]).is_file()]
         if index_rows and _index_changed(root / "panoramas" / "index.csv", index_rows):
@@ -976,6 +942,76 @@ def calibrate_project(
             },
         )
     return summary
+
+
+def _readings_by_stem(
+    root: Path, captures: list[CaptureInfo], sets: list[list[CaptureInfo]], max_gap_s: float
+) -> dict[str, BracketReadings]:
+    """The meter readings matched to each capture, by its stem.
+
+    The meters are read once per set, before its first shot and after its last:
+    the readings belong to the set's first shot (yaw_deg[0]), whose view holds
+    the grey target and whose direction the illuminance meter faces.  The other
+    shots take its grey-card factor and have no vertical-illuminance reading of
+    their own.
+    """
+    from ndfield.capture.meter_log import load_readings, match_readings
+
+    readings = load_readings(root) if captures else []
+    windows = [(shots[0].time, shots[-1].end) for shots in sets]
+    set_matched = match_readings(readings, windows, max_gap_s=max_gap_s)
+    unmatched = match_readings([], [(c.time, c.end) for c in captures], max_gap_s=max_gap_s)
+    by_stem = {c.stem: m for c, m in zip(captures, unmatched, strict=True)}
+    for shots, match in zip(sets, set_matched, strict=True):
+        by_stem[shots[0].stem] = match
+    return by_stem
+
+
+@dataclasses.dataclass(frozen=True)
+class _SetJob:
+    """What calibrating one set of shots needs besides the shots and readings."""
+
+    root: Path
+    cat: Catalog
+    run_id: int
+    setup: CameraSetup
+    width_px: int | None
+    supersample: int | None
+
+    def calibrate(
+        self,
+        shots: list[CaptureInfo],
+        shot_readings: list[BracketReadings],
+        summary: CalibrationSummary,
+    ) -> None:
+        """Calibrate one set unless its panorama is up to date; record it in the catalog."""
+        root, cat = self.root, self.cat
+        stem = shots[0].stem
+        rel_pano = f"panoramas/{stem}.hdr"
+        try:
+            signature = _signature(shots, self.setup, shot_readings, self.width_px or 0)
+        except OSError as error:
+            summary.failed.append((stem, f"cannot read the capture: {error}"))
+            return
+        if _up_to_date(root, cat.calibration(rel_pano), signature):
+            summary.up_to_date.append(stem)
+            return
+        try:
+            written, provenance, index, shot_warnings = _process_set(
+                root, shots, self.setup, shot_readings, self.width_px, self.supersample
+            )
+        except (_CaptureError, ValueError) as error:
+            reason = str(error)
+            summary.failed.append((stem, reason))
+            _record(cat, rel_pano, shots, signature, "failed", reason, {}, {}, {}, self.run_id)
+            return
+        outputs = {p.relative_to(root).as_posix(): _sha256(p) for p in written}
+        _record(
+            cat, rel_pano, shots, signature, "done", None, provenance, outputs, index, self.run_id
+        )
+        summary.calibrated.append(stem)
+        summary.outputs += written
+        summary.warnings += shot_warnings
 
 
 def _index_changed(path: Path, rows: list[dict[str, str]]) -> bool:
