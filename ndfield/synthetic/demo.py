@@ -22,13 +22,17 @@ import contextlib
 import dataclasses
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from datetime import date
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ndfield.io.atomic import write_bytes_atomic
+
+if TYPE_CHECKING:
+    from ndfield.synthetic.captures import CampaignFiles
 
 __all__ = ["DemoSettings", "run_demo", "DEMO_SITE_PATH"]
 
@@ -113,7 +117,6 @@ def run_demo(
     say: Callable[[str], None] = print,
 ) -> dict[str, object]:
     """Run every stage; returns the evaluation summary (also written as JSON)."""
-    from ndfield.cli import main
     from ndfield.model.inputs.hours import site_daylight_hours
     from ndfield.model.inputs.site import read_site
     from ndfield.synthetic.captures import write_campaign
@@ -121,40 +124,15 @@ def run_demo(
     settings = settings or DemoSettings()
     root = Path(out_dir)
     project = root / "project"
-    site_path = str(DEMO_SITE_PATH)
     site = read_site(DEMO_SITE_PATH)
     weather = site.weather(year=DEMO_YEAR)
     offset_h = -site.standard_offset(DEMO_YEAR).total_seconds() / 3600
     camera_zone = f"Etc/GMT{offset_h:+.0f}"  # the camera clock keeps standard time
-    timings: dict[str, float] = {}
-
-    logs = root / "logs"
-    logs.mkdir(parents=True, exist_ok=True)
-
-    def step(name: str, argv: list[str] | None = None, action: Callable[[], object] = None):
-        say(f"[demo] {name} ...")
-        began = time.perf_counter()
-        log_path = logs / f"{len(timings) + 1:02d}-{name.split(' (')[0].replace(' ', '-')}.log"
-        with open(log_path, "w") as log, contextlib.redirect_stdout(log):
-            if argv is not None:
-                print("$ ndfield " + " ".join(argv), flush=True)
-                code = main(argv)
-            else:
-                result = action()
-        if argv is not None:
-            if code != 0:
-                raise DemoError(
-                    f"step '{name}' failed: ndfield {' '.join(argv)} exited {code} (see {log_path})"
-                )
-            result = None
-        timings[name] = time.perf_counter() - began
-        say(f"[demo] {name} done in {timings[name]:.0f} s")
-        return result
-
+    steps = _DemoSteps(root / "logs", say)
     hours = site_daylight_hours(site, weather, start=settings.capture_from, end=settings.capture_to)
-    campaign = step(
+    campaign = steps.run(
         "field campaign (synthetic camera and meters)",
-        action=lambda: write_campaign(
+        lambda: write_campaign(
             site.room(),
             site.camera_position_m,
             site.camera_heading_deg,
@@ -166,9 +144,9 @@ def run_demo(
             yaws_deg=tuple(site.camera_heading_deg + yaw for yaw in settings.shot_yaws_deg),
         ),
     )
-    step(
+    steps.run(
         "vignetting profile (uniform-field series)",
-        action=lambda: _vignetting_profile(root, settings, camera_zone),
+        lambda: _vignetting_profile(root, settings, camera_zone),
     )
     setup = root / "setup.toml"
     write_bytes_atomic(
@@ -180,42 +158,99 @@ def run_demo(
             settings.panorama_px,
         ).encode(),
     )
-    step(
-        "ingest",
-        ["ingest", str(campaign.cards), "--out", str(project), "--tz", camera_zone, "--quiet"],
-    )
-    step("meter readings", ["log", str(project), "--import-csv", str(campaign.meters_csv)])
-    step("calibrate", ["calibrate", str(project), "--setup", str(setup), "--quiet"])
-    step(
-        "train",
-        [
-            "train",
-            str(project),
-            "--site",
-            site_path,
-            "--resolution",
-            settings.resolution,
-            "--budget",
-            settings.train_budget,
-            "--quiet",
-            "--seed",
-            str(settings.seed),
-            *(["--epochs", str(settings.train_epochs)] if settings.train_epochs else []),
-        ],
-    )
-    step(
-        "predict the year",
-        ["predict", str(project), "--site", site_path, "--weather-year", str(DEMO_YEAR), "--quiet"],
-    )
-    step("glare", ["glare", str(project), "--size", str(settings.glare_size_px), "--quiet"])
-    step("report", ["report", str(project)])
-    summary = step(
+    for name, argv in _command_steps(project, setup, campaign, camera_zone, settings):
+        steps.command(name, argv)
+    summary = steps.run(
         "compare with the synthetic truth",
-        action=lambda: _evaluate(project, site, weather, settings),
+        lambda: _evaluate(project, site, weather, settings),
     )
-    summary["seconds"] = timings
+    summary["seconds"] = steps.timings
     write_bytes_atomic(root / "evaluation.json", json.dumps(summary, indent=2).encode())
     return summary
+
+
+class _DemoSteps:
+    """Runs the demo's steps one by one: a log file each, timed, announced by ``say``."""
+
+    def __init__(self, logs: Path, say: Callable[[str], None]) -> None:
+        logs.mkdir(parents=True, exist_ok=True)
+        self.logs, self.say = logs, say
+        self.timings: dict[str, float] = {}
+
+    def run(self, name: str, action: Callable[[], Any]) -> Any:
+        """Run a library call as a step; returns its result."""
+        with self._logged(name):
+            return action()
+
+    def command(self, name: str, argv: list[str]) -> None:
+        """Run ``ndfield ARGV`` as a step; a non-zero exit is a :class:`DemoError`."""
+        from ndfield.cli import main
+
+        with self._logged(name) as log_path:
+            print("$ ndfield " + " ".join(argv), flush=True)
+            code = main(argv)
+        if code != 0:
+            raise DemoError(
+                f"step '{name}' failed: ndfield {' '.join(argv)} exited {code} (see {log_path})"
+            )
+
+    @contextlib.contextmanager
+    def _logged(self, name: str) -> Iterator[Path]:
+        self.say(f"[demo] {name} ...")
+        began = time.perf_counter()
+        slug = name.split(" (")[0].replace(" ", "-")
+        log_path = self.logs / f"{len(self.timings) + 1:02d}-{slug}.log"
+        with open(log_path, "w") as log, contextlib.redirect_stdout(log):
+            yield log_path
+        self.timings[name] = time.perf_counter() - began
+        self.say(f"[demo] {name} done in {self.timings[name]:.0f} s")
+
+
+def _command_steps(
+    project: Path, setup: Path, campaign: CampaignFiles, camera_zone: str, settings: DemoSettings
+) -> list[tuple[str, list[str]]]:
+    """The ``ndfield`` commands a researcher would run, in order, on the campaign."""
+    site_path = str(DEMO_SITE_PATH)
+    epochs = ["--epochs", str(settings.train_epochs)] if settings.train_epochs else []
+    return [
+        (
+            "ingest",
+            ["ingest", str(campaign.cards), "--out", str(project), "--tz", camera_zone, "--quiet"],
+        ),
+        ("meter readings", ["log", str(project), "--import-csv", str(campaign.meters_csv)]),
+        ("calibrate", ["calibrate", str(project), "--setup", str(setup), "--quiet"]),
+        (
+            "train",
+            [
+                "train",
+                str(project),
+                "--site",
+                site_path,
+                "--resolution",
+                settings.resolution,
+                "--budget",
+                settings.train_budget,
+                "--quiet",
+                "--seed",
+                str(settings.seed),
+                *epochs,
+            ],
+        ),
+        (
+            "predict the year",
+            [
+                "predict",
+                str(project),
+                "--site",
+                site_path,
+                "--weather-year",
+                str(DEMO_YEAR),
+                "--quiet",
+            ],
+        ),
+        ("glare", ["glare", str(project), "--size", str(settings.glare_size_px), "--quiet"]),
+        ("report", ["report", str(project)]),
+    ]
 
 
 def _evaluate(project: Path, site, weather, settings: DemoSettings) -> dict[str, object]:
