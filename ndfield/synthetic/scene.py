@@ -276,9 +276,61 @@ def _room_radiance(
 ) -> NDArray[np.float64]:
     """Radiance seen along room-frame unit directions ``d`` (…, 3), without the sun disc."""
     s = sky_lum_cdm2 / _REFERENCE_SKY_CDM2
+    surface, p = _first_surface(d)
+    pr, pu, pf = p[..., 0], p[..., 1], p[..., 2]
+    texture = _texture(p, seed, 0.18)
+    in_window = (
+        (surface == 0)
+        & (pr > _WINDOW_RIGHT_M[0])
+        & (pr < _WINDOW_RIGHT_M[1])
+        & (pu > _WINDOW_UP_M[0])
+        & (pu < _WINDOW_UP_M[1])
+    )
+    mullion = in_window & (np.abs(pr) < _MULLION_HALF_M)
+    out = np.zeros(d.shape, dtype=np.float64)
+    _paint_window(
+        out,
+        d,
+        (in_window & ~mullion, mullion),
+        texture,
+        sky_lum_cdm2,
+        sun_dir,
+        sun_lum_cdm2,
+        colour,
+    )
+    lum = _interior_luminance(surface, _FRONT_M - pf, s)
+    if sun_dir is not None and sun_lum_cdm2 > 0 and sun_dir[2] > 0:
+        lum = lum + _sun_patch(surface, p, sun_dir, sun_lum_cdm2, sun_diameter_deg)
+    trap = (
+        (surface == 3)
+        & (pf > _TRAP_FORWARD_M[0])
+        & (pf < _TRAP_FORWARD_M[1])
+        & (pu > _TRAP_UP_M[0])
+        & (pu < _TRAP_UP_M[1])
+    )
+    lum = np.where(trap, shadow_lum_cdm2 * s, lum) * texture
+    floor = ~in_window & (surface == 5)
+    walls = ~in_window & (surface != 5)
+    out[floor] = _tinted(lum[floor], _TINTS["floor"], colour)
+    out[walls] = _tinted(lum[walls], _TINTS["wall"], colour)
+    return out
+
+
+# Inward normals and reflectances of the room's surfaces, in the order of
+# :func:`_first_surface`: front (window wall), back, right, left, ceiling, floor.
+_SURFACE_NORMALS = np.array(
+    [[0, 0, -1], [0, 0, 1], [-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0]], dtype=float
+)
+_SURFACE_REFLECTANCES = np.array([0.5, 0.5, 0.5, 0.5, 0.8, 0.2])
+
+
+def _first_surface(d: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The surface each ray from the camera hits first, and where [m, room frame].
+
+    Surfaces are 0 front, 1 back, 2 right, 3 left, 4 ceiling, 5 floor; each axis
+    contributes one candidate plane, chosen by the sign of the ray.
+    """
     dr, du, df = d[..., 0], d[..., 1], d[..., 2]
-    # Nearest wall along each ray: surfaces 0 front, 1 back, 2 right, 3 left, 4 ceiling,
-    # 5 floor.  Each axis contributes one candidate plane, chosen by the sign of the ray.
     tiny = 1e-12
     t_fb = np.where(df > 0, _FRONT_M, _BACK_M) / np.maximum(np.abs(df), tiny)
     t_rl = _HALF_WIDTH_M / np.maximum(np.abs(dr), tiny)
@@ -291,23 +343,23 @@ def _room_radiance(
     vertical_first = t_cf < t_hit
     surface = np.where(vertical_first, np.where(du > 0, 4, 5), surface)
     t_hit = np.where(vertical_first, t_cf, t_hit)
-    p = d * t_hit[..., None]
-    pr, pu, pf = p[..., 0], p[..., 1], p[..., 2]
-    depth = _FRONT_M - pf  # distance from the window wall [m]
-    texture = _texture(p, seed, 0.18)
+    return surface, d * t_hit[..., None]
 
-    out = np.zeros(d.shape, dtype=np.float64)
-    in_window = (
-        (surface == 0)
-        & (pr > _WINDOW_RIGHT_M[0])
-        & (pr < _WINDOW_RIGHT_M[1])
-        & (pu > _WINDOW_UP_M[0])
-        & (pu < _WINDOW_UP_M[1])
-    )
-    mullion = in_window & (np.abs(pr) < _MULLION_HALF_M)
-    glass = in_window & ~mullion
 
-    # Sky (above the horizon) and ground (below) seen through the glass.
+def _paint_window(
+    out: NDArray[np.float64],
+    d: NDArray[np.float64],
+    glass_mullion: tuple[NDArray[np.bool_], NDArray[np.bool_]],
+    texture: NDArray[np.float64],
+    sky_lum_cdm2: float,
+    sun_dir: NDArray[np.float64] | None,
+    sun_lum_cdm2: float,
+    colour: bool,
+) -> None:
+    """Paint the sky (above the horizon), ground and mullion seen through the window."""
+    s = sky_lum_cdm2 / _REFERENCE_SKY_CDM2
+    glass, mullion = glass_mullion
+    du = d[..., 1]
     sky_gradient = 0.7 + 0.6 * np.clip(du, 0.0, 1.0)
     if sun_dir is not None and sun_lum_cdm2 > 0:
         gamma_deg = np.rad2deg(np.arccos(np.clip(d @ sun_dir, -1.0, 1.0)))
@@ -318,53 +370,47 @@ def _room_radiance(
     out[ground] = _tinted(0.25 * sky_lum_cdm2 * texture[ground], _TINTS["ground"], colour)
     out[mullion] = _tinted(30.0 * s * texture[mullion], _TINTS["wall"], colour)
 
-    interior = ~in_window
-    lum = np.zeros(d.shape[:-1], dtype=np.float64)
+
+def _interior_luminance(
+    surface: NDArray[np.int64], depth_m: NDArray[np.float64], s: float
+) -> NDArray[np.float64]:
+    """Diffuse luminance of each surface [cd/m²], falling off with ``depth_m`` from
+    the window wall; ``s`` scales the reference sky's levels."""
+    lum = np.zeros(surface.shape, dtype=np.float64)
     lum = np.where(surface == 0, 40.0 * s, lum)  # backlit window wall
     lum = np.where(surface == 1, 12.0 * s, lum)  # back wall
     side = (surface == 2) | (surface == 3)
-    lum = np.where(side, 320.0 * s * np.exp(-depth / 2.0) + 20.0 * s, lum)
-    lum = np.where(surface == 4, 90.0 * s * np.exp(-depth / 3.0) + 15.0 * s, lum)
-    lum = np.where(surface == 5, 60.0 * s * np.exp(-depth / 2.5) + 5.0 * s, lum)
+    lum = np.where(side, 320.0 * s * np.exp(-depth_m / 2.0) + 20.0 * s, lum)
+    lum = np.where(surface == 4, 90.0 * s * np.exp(-depth_m / 3.0) + 15.0 * s, lum)
+    return np.where(surface == 5, 60.0 * s * np.exp(-depth_m / 2.5) + 5.0 * s, lum)
 
-    # Sun patch: interior points that see the sun through the glass.
-    if sun_dir is not None and sun_lum_cdm2 > 0 and sun_dir[2] > 0:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = (_FRONT_M - pf) / sun_dir[2]
-        qr = pr + step * sun_dir[0]
-        qu = pu + step * sun_dir[1]
-        through = (
-            (step > 0)
-            & (qr > _WINDOW_RIGHT_M[0])
-            & (qr < _WINDOW_RIGHT_M[1])
-            & (np.abs(qr) >= _MULLION_HALF_M)
-            & (qu > _WINDOW_UP_M[0])
-            & (qu < _WINDOW_UP_M[1])
-            & (surface != 0)
-        )
-        normals = np.array(
-            [[0, 0, -1], [0, 0, 1], [-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0]], dtype=float
-        )
-        reflectance = np.array([0.5, 0.5, 0.5, 0.5, 0.8, 0.2])
-        cos_incidence = np.clip(normals[surface] @ sun_dir, 0.0, 1.0)
-        sun_solid_angle_sr = disc_solid_angle_sr(sun_diameter_deg)
-        normal_illuminance_lux = sun_lum_cdm2 * sun_solid_angle_sr
-        patch = reflectance[surface] / np.pi * normal_illuminance_lux * cos_incidence
-        lum = np.where(through, lum + patch, lum)
 
-    trap = (
-        (surface == 3)
-        & (pf > _TRAP_FORWARD_M[0])
-        & (pf < _TRAP_FORWARD_M[1])
-        & (pu > _TRAP_UP_M[0])
-        & (pu < _TRAP_UP_M[1])
+def _sun_patch(
+    surface: NDArray[np.int64],
+    p: NDArray[np.float64],
+    sun_dir: NDArray[np.float64],
+    sun_lum_cdm2: float,
+    sun_diameter_deg: float,
+) -> NDArray[np.float64]:
+    """Luminance the sun adds [cd/m²] at interior points that see it through the glass."""
+    pr, pu, pf = p[..., 0], p[..., 1], p[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        step = (_FRONT_M - pf) / sun_dir[2]
+    qr = pr + step * sun_dir[0]
+    qu = pu + step * sun_dir[1]
+    through = (
+        (step > 0)
+        & (qr > _WINDOW_RIGHT_M[0])
+        & (qr < _WINDOW_RIGHT_M[1])
+        & (np.abs(qr) >= _MULLION_HALF_M)
+        & (qu > _WINDOW_UP_M[0])
+        & (qu < _WINDOW_UP_M[1])
+        & (surface != 0)
     )
-    lum = np.where(trap, shadow_lum_cdm2 * s, lum) * texture
-    floor = interior & (surface == 5)
-    walls = interior & (surface != 5)
-    out[floor] = _tinted(lum[floor], _TINTS["floor"], colour)
-    out[walls] = _tinted(lum[walls], _TINTS["wall"], colour)
-    return out
+    cos_incidence = np.clip(_SURFACE_NORMALS[surface] @ sun_dir, 0.0, 1.0)
+    normal_illuminance_lux = sun_lum_cdm2 * disc_solid_angle_sr(sun_diameter_deg)
+    patch = _SURFACE_REFLECTANCES[surface] / np.pi * normal_illuminance_lux * cos_incidence
+    return np.where(through, patch, 0.0)
 
 
 def _paint_sun(
