@@ -263,15 +263,7 @@ def site_from_dict(table: Mapping[str, Any], path: str | os.PathLike[str] | None
             raise _error(source, key, "missing (required)")
     latitude = _float(table, "latitude", source, -90.0, 90.0)
     longitude = _float(table, "longitude", source, -180.0, 180.0)
-    zone = table["time_zone"]
-    if not isinstance(zone, str):
-        raise _error(source, "time_zone", f"expected an IANA name string, got {zone!r}")
-    try:
-        ZoneInfo(zone)
-    except (ZoneInfoNotFoundError, ValueError):
-        raise _error(
-            source, "time_zone", f"unknown IANA time zone {zone!r} (e.g. 'America/New_York')"
-        ) from None
+    zone = _time_zone(table["time_zone"], source)
     elevation = _float(table, "elevation", source, -500.0, 9000.0) if "elevation" in table else 0.0
     ground = (
         _float(table, "ground_reflectance", source, 0.0, 1.0)
@@ -281,44 +273,16 @@ def site_from_dict(table: Mapping[str, Any], path: str | os.PathLike[str] | None
     name = table.get("name", file_path.stem if file_path is not None else "site")
     if not isinstance(name, str):
         raise _error(source, "name", f"expected a string, got {name!r}")
-
     weather_path = None
     if "weather" in table:
-        weather = table["weather"]
-        if not isinstance(weather, str) or not weather:
-            raise _error(source, "weather", f"expected a file path string, got {weather!r}")
-        base = file_path.parent if file_path is not None else Path.cwd()
-        weather_path = (base / weather).resolve()
-        if not weather_path.is_file():
-            raise _error(source, "weather", f"weather file {weather_path} does not exist")
-
-    position = None
-    heading = 0.0
-    if "camera" in table:
-        camera = table["camera"]
-        if not isinstance(camera, Mapping):
-            raise _error(source, "camera", f"expected a table [camera], got {camera!r}")
-        _check_keys(camera, CAMERA_KEYS, source, "camera.")
-        if "position" in camera:
-            value = camera["position"]
-            if (
-                not isinstance(value, (list, tuple))
-                or len(value) != 3
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)
-                or not all(math.isfinite(float(v)) for v in value)
-            ):
-                raise _error(source, "camera.position", f"expected [x, y, z] in m, got {value!r}")
-            position = (float(value[0]), float(value[1]), float(value[2]))
-        if "heading" in camera:
-            heading = _float(camera, "heading", source, -360.0, 360.0) % 360.0
-
+        weather_path = _weather_path(table["weather"], file_path, source)
+    position, heading = _camera(table.get("camera", {}), source)
     room = None
     if "room" in table:
         room_table = table["room"]
         if not isinstance(room_table, Mapping):
             raise _error(source, "room", f"expected a table [room], got {room_table!r}")
         room = dict(room_table)
-
     return Site(
         path=file_path,
         name=name,
@@ -332,6 +296,52 @@ def site_from_dict(table: Mapping[str, Any], path: str | os.PathLike[str] | None
         camera_heading_deg=heading,
         room_dict=room,
     )
+
+
+def _time_zone(zone: object, source: str) -> str:
+    """The ``time_zone`` key: an IANA name this machine knows."""
+    if not isinstance(zone, str):
+        raise _error(source, "time_zone", f"expected an IANA name string, got {zone!r}")
+    try:
+        ZoneInfo(zone)
+    except (ZoneInfoNotFoundError, ValueError):
+        raise _error(
+            source, "time_zone", f"unknown IANA time zone {zone!r} (e.g. 'America/New_York')"
+        ) from None
+    return zone
+
+
+def _weather_path(weather: object, file_path: Path | None, source: str) -> Path:
+    """The ``weather`` key: an existing file, relative to the site file's folder."""
+    if not isinstance(weather, str) or not weather:
+        raise _error(source, "weather", f"expected a file path string, got {weather!r}")
+    base = file_path.parent if file_path is not None else Path.cwd()
+    weather_path = (base / weather).resolve()
+    if not weather_path.is_file():
+        raise _error(source, "weather", f"weather file {weather_path} does not exist")
+    return weather_path
+
+
+def _camera(camera: object, source: str) -> tuple[tuple[float, float, float] | None, float]:
+    """The ``[camera]`` table: position [m, room frame] (None if not given), heading [deg]."""
+    if not isinstance(camera, Mapping):
+        raise _error(source, "camera", f"expected a table [camera], got {camera!r}")
+    _check_keys(camera, CAMERA_KEYS, source, "camera.")
+    position = None
+    if "position" in camera:
+        value = camera["position"]
+        if (
+            not isinstance(value, (list, tuple))
+            or len(value) != 3
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)
+            or not all(math.isfinite(float(v)) for v in value)
+        ):
+            raise _error(source, "camera.position", f"expected [x, y, z] in m, got {value!r}")
+        position = (float(value[0]), float(value[1]), float(value[2]))
+    heading = 0.0
+    if "heading" in camera:
+        heading = _float(camera, "heading", source, -360.0, 360.0) % 360.0
+    return position, heading
 
 
 def read_site(path: str | os.PathLike[str]) -> Site:
