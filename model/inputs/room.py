@@ -38,6 +38,7 @@ Public objects
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -412,14 +413,50 @@ class RadianceScene:
 # -- Radiance export ----------------------------------------------------------------
 
 
-def _surface_materials(win: Window | None, wall: str, material) -> list[str]:
-    """Materials of one wall cell: the wall, a constant-transmittance glazing, or its panes."""
-    if win is None:
-        return [wall]
-    if win.panes == 0:
-        return [material("glaze", win.transmittance)]
-    # Radiance's glass sums the interreflections within a pane; between panes it traces them
-    return [material("glass", pane_transmittance(win.transmittance, win.panes))] * win.panes
+class _SceneText:
+    """Radiance scene text being built: materials (each written once) and polygons."""
+
+    def __init__(self, room: RoomModel) -> None:
+        self.room = room
+        self.materials: dict[str, str] = {}
+        self.polygons: list[str] = []
+
+    def material(self, kind: str, value: float) -> str:
+        """Name of a ``refl`` (plastic), ``glaze`` (trans) or ``glass`` material of ``value``."""
+        name = f"{kind}_{value:.6g}".replace(".", "p")
+        if name not in self.materials:
+            if kind == "glaze":
+                self.materials[name] = (
+                    f"void trans {name}\n0\n0\n7 {value:.6g} {value:.6g} {value:.6g} 0 0 1 1"
+                )
+            elif kind == "glass":
+                t = radiance_glass_transmissivity(value)
+                self.materials[name] = f"void glass {name}\n0\n0\n3 {t:.6f} {t:.6f} {t:.6f}"
+            else:
+                self.materials[name] = (
+                    f"void plastic {name}\n0\n0\n5 {value:.6g} {value:.6g} {value:.6g} 0 0"
+                )
+        return name
+
+    def polygon(self, mat: str, name: str, corners_room_m: NDArray[np.float64]) -> None:
+        """A polygon of room-frame corners [m], written in world coordinates."""
+        world = self.room.to_world(corners_room_m)
+        coords = "\n".join(f"  {x:.9g} {y:.9g} {z:.9g}" for x, y, z in world)
+        self.polygons.append(f"{mat} polygon {name}\n0\n0\n{3 * len(world)}\n{coords}")
+
+    def surface_materials(self, win: Window | None, wall: str) -> list[str]:
+        """Materials of one wall cell: the wall, a constant-transmittance glazing, or its panes."""
+        if win is None:
+            return [wall]
+        if win.panes == 0:
+            return [self.material("glaze", win.transmittance)]
+        # Radiance's glass sums the interreflections within a pane; between panes it traces them
+        t_pane = pane_transmittance(win.transmittance, win.panes)
+        return [self.material("glass", t_pane)] * win.panes
+
+    def text(self) -> str:
+        lines = ["# ndfield crude room model, world coordinates: X east, Y north, Z up [m]"]
+        return "\n\n".join(lines + list(self.materials.values()) + self.polygons) + "\n"
 
 
 def room_to_radiance(room: RoomModel) -> str:
@@ -440,92 +477,77 @@ def room_to_radiance(room: RoomModel) -> str:
     str
         Radiance scene text.
     """
-    lines = ["# ndfield crude room model, world coordinates: X east, Y north, Z up [m]"]
-    materials: dict[str, str] = {}
-
-    def material(kind: str, value: float) -> str:
-        name = f"{kind}_{value:.6g}".replace(".", "p")
-        if name not in materials:
-            if kind == "glaze":
-                materials[name] = (
-                    f"void trans {name}\n0\n0\n7 {value:.6g} {value:.6g} {value:.6g} 0 0 1 1"
-                )
-            elif kind == "glass":
-                t = radiance_glass_transmissivity(value)
-                materials[name] = f"void glass {name}\n0\n0\n3 {t:.6f} {t:.6f} {t:.6f}"
-            else:
-                materials[name] = (
-                    f"void plastic {name}\n0\n0\n5 {value:.6g} {value:.6g} {value:.6g} 0 0"
-                )
-        return name
-
-    polygons: list[str] = []
-
-    def polygon(mat: str, name: str, corners: NDArray[np.float64]) -> None:
-        world = room.to_world(corners)
-        coords = "\n".join(f"  {x:.9g} {y:.9g} {z:.9g}" for x, y, z in world)
-        polygons.append(f"{mat} polygon {name}\n0\n0\n{3 * len(world)}\n{coords}")
-
+    scene = _SceneText(room)
+    _radiance_walls(scene)
     w, d, h = room.width_m, room.depth_m, room.height_m
-    # Each wall as (surface id, fixed axis, plane, u axis): u runs along the wall.
-    wall_specs = [(0, 0, 0.0, 1), (1, 0, w, 1), (2, 1, 0.0, 0), (3, 1, d, 0)]
-    mat_wall = material("refl", room.walls_reflectance)
-    for surface, axis, plane, u_axis in wall_specs:
-        u_len = room.size_m[u_axis]
-        rects = [room.window_rectangle(win) + (win,) for win in room.windows]
-        rects = [r for r in rects if r[0] == surface]
-        u_breaks = sorted({0.0, u_len, *[r[2] for r in rects], *[r[3] for r in rects]})
-        z_breaks = sorted({0.0, h, *[r[4] for r in rects], *[r[5] for r in rects]})
-        for i in range(len(u_breaks) - 1):
-            for j in range(len(z_breaks) - 1):
-                u0, u1 = u_breaks[i], u_breaks[i + 1]
-                z0, z1 = z_breaks[j], z_breaks[j + 1]
-                if u1 - u0 < 1e-9 or z1 - z0 < 1e-9:
-                    continue
-                uc, zc = 0.5 * (u0 + u1), 0.5 * (z0 + z1)
-                inside = [r for r in rects if r[2] <= uc <= r[3] and r[4] <= zc <= r[5]]
-                win = inside[0][6] if inside else None
-                if win is not None and win.transmittance >= 1.0:
-                    continue  # open hole
-                corners = np.zeros((4, 3))
-                corners[:, u_axis] = [u0, u1, u1, u0]
-                corners[:, 2] = [z0, z0, z1, z1]
-                outward = 1.0 if plane > 0 else -1.0
-                for pane, mat in enumerate(_surface_materials(win, mat_wall, material)):
-                    corners[:, axis] = plane + outward * PANE_SPACING_M * pane
-                    suffix = f"_pane{pane}" if pane else ""
-                    polygon(mat, f"{WALLS[surface]}_{i}_{j}{suffix}", corners)
-    polygon(
-        material("refl", room.floor_reflectance),
+    scene.polygon(
+        scene.material("refl", room.floor_reflectance),
         "floor",
         np.array([[0, 0, 0], [w, 0, 0], [w, d, 0], [0, d, 0]], dtype=np.float64),
     )
-    polygon(
-        material("refl", room.ceiling_reflectance),
+    scene.polygon(
+        scene.material("refl", room.ceiling_reflectance),
         "ceiling",
         np.array([[0, 0, h], [w, 0, h], [w, d, h], [0, d, h]], dtype=np.float64),
     )
     # 1 mm below the floor's plane for a ground-floor room, so that the floor, not the
     # ground, is what rays from inside hit (coplanar polygons would alias)
     g, zg = 200.0, -room.floor_height_m - (1e-3 if room.floor_height_m < 1e-3 else 0.0)
-    polygon(
-        material("refl", room.ground_reflectance),
+    scene.polygon(
+        scene.material("refl", room.ground_reflectance),
         "ground",
         np.array([[-g, -g, zg], [g, -g, zg], [g, g, zg], [-g, g, zg]], dtype=np.float64),
     )
     for k, box in enumerate(room.boxes):
-        mat = material("refl", box.reflectance)
-        lo, hi = box.lo_m, box.hi_m
-        for axis in range(3):
-            for side, value in ((0, lo[axis]), (1, hi[axis])):
-                a1, a2 = [a for a in range(3) if a != axis]
-                corners = np.zeros((4, 3))
-                corners[:, axis] = value
-                corners[:, a1] = [lo[a1], hi[a1], hi[a1], lo[a1]]
-                corners[:, a2] = [lo[a2], lo[a2], hi[a2], hi[a2]]
-                polygon(mat, f"box{k}_{axis}{side}", corners)
-    lines += list(materials.values()) + polygons
-    return "\n\n".join(lines) + "\n"
+        _radiance_box(scene, f"box{k}", box)
+    return scene.text()
+
+
+def _radiance_walls(scene: _SceneText) -> None:
+    """The four walls, cut into cells at the window edges: wall, glazing or hole."""
+    room = scene.room
+    # Each wall as (surface id, fixed axis, plane, u axis): u runs along the wall.
+    wall_specs = [(0, 0, 0.0, 1), (1, 0, room.width_m, 1), (2, 1, 0.0, 0), (3, 1, room.depth_m, 0)]
+    mat_wall = scene.material("refl", room.walls_reflectance)
+    for surface, axis, plane, u_axis in wall_specs:
+        rects = [room.window_rectangle(win) + (win,) for win in room.windows]
+        rects = [r for r in rects if r[0] == surface]
+        u_breaks = sorted(
+            {0.0, room.size_m[u_axis], *[r[2] for r in rects], *[r[3] for r in rects]}
+        )
+        z_breaks = sorted({0.0, room.height_m, *[r[4] for r in rects], *[r[5] for r in rects]})
+        for i, j in itertools.product(range(len(u_breaks) - 1), range(len(z_breaks) - 1)):
+            u0, u1 = u_breaks[i], u_breaks[i + 1]
+            z0, z1 = z_breaks[j], z_breaks[j + 1]
+            if u1 - u0 < 1e-9 or z1 - z0 < 1e-9:
+                continue
+            uc, zc = 0.5 * (u0 + u1), 0.5 * (z0 + z1)
+            inside = [r for r in rects if r[2] <= uc <= r[3] and r[4] <= zc <= r[5]]
+            win = inside[0][6] if inside else None
+            if win is not None and win.transmittance >= 1.0:
+                continue  # open hole
+            corners = np.zeros((4, 3))
+            corners[:, u_axis] = [u0, u1, u1, u0]
+            corners[:, 2] = [z0, z0, z1, z1]
+            outward = 1.0 if plane > 0 else -1.0
+            for pane, mat in enumerate(scene.surface_materials(win, mat_wall)):
+                corners[:, axis] = plane + outward * PANE_SPACING_M * pane
+                suffix = f"_pane{pane}" if pane else ""
+                scene.polygon(mat, f"{WALLS[surface]}_{i}_{j}{suffix}", corners)
+
+
+def _radiance_box(scene: _SceneText, name: str, box: Box) -> None:
+    """The six faces of an axis-aligned box."""
+    mat = scene.material("refl", box.reflectance)
+    lo, hi = box.lo_m, box.hi_m
+    for axis in range(3):
+        for side, value in ((0, lo[axis]), (1, hi[axis])):
+            a1, a2 = [a for a in range(3) if a != axis]
+            corners = np.zeros((4, 3))
+            corners[:, axis] = value
+            corners[:, a1] = [lo[a1], hi[a1], hi[a1], lo[a1]]
+            corners[:, a2] = [lo[a2], lo[a2], hi[a2], hi[a2]]
+            scene.polygon(mat, f"{name}_{axis}{side}", corners)
 
 
 # -- validation -----------------------------------------------------------------------
