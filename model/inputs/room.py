@@ -298,20 +298,7 @@ class RoomModel:
             Naming the key and the problem.
         """
         where = f"{source}: [room]" if source else "[room]"
-        _check_keys(
-            d,
-            {
-                "width",
-                "depth",
-                "height",
-                "front_azimuth",
-                "floor_height",
-                "reflectance",
-                "windows",
-                "boxes",
-            },
-            where,
-        )
+        _check_keys(d, _ROOM_KEYS, where)
         for key in ("width", "depth", "height"):
             if key not in d:
                 raise RoomModelError(f"{where}: missing key '{key}' [m]")
@@ -320,44 +307,14 @@ class RoomModel:
             raise RoomModelError(f"{where}.reflectance: expected a table, got {refl!r}")
         _check_keys(refl, {"walls", "ceiling", "floor", "ground"}, f"{where}.reflectance")
         ground_default = 0.2 if ground_reflectance is None else ground_reflectance
-        windows = []
-        for i, wd in enumerate(_table_list(d.get("windows", []), f"{where}.windows")):
-            at = f"{where}.windows[{i}]"
-            _check_keys(
-                wd,
-                {"wall", "offset", "sill", "width", "height", "transmittance", "panes", "name"},
-                at,
-            )
-            for key in ("wall", "offset", "sill", "width", "height"):
-                if key not in wd:
-                    raise RoomModelError(f"{at}: missing key '{key}'")
-            windows.append(
-                Window(
-                    wall=str(wd["wall"]),
-                    offset_m=_number(wd["offset"], f"{at}.offset"),
-                    sill_m=_number(wd["sill"], f"{at}.sill"),
-                    width_m=_number(wd["width"], f"{at}.width"),
-                    height_m=_number(wd["height"], f"{at}.height"),
-                    transmittance=_number(wd.get("transmittance", 1.0), f"{at}.transmittance"),
-                    panes=_panes(wd.get("panes", 0), f"{at}.panes"),
-                    name=str(wd.get("name", f"windows[{i}]")),
-                )
-            )
-        boxes = []
-        for i, bd in enumerate(_table_list(d.get("boxes", []), f"{where}.boxes")):
-            at = f"{where}.boxes[{i}]"
-            _check_keys(bd, {"origin", "size", "reflectance", "name"}, at)
-            for key in ("origin", "size"):
-                if key not in bd:
-                    raise RoomModelError(f"{at}: missing key '{key}' (3 numbers [m])")
-            boxes.append(
-                Box(
-                    origin_m=_triple(bd["origin"], f"{at}.origin"),
-                    size_m=_triple(bd["size"], f"{at}.size"),
-                    reflectance=_number(bd.get("reflectance", 0.3), f"{at}.reflectance"),
-                    name=str(bd.get("name", f"boxes[{i}]")),
-                )
-            )
+        windows = [
+            _window_from_dict(wd, f"{where}.windows[{i}]", f"windows[{i}]")
+            for i, wd in enumerate(_table_list(d.get("windows", []), f"{where}.windows"))
+        ]
+        boxes = [
+            _box_from_dict(bd, f"{where}.boxes[{i}]", f"boxes[{i}]")
+            for i, bd in enumerate(_table_list(d.get("boxes", []), f"{where}.boxes"))
+        ]
         return cls(
             width_m=_number(d["width"], f"{where}.width"),
             depth_m=_number(d["depth"], f"{where}.depth"),
@@ -374,6 +331,51 @@ class RoomModel:
             floor_height_m=_number(d.get("floor_height", 0.0), f"{where}.floor_height"),
             source=where,
         )
+
+
+_ROOM_KEYS = {
+    "width",
+    "depth",
+    "height",
+    "front_azimuth",
+    "floor_height",
+    "reflectance",
+    "windows",
+    "boxes",
+}
+_WINDOW_KEYS = {"wall", "offset", "sill", "width", "height", "transmittance", "panes", "name"}
+
+
+def _window_from_dict(wd: Mapping[str, Any], at: str, default_name: str) -> Window:
+    """One ``[[room.windows]]`` table; ``at`` names it in error messages."""
+    _check_keys(wd, _WINDOW_KEYS, at)
+    for key in ("wall", "offset", "sill", "width", "height"):
+        if key not in wd:
+            raise RoomModelError(f"{at}: missing key '{key}'")
+    return Window(
+        wall=str(wd["wall"]),
+        offset_m=_number(wd["offset"], f"{at}.offset"),
+        sill_m=_number(wd["sill"], f"{at}.sill"),
+        width_m=_number(wd["width"], f"{at}.width"),
+        height_m=_number(wd["height"], f"{at}.height"),
+        transmittance=_number(wd.get("transmittance", 1.0), f"{at}.transmittance"),
+        panes=_panes(wd.get("panes", 0), f"{at}.panes"),
+        name=str(wd.get("name", default_name)),
+    )
+
+
+def _box_from_dict(bd: Mapping[str, Any], at: str, default_name: str) -> Box:
+    """One ``[[room.boxes]]`` table; ``at`` names it in error messages."""
+    _check_keys(bd, {"origin", "size", "reflectance", "name"}, at)
+    for key in ("origin", "size"):
+        if key not in bd:
+            raise RoomModelError(f"{at}: missing key '{key}' (3 numbers [m])")
+    return Box(
+        origin_m=_triple(bd["origin"], f"{at}.origin"),
+        size_m=_triple(bd["size"], f"{at}.size"),
+        reflectance=_number(bd.get("reflectance", 0.3), f"{at}.reflectance"),
+        name=str(bd.get("name", default_name)),
+    )
 
 
 @dataclass(frozen=True)
