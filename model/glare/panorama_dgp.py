@@ -263,18 +263,74 @@ def _dgp_panoramas_linear(
     options = dataclasses.replace(glare or GlareOptions(), **changes)
     n_hours, n_views = pano.shape[0], yaws.size
     n = n_hours * n_views
-    s = projector.size_px
-    geo = fisheye_geometry_vta(s)
+    geo = fisheye_geometry_vta(projector.size_px)
     flat = pano.reshape(n_hours, -1)
-    # hours grouped by their panorama mask (usually one mask for all)
+    group_of_hour, group_masks = _mask_groups(pvalid, n_hours)
+    ev, lum_sum, omega_tot, masks = _view_levels(
+        flat, yaws, pitch_deg, projector, geo, group_of_hour, group_masks
+    )
+    empty = np.flatnonzero((omega_tot <= 0).reshape(-1))
+    if empty.size:
+        raise GlareViewError(f"{names[int(empty[0])]}: no valid pixels in the view")
+    ev = ev.reshape(-1)
+    av = (lum_sum / omega_tot).reshape(-1)
+    task = None
+    if task_lum_cdm2 is not None:
+        task = np.broadcast_to(np.asarray(task_lum_cdm2, dtype=np.float64), (n,))
+    thr = options.thresholds(av, task)
+    sources = _HourSources(
+        flat=flat,
+        thr=thr,
+        candidate_thr=(thr - _CANDIDATE_MARGIN * np.abs(thr)).reshape(n_hours, n_views),
+        ops=[projector.operator(float(yaw), pitch_deg) for yaw in yaws],
+        view_masks=[masks[g] for g in group_of_hour],
+        geo=geo,
+        options=options,
+    )
+    for op in sources.ops:  # fill the lazy tables before threads share them
+        op.prepare()
+    for cached in ("flat_dirs", "flat_omega", "flat_row_col", "position_index", "max_pitch_rad"):
+        getattr(geo, cached)
+    src_parts: list[tuple] = []
+    with _blas_single_thread():
+        if workers > 1 and n_hours > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(workers) as pool:
+                for parts in pool.map(sources, range(n_hours)):
+                    src_parts.extend(parts)
+        else:
+            for t in range(n_hours):
+                src_parts.extend(sources(t))
+    return _batch_from_sources(n, ev, av, thr, src_parts, options.low_light)
+
+
+def _mask_groups(
+    pvalid: NDArray[np.bool_] | None, n_hours: int
+) -> tuple[NDArray[np.intp], list[NDArray[np.bool_] | None]]:
+    """Hours grouped by their panorama mask (usually one mask for all).
+
+    Returns each hour's group and each group's mask (``None``: every pixel valid).
+    """
     if pvalid is None:
-        group_of_hour = np.zeros(n_hours, dtype=np.intp)
-        group_masks: list[NDArray[np.bool_] | None] = [None]
-    else:
-        packed = np.packbits(pvalid.reshape(n_hours, -1), axis=1)
-        _, first, group_of_hour = np.unique(packed, axis=0, return_index=True, return_inverse=True)
-        group_of_hour = group_of_hour.reshape(-1)
-        group_masks = [np.ascontiguousarray(pvalid[t]) for t in first]
+        return np.zeros(n_hours, dtype=np.intp), [None]
+    packed = np.packbits(pvalid.reshape(n_hours, -1), axis=1)
+    _, first, group_of_hour = np.unique(packed, axis=0, return_index=True, return_inverse=True)
+    return group_of_hour.reshape(-1), [np.ascontiguousarray(pvalid[t]) for t in first]
+
+
+def _view_levels(
+    flat: NDArray[np.float32],
+    yaws: NDArray[np.float64],
+    pitch_deg: float,
+    projector,
+    geo: FisheyeGeometry,
+    group_of_hour: NDArray[np.intp],
+    group_masks: list[NDArray[np.bool_] | None],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], list[list]]:
+    """Ev [lux], Σ L ω and Σ ω [sr] of every (hour, view), as dot products with
+    per-view panorama weights, and each mask group's fisheye masks per view."""
+    n_hours, n_views = flat.shape[0], yaws.size
     ev = np.empty((n_hours, n_views))
     lum_sum = np.empty((n_hours, n_views))
     omega_tot = np.empty((n_hours, n_views))
@@ -289,58 +345,50 @@ def _dgp_panoramas_linear(
             omega_tot[hours, v] = omega
             view_masks.append(fmask)
         masks.append(view_masks)
-    empty = np.flatnonzero((omega_tot <= 0).reshape(-1))
-    if empty.size:
-        raise GlareViewError(f"{names[int(empty[0])]}: no valid pixels in the view")
-    ev = ev.reshape(-1)
-    av = (lum_sum / omega_tot).reshape(-1)
-    task = None
-    if task_lum_cdm2 is not None:
-        task = np.broadcast_to(np.asarray(task_lum_cdm2, dtype=np.float64), (n,))
-    thr = options.thresholds(av, task)
-    candidate_thr = (thr - _CANDIDATE_MARGIN * np.abs(thr)).reshape(n_hours, n_views)
-    do_peaks, cos_link = options.extracts_peaks(geo), options.cos_link
-    ops = [projector.operator(float(yaw), pitch_deg) for yaw in yaws]
+    return ev, lum_sum, omega_tot, masks
 
-    def hour_parts(t: int) -> list[tuple]:
+
+@dataclasses.dataclass
+class _HourSources:
+    """The glare sources of one hour's views, from the panorama pixels that can
+    feed fisheye pixels above the threshold (callable with the hour index)."""
+
+    flat: NDArray[np.float32]
+    thr: NDArray[np.float64]
+    candidate_thr: NDArray[np.float64]
+    ops: list
+    view_masks: list[list[NDArray[np.bool_]]]
+    geo: FisheyeGeometry
+    options: GlareOptions
+
+    def __call__(self, t: int) -> list[tuple]:
         parts: list[tuple] = []
-        p = flat[t].astype(np.float64)  # exact; the weights are float64 anyway
-        hot = np.flatnonzero(p > candidate_thr[t].min())
+        p = self.flat[t].astype(np.float64)  # exact; the weights are float64 anyway
+        hot = np.flatnonzero(p > self.candidate_thr[t].min())
         if hot.size == 0:
             return parts
         hot_lum = p[hot]
-        view_masks = masks[group_of_hour[t]]
+        n_views = len(self.ops)
         for v in range(n_views):
-            feeding = hot[hot_lum > candidate_thr[t, v]]
+            feeding = hot[hot_lum > self.candidate_thr[t, v]]
             if feeding.size == 0:
                 continue
-            rows, vals = ops[v].values_near(feeding, p)
+            rows, vals = self.ops[v].values_near(feeding, p)
             i = t * n_views + v
-            above = (vals > thr[i]) & view_masks[v].take(rows)
+            above = (vals > self.thr[i]) & self.view_masks[t][v].take(rows)
             if not above.any():
                 continue
             part = _sources_of_view(
-                rows[above], vals[above], geo, cos_link, do_peaks, options.peak_limit_cdm2, True
+                rows[above],
+                vals[above],
+                self.geo,
+                self.options.cos_link,
+                self.options.extracts_peaks(self.geo),
+                self.options.peak_limit_cdm2,
+                True,
             )
             parts.append((i,) + part)
         return parts
-
-    for op in ops:  # fill the lazy tables before threads share them
-        op.prepare()
-    for cached in ("flat_dirs", "flat_omega", "flat_row_col", "position_index", "max_pitch_rad"):
-        getattr(geo, cached)
-    src_parts: list[tuple] = []
-    with _blas_single_thread():
-        if workers > 1 and n_hours > 1:
-            from concurrent.futures import ThreadPoolExecutor
-
-            with ThreadPoolExecutor(workers) as pool:
-                for parts in pool.map(hour_parts, range(n_hours)):
-                    src_parts.extend(parts)
-        else:
-            for t in range(n_hours):
-                src_parts.extend(hour_parts(t))
-    return _batch_from_sources(n, ev, av, thr, src_parts, options.low_light)
 
 
 def _blas_single_thread() -> contextlib.AbstractContextManager:
