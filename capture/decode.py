@@ -46,7 +46,9 @@ from __future__ import annotations
 import dataclasses
 import io
 import os
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -226,23 +228,8 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
             blacks = np.asarray(raw.black_level_per_channel, dtype=np.float64)
             if not white > float(blacks.max(initial=0.0)):
                 raise DecodeError(path, f"bad raw levels: white {white:g} <= black {blacks}")
-            daylight = np.asarray(raw.daylight_whitebalance, dtype=np.float64)
-            if daylight.size < 3 or not np.all(np.isfinite(daylight[:3])) or daylight[1] <= 0:
-                wb = [1.0, 1.0, 1.0, 1.0]
-            else:
-                d = daylight[:4] if daylight.size >= 4 else np.append(daylight[:3], daylight[1])
-                if d[3] <= 0:
-                    d[3] = d[1]
-                wb = [float(v) for v in (d / d[1])]
-                if min(wb) <= 0:
-                    wb = [1.0, 1.0, 1.0, 1.0]
-            visible = np.asarray(raw.raw_image_visible)
-            thresholds = np.asarray(raw.camera_white_level_per_channel or [], dtype=np.float64)
-            if thresholds.size >= 4 and np.all(thresholds > 0):
-                colors = np.asarray(raw.raw_colors_visible)  # only needed here
-                sat_sites = visible >= thresholds[np.clip(colors, 0, thresholds.size - 1)]
-            else:
-                sat_sites = visible >= white
+            wb = _daylight_multipliers(raw.daylight_whitebalance)
+            sat_sites = _saturated_sites(raw, white)
             rgb16 = raw.postprocess(
                 gamma=(1, 1),
                 no_auto_bright=True,
@@ -261,18 +248,7 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
         reason = f"cannot decode raw file: {type(error).__name__}: {error}"
         raise DecodeError(path, reason) from None
 
-    # A pixel is saturated if any CFA site of its 2x2 Bayer cell is at the white
-    # level, or if LibRaw clipped any of its channels at 65535 (a white-balanced
-    # channel clips below the sensor white level).
-    height, width = rgb16.shape[:2]
-    if sat_sites.any():
-        mask = _quad_any(sat_sites)
-    else:  # short exposures: no site at the white level
-        mask = np.zeros(sat_sites.shape, dtype=bool)
-    if mask.shape != (height, width):
-        mask = cv2.resize(mask.view(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST) > 0
-    unclipped = cv2.inRange(rgb16, (0, 0, 0), (65534, 65534, 65534))  # 255: no channel at 65535
-    mask |= unclipped == 0
+    mask = _saturated_pixels(sat_sites, rgb16)
     # LibRaw normalises the multipliers to their smallest, so green (multiplier 1)
     # came out scaled by 1/min(wb): min(wb) brings 1.0 back to the green white level.
     value_scale = float(min(wb))
@@ -295,6 +271,52 @@ def _load_raw(path: Path, data: bytes, color: str, raw_dtype: str = "float32") -
         white_level=white,
         value_scale=value_scale,
     )
+
+
+def _daylight_multipliers(daylight_whitebalance: Sequence[float]) -> list[float]:
+    """LibRaw's daylight white balance as four multipliers relative to green.
+
+    Missing, non-finite or non-positive values give no white balance (all 1).
+    """
+    daylight = np.asarray(daylight_whitebalance, dtype=np.float64)
+    if daylight.size < 3 or not np.all(np.isfinite(daylight[:3])) or daylight[1] <= 0:
+        return [1.0, 1.0, 1.0, 1.0]
+    d = daylight[:4] if daylight.size >= 4 else np.append(daylight[:3], daylight[1])
+    if d[3] <= 0:
+        d[3] = d[1]
+    wb = [float(v) for v in (d / d[1])]
+    return wb if min(wb) > 0 else [1.0, 1.0, 1.0, 1.0]
+
+
+def _saturated_sites(raw: Any, white: float) -> NDArray[np.bool_]:
+    """CFA sites at their channel's white level (the camera's per-channel levels
+    when it gives them, else the overall white level)."""
+    visible = np.asarray(raw.raw_image_visible)
+    thresholds = np.asarray(raw.camera_white_level_per_channel or [], dtype=np.float64)
+    if thresholds.size >= 4 and np.all(thresholds > 0):
+        colors = np.asarray(raw.raw_colors_visible)  # only needed here
+        return visible >= thresholds[np.clip(colors, 0, thresholds.size - 1)]
+    return visible >= white
+
+
+def _saturated_pixels(sat_sites: NDArray[np.bool_], rgb16: NDArray[np.uint16]) -> NDArray[np.bool_]:
+    """Pixels of the demosaicked picture that are saturated.
+
+    A pixel is saturated if any CFA site of its 2x2 Bayer cell is at the white
+    level, or if LibRaw clipped any of its channels at 65535 (a white-balanced
+    channel clips below the sensor white level).
+    """
+    import cv2
+
+    height, width = rgb16.shape[:2]
+    if sat_sites.any():
+        mask = _quad_any(sat_sites)
+    else:  # short exposures: no site at the white level
+        mask = np.zeros(sat_sites.shape, dtype=bool)
+    if mask.shape != (height, width):
+        mask = cv2.resize(mask.view(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST) > 0
+    unclipped = cv2.inRange(rgb16, (0, 0, 0), (65534, 65534, 65534))  # 255: no channel at 65535
+    return mask | (unclipped == 0)
 
 
 def _quad_any(sites: NDArray[np.bool_]) -> NDArray[np.bool_]:
