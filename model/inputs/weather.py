@@ -199,33 +199,86 @@ def _integer(path: Path, line: int, field: str, text: str, low: int, high: int) 
     return int(value)
 
 
-def _times(
-    path: Path,
-    lines: list[int],
-    years: list[int],
-    months: list[int],
-    days: list[int],
-    hours: list[int],
-    tz: dt.timezone,
-    year: int | None,
-) -> tuple[dt.datetime, ...]:
-    """Mid-hour times of hour-ending records; check the hour sequence."""
-    times = []
-    for i, (line, y, m, d, h) in enumerate(zip(lines, years, months, days, hours, strict=True)):
-        if i and h != hours[i - 1] % 24 + 1:
-            raise _fail(
-                path,
-                line,
-                "hour",
-                f"hour {h} does not follow hour {hours[i - 1]} of line "
-                f"{lines[i - 1]} (missing or repeated records)",
-            )
-        try:
-            start = dt.datetime(year if year is not None else y, m, d, tzinfo=tz)
-        except ValueError as error:
-            raise _fail(path, line, "day", f"invalid date {m:02d}-{d:02d}: {error}") from None
-        times.append(start + dt.timedelta(hours=h - 1, minutes=30))
-    return tuple(times)
+_IRRADIANCE_KEYS = ("ghi", "dni", "dhi")
+_ILLUMINANCE_KEYS = ("global_lux", "direct_normal_lux", "diffuse_lux")
+
+
+@dataclasses.dataclass
+class _HourlyRecords:
+    """Hour-ending records as read: file line, date, hour and the six values.
+
+    ``columns`` holds each of :data:`_IRRADIANCE_KEYS` and
+    :data:`_ILLUMINANCE_KEYS` as read, before missing-value sentinels.
+    """
+
+    path: Path
+    lines: list[int] = dataclasses.field(default_factory=list)
+    years: list[int] = dataclasses.field(default_factory=list)
+    months: list[int] = dataclasses.field(default_factory=list)
+    days: list[int] = dataclasses.field(default_factory=list)
+    hours: list[int] = dataclasses.field(default_factory=list)
+    columns: dict[str, list[float]] = dataclasses.field(
+        default_factory=lambda: {k: [] for k in _IRRADIANCE_KEYS + _ILLUMINANCE_KEYS}
+    )
+
+    def add(
+        self, line: int, date: tuple[int, int, int], hour: int, values: dict[str, float]
+    ) -> None:
+        """One record: its file line, (year, month, day), hour ending 1-24, values."""
+        self.lines.append(line)
+        for dest, value in zip((self.years, self.months, self.days), date, strict=True):
+            dest.append(value)
+        self.hours.append(hour)
+        for key, column in self.columns.items():
+            column.append(values[key])
+
+    def values(self, key: str, sentinel: float | None) -> NDArray[np.float64]:
+        """One column with missing values (negative, or at least ``sentinel``) as NaN."""
+        return _missing(self.columns[key], sentinel)
+
+    def times(self, tz: dt.tzinfo, year: int | None) -> tuple[dt.datetime, ...]:
+        """Mid-hour times of the hour-ending records; checks the hour sequence."""
+        times = []
+        hours, lines = self.hours, self.lines
+        for i, (line, y, m, d, h) in enumerate(
+            zip(lines, self.years, self.months, self.days, hours, strict=True)
+        ):
+            if i and h != hours[i - 1] % 24 + 1:
+                raise _fail(
+                    self.path,
+                    line,
+                    "hour",
+                    f"hour {h} does not follow hour {hours[i - 1]} of line "
+                    f"{lines[i - 1]} (missing or repeated records)",
+                )
+            try:
+                start = dt.datetime(year if year is not None else y, m, d, tzinfo=tz)
+            except ValueError as error:
+                raise _fail(
+                    self.path, line, "day", f"invalid date {m:02d}-{d:02d}: {error}"
+                ) from None
+            times.append(start + dt.timedelta(hours=h - 1, minutes=30))
+        return tuple(times)
+
+    def weather(
+        self,
+        meta: WeatherMeta,
+        times: tuple[dt.datetime, ...],
+        irradiance_wm2: dict[str, NDArray[np.float64]],
+        lux: dict[str, NDArray[np.float64]],
+    ) -> WeatherData:
+        """The records as :class:`WeatherData` with the values given (cleaned)."""
+        return WeatherData(
+            meta=meta,
+            times=times,
+            month=np.array(self.months, dtype=np.int64),
+            day=np.array(self.days, dtype=np.int64),
+            hour=np.array(self.hours, dtype=np.int64),
+            ghi_wm2=irradiance_wm2["ghi"],
+            dni_wm2=irradiance_wm2["dni"],
+            dhi_wm2=irradiance_wm2["dhi"],
+            **lux,
+        )
 
 
 def _missing(values: list[float], sentinel: float | None) -> NDArray[np.float64]:
@@ -334,35 +387,16 @@ def read_epw(path: str | os.PathLike[str], year: int | None = None) -> WeatherDa
         for name, text in zip(names, location[6:10], strict=True)
     )
     expected = _epw_expected_records(path, rows)
-    lines, years, months, days, hours = [], [], [], [], []
-    columns: dict[str, list[float]] = {k: [] for k in list(_EPW_FIELDS)[4:]}
-    for row_index, row in enumerate(rows[8:], start=9):
-        if not row or (len(row) == 1 and not row[0].strip()):
-            continue
-        if len(row) < 19:
-            raise _fail(
-                path,
-                row_index,
-                f"{len(row) + 1}",
-                f"record has {len(row)} fields, an EPW record has 35 (at least 19 are needed)",
-            )
-        _same_width(path, row_index, row, len(rows[8]), "the first record has")
-        lines.append(row_index)
-        years.append(_integer(path, row_index, "1 (year)", row[0], 1, 9999))
-        months.append(_integer(path, row_index, "2 (month)", row[1], 1, 12))
-        days.append(_integer(path, row_index, "3 (day)", row[2], 1, 31))
-        hours.append(_integer(path, row_index, "4 (hour)", row[3], 1, 24))
-        for key, index in list(_EPW_FIELDS.items())[4:]:
-            columns[key].append(_number(path, row_index, f"{index + 1} ({key})", row[index]))
+    records = _epw_records(path, rows)
     epw_tz = dt.timezone(dt.timedelta(hours=tz_h))
-    times = _times(path, lines, years, months, days, hours, epw_tz, year)
-    if expected is not None and len(lines) != expected:
-        last = lines[-1] if lines else 8
+    times = records.times(epw_tz, year)
+    if expected is not None and len(records.lines) != expected:
+        last = records.lines[-1] if records.lines else 8
         raise _fail(
             path,
             last,
             "DATA PERIODS",
-            f"file has {len(lines)} records but its DATA "
+            f"file has {len(records.lines)} records but its DATA "
             f"PERIODS line declares {expected} (truncated file?)",
         )
     meta = WeatherMeta(
@@ -374,19 +408,40 @@ def read_epw(path: str | os.PathLike[str], year: int | None = None) -> WeatherDa
         utc_offset_h=tz_h,
         elevation_m=elev,
     )
-    return WeatherData(
-        meta=meta,
-        times=times,
-        month=np.array(months, dtype=np.int64),
-        day=np.array(days, dtype=np.int64),
-        hour=np.array(hours, dtype=np.int64),
-        ghi_wm2=_missing(columns["ghi"], 9999.0),
-        dni_wm2=_missing(columns["dni"], 9999.0),
-        dhi_wm2=_missing(columns["dhi"], 9999.0),
-        global_lux=_missing(columns["global_lux"], 999900.0),
-        direct_normal_lux=_missing(columns["direct_normal_lux"], 999900.0),
-        diffuse_lux=_missing(columns["diffuse_lux"], 999900.0),
+    return records.weather(
+        meta,
+        times,
+        {k: records.values(k, 9999.0) for k in _IRRADIANCE_KEYS},
+        {k: records.values(k, 999900.0) for k in _ILLUMINANCE_KEYS},
     )
+
+
+def _epw_records(path: Path, rows: list[list[str]]) -> _HourlyRecords:
+    """The data records after the 8 header lines."""
+    records = _HourlyRecords(path)
+    for row_index, row in enumerate(rows[8:], start=9):
+        if not row or (len(row) == 1 and not row[0].strip()):
+            continue
+        if len(row) < 19:
+            raise _fail(
+                path,
+                row_index,
+                f"{len(row) + 1}",
+                f"record has {len(row)} fields, an EPW record has 35 (at least 19 are needed)",
+            )
+        _same_width(path, row_index, row, len(rows[8]), "the first record has")
+        date = (
+            _integer(path, row_index, "1 (year)", row[0], 1, 9999),
+            _integer(path, row_index, "2 (month)", row[1], 1, 12),
+            _integer(path, row_index, "3 (day)", row[2], 1, 31),
+        )
+        hour = _integer(path, row_index, "4 (hour)", row[3], 1, 24)
+        values = {
+            key: _number(path, row_index, f"{index + 1} ({key})", row[index])
+            for key, index in list(_EPW_FIELDS.items())[4:]
+        }
+        records.add(row_index, date, hour, values)
+    return records
 
 
 def _epw_expected_records(path: Path, rows: list[list[str]]) -> int | None:
@@ -458,33 +513,11 @@ def read_tmy3(path: str | os.PathLike[str], year: int | None = None) -> WeatherD
     if len(rows) < 3:
         raise _fail(path, len(rows) + 1, "header", "a TMY3 file has 2 header lines and data")
     meta = _tmy3_meta(path, rows[0])
-    records = _Tmy3Records.read(path, rows)
-    ghi = _missing(records.columns["ghi"], None)
-    lux = {
-        k: _missing(records.columns[k], None)
-        for k in ("global_lux", "direct_normal_lux", "diffuse_lux")
-    }
-    lux = _lux_from_hundreds(path, ghi, lux)
-    return WeatherData(
-        meta=meta,
-        times=_times(
-            path,
-            records.lines,
-            records.years,
-            records.months,
-            records.days,
-            records.hours,
-            meta.tzinfo,
-            year,
-        ),
-        month=np.array(records.months, dtype=np.int64),
-        day=np.array(records.days, dtype=np.int64),
-        hour=np.array(records.hours, dtype=np.int64),
-        ghi_wm2=ghi,
-        dni_wm2=_missing(records.columns["dni"], None),
-        dhi_wm2=_missing(records.columns["dhi"], None),
-        **lux,
-    )
+    records = _tmy3_records(path, rows)
+    irradiance = {k: records.values(k, None) for k in _IRRADIANCE_KEYS}
+    lux = {k: records.values(k, None) for k in _ILLUMINANCE_KEYS}
+    lux = _lux_from_hundreds(path, irradiance["ghi"], lux)
+    return records.weather(meta, records.times(meta.tzinfo, year), irradiance, lux)
 
 
 # The TMY3 columns read, by their header names.
@@ -521,67 +554,61 @@ def _tmy3_meta(path: Path, station: list[str]) -> WeatherMeta:
     )
 
 
-@dataclasses.dataclass
-class _Tmy3Records:
-    """The hourly records of a TMY3 file: file line, date, hour and values."""
+def _tmy3_records(path: Path, rows: list[list[str]]) -> _HourlyRecords:
+    """Every record after the two header lines; a whole year is required."""
+    header = [name.strip() for name in rows[1]]
+    index = {}
+    for key, name in _TMY3_COLUMNS.items():
+        if name not in header:
+            raise _fail(path, 2, name, "column missing from the header line")
+        index[key] = header.index(name)
+    records = _HourlyRecords(path)
+    for row_index, row in enumerate(rows[2:], start=3):
+        if row and not (len(row) == 1 and not row[0].strip()):
+            _add_tmy3_record(records, row_index, row, header, index)
+    if len(records.lines) not in (8760, 8784):
+        last = records.lines[-1] if records.lines else 3
+        raise _fail(
+            path,
+            last,
+            "records",
+            f"{len(records.lines)} hourly records: a TMY3 file holds one whole year "
+            "(8760; truncated?)",
+        )
+    return records
 
-    lines: list[int] = dataclasses.field(default_factory=list)
-    years: list[int] = dataclasses.field(default_factory=list)
-    months: list[int] = dataclasses.field(default_factory=list)
-    days: list[int] = dataclasses.field(default_factory=list)
-    hours: list[int] = dataclasses.field(default_factory=list)
-    columns: dict[str, list[float]] = dataclasses.field(
-        default_factory=lambda: {k: [] for k in list(_TMY3_COLUMNS)[2:]}
-    )
 
-    @classmethod
-    def read(cls, path: Path, rows: list[list[str]]) -> _Tmy3Records:
-        """Every record after the two header lines; a whole year is required."""
-        header = [name.strip() for name in rows[1]]
-        index = {}
-        for key, name in _TMY3_COLUMNS.items():
-            if name not in header:
-                raise _fail(path, 2, name, "column missing from the header line")
-            index[key] = header.index(name)
-        records = cls()
-        for row_index, row in enumerate(rows[2:], start=3):
-            if row and not (len(row) == 1 and not row[0].strip()):
-                records.add(path, row_index, row, header, index)
-        if len(records.lines) not in (8760, 8784):
-            last = records.lines[-1] if records.lines else 3
-            raise _fail(
-                path,
-                last,
-                "records",
-                f"{len(records.lines)} hourly records: a TMY3 file holds one whole year "
-                "(8760; truncated?)",
-            )
-        return records
-
-    def add(
-        self, path: Path, row_index: int, row: list[str], header: list[str], index: dict[str, int]
-    ) -> None:
-        """Check and append one record (``row_index`` is its line in the file)."""
-        if len(row) < max(index.values()) + 1:
-            raise _fail(
-                path,
-                row_index,
-                f"{len(row) + 1}",
-                f"record has {len(row)} fields, the header has {len(header)}",
-            )
-        _same_width(path, row_index, row, len(header), "the header has")
-        date_name, date_text = _TMY3_COLUMNS["date"], row[index["date"]]
-        parts = date_text.split("/")
-        if len(parts) != 3:
-            raise _fail(path, row_index, date_name, f"expected MM/DD/YYYY, got {date_text!r}")
-        self.months.append(_integer(path, row_index, date_name + " month", parts[0], 1, 12))
-        self.days.append(_integer(path, row_index, date_name + " day", parts[1], 1, 31))
-        self.years.append(_integer(path, row_index, date_name + " year", parts[2], 1, 9999))
-        hour_text = row[index["time"]].split(":")[0]
-        self.hours.append(_integer(path, row_index, _TMY3_COLUMNS["time"], hour_text, 1, 24))
-        self.lines.append(row_index)
-        for key, values in self.columns.items():
-            values.append(_number(path, row_index, _TMY3_COLUMNS[key], row[index[key]]))
+def _add_tmy3_record(
+    records: _HourlyRecords,
+    row_index: int,
+    row: list[str],
+    header: list[str],
+    index: dict[str, int],
+) -> None:
+    """Check and add one record (``row_index`` is its line in the file)."""
+    path = records.path
+    if len(row) < max(index.values()) + 1:
+        raise _fail(
+            path,
+            row_index,
+            f"{len(row) + 1}",
+            f"record has {len(row)} fields, the header has {len(header)}",
+        )
+    _same_width(path, row_index, row, len(header), "the header has")
+    date_name, date_text = _TMY3_COLUMNS["date"], row[index["date"]]
+    parts = date_text.split("/")
+    if len(parts) != 3:
+        raise _fail(path, row_index, date_name, f"expected MM/DD/YYYY, got {date_text!r}")
+    month = _integer(path, row_index, date_name + " month", parts[0], 1, 12)
+    day = _integer(path, row_index, date_name + " day", parts[1], 1, 31)
+    year = _integer(path, row_index, date_name + " year", parts[2], 1, 9999)
+    hour_text = row[index["time"]].split(":")[0]
+    hour = _integer(path, row_index, _TMY3_COLUMNS["time"], hour_text, 1, 24)
+    values = {
+        key: _number(path, row_index, _TMY3_COLUMNS[key], row[index[key]])
+        for key in list(_TMY3_COLUMNS)[2:]
+    }
+    records.add(row_index, (year, month, day), hour, values)
 
 
 def _lux_from_hundreds(
@@ -655,8 +682,27 @@ def read_tmy2(path: str | os.PathLike[str], year: int | None = None) -> WeatherD
     lon = _number(path, 1, "longitude", lon_d) + _number(path, 1, "longitude", lon_m) / 60.0
     lat = -lat if ns == "S" else lat
     lon = -lon if ew == "W" else lon
-    lines, years, months, days, hours = [], [], [], [], []
-    columns: dict[str, list[float]] = {k: [] for k in list(_TMY2_SLICES)[4:]}
+    records = _tmy2_records(path, lines_text)
+    meta = WeatherMeta(
+        path=path,
+        file_format="tmy2",
+        station=" ".join(tokens[1:-9]) + f" {tokens[0]}",
+        latitude_deg=lat,
+        longitude_deg=lon,
+        utc_offset_h=_number(path, 1, "time zone", tz_text),
+        elevation_m=_number(path, 1, "elevation", elev_text),
+    )
+    return records.weather(
+        meta,
+        records.times(meta.tzinfo, year),
+        {k: records.values(k, None) for k in _IRRADIANCE_KEYS},
+        {k: records.values(k, None) * 100.0 for k in _ILLUMINANCE_KEYS},  # hundreds of lux
+    )
+
+
+def _tmy2_records(path: Path, lines_text: list[str]) -> _HourlyRecords:
+    """The fixed-width records after the header line."""
+    records = _HourlyRecords(path)
     for row_index, text in enumerate(lines_text[1:], start=2):
         if not text.strip():
             continue
@@ -668,37 +714,15 @@ def read_tmy2(path: str | os.PathLike[str], year: int | None = None) -> WeatherD
                 f"record has {len(text)} characters, a TMY2 record has 142",
             )
         fields = {k: text[a:b] for k, (a, b) in _TMY2_SLICES.items()}
-        years.append(1900 + _integer(path, row_index, "year", fields["year"], 0, 99))
-        months.append(_integer(path, row_index, "month", fields["month"], 1, 12))
-        days.append(_integer(path, row_index, "day", fields["day"], 1, 31))
-        hours.append(_integer(path, row_index, "hour", fields["hour"], 1, 24))
-        lines.append(row_index)
-        for key in columns:
-            columns[key].append(_number(path, row_index, key, fields[key]))
-    meta = WeatherMeta(
-        path=path,
-        file_format="tmy2",
-        station=" ".join(tokens[1:-9]) + f" {tokens[0]}",
-        latitude_deg=lat,
-        longitude_deg=lon,
-        utc_offset_h=_number(path, 1, "time zone", tz_text),
-        elevation_m=_number(path, 1, "elevation", elev_text),
-    )
-    lux = {
-        k: _missing(columns[k], None) * 100.0
-        for k in ("global_lux", "direct_normal_lux", "diffuse_lux")
-    }
-    return WeatherData(
-        meta=meta,
-        times=_times(path, lines, years, months, days, hours, meta.tzinfo, year),
-        month=np.array(months, dtype=np.int64),
-        day=np.array(days, dtype=np.int64),
-        hour=np.array(hours, dtype=np.int64),
-        ghi_wm2=_missing(columns["ghi"], None),
-        dni_wm2=_missing(columns["dni"], None),
-        dhi_wm2=_missing(columns["dhi"], None),
-        **lux,
-    )
+        date = (
+            1900 + _integer(path, row_index, "year", fields["year"], 0, 99),
+            _integer(path, row_index, "month", fields["month"], 1, 12),
+            _integer(path, row_index, "day", fields["day"], 1, 31),
+        )
+        hour = _integer(path, row_index, "hour", fields["hour"], 1, 24)
+        values = {key: _number(path, row_index, key, fields[key]) for key in list(_TMY2_SLICES)[4:]}
+        records.add(row_index, date, hour, values)
+    return records
 
 
 def read_weather(path: str | os.PathLike[str], year: int | None = None) -> WeatherData:
