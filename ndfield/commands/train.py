@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import argparse
 import re
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ndfield import exit_status
 from ndfield.commands.common import Number, output_file, seed
+
+if TYPE_CHECKING:
+    from ndfield.model.learn.workflow import TrainOptions
 
 #: ``--target`` choices (as :data:`ndfield.model.learn.crude.base.TARGETS`, not imported here
 #: so that ``--help`` stays fast).
@@ -88,48 +93,23 @@ def parse_budget(text: str | None) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from datetime import date
-    from pathlib import Path
-
     from tqdm import tqdm
 
     from ndfield.cli import CliError
-    from ndfield.commands.common import parse_panorama_size
     from ndfield.io.panorama_folder import PanoramaFolderError
     from ndfield.model.inputs.room import RoomModelError
     from ndfield.model.inputs.site import SiteError, read_site
     from ndfield.model.inputs.weather import WeatherFormatError
     from ndfield.model.learn.selection import SelectionError
-    from ndfield.model.learn.workflow import TrainOptions, train_from_folder
+    from ndfield.model.learn.train import PRESETS
+    from ndfield.model.learn.workflow import train_from_folder
     from ndfield.progress import should_show_progress
 
     project = Path(args.project)
-    width, _ = parse_panorama_size(args.resolution)
     folder = Path(args.panoramas) if args.panoramas else _default_panoramas(project)
-    selection = f"kmeans:{args.kmeans}" if args.kmeans else args.selection
-    try:
-        start = date.fromisoformat(args.start) if args.start else None
-        end = date.fromisoformat(args.end) if args.end else None
-    except ValueError as error:
-        raise CliError(f"--from/--to: {error}") from None
-    checkpoint = project / "model.ckpt.pt"
+    options = _train_options(args, project)
     if args.restart:
-        checkpoint.unlink(missing_ok=True)
-    options = TrainOptions(
-        width=width,
-        preset=args.preset,
-        selection=selection,
-        start=start,
-        end=end,
-        budget_s=parse_budget(args.budget),
-        max_epochs=args.epochs,
-        seed=args.seed,
-        device=args.device,
-        checkpoint=checkpoint,
-        target=args.target,
-    )
-    from ndfield.model.learn.train import PRESETS
-
+        options.checkpoint.unlink(missing_ok=True)
     bar = tqdm(
         total=args.epochs or PRESETS[args.preset].max_epochs,
         unit="epoch",
@@ -159,11 +139,40 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
     out = Path(args.out) if args.out else project / "model.ndmodel"
     model.save(out)
-    checkpoint.unlink(missing_ok=True)
+    options.checkpoint.unlink(missing_ok=True)
     print(_summary(model.info, log.stopped_because))
     print("\n".join(_crude_check_lines(model.info.get("crude_check"))))
     print(f"model: {out}")
     return exit_status.OK
+
+
+def _train_options(args: argparse.Namespace, project: Path) -> TrainOptions:
+    """The training options the arguments ask for (checkpoint in the project)."""
+    from datetime import date
+
+    from ndfield.cli import CliError
+    from ndfield.commands.common import parse_panorama_size
+    from ndfield.model.learn.workflow import TrainOptions
+
+    width, _ = parse_panorama_size(args.resolution)
+    try:
+        start = date.fromisoformat(args.start) if args.start else None
+        end = date.fromisoformat(args.end) if args.end else None
+    except ValueError as error:
+        raise CliError(f"--from/--to: {error}") from None
+    return TrainOptions(
+        width=width,
+        preset=args.preset,
+        selection=f"kmeans:{args.kmeans}" if args.kmeans else args.selection,
+        start=start,
+        end=end,
+        budget_s=parse_budget(args.budget),
+        max_epochs=args.epochs,
+        seed=args.seed,
+        device=args.device,
+        checkpoint=project / "model.ckpt.pt",
+        target=args.target,
+    )
 
 
 def _summary(info: dict, stopped_because: str) -> str:
