@@ -376,7 +376,16 @@ def _fill(
     shot.body_serial = _text(tags.get("BodySerialNumber")) or _text(tags.get("CameraSerialNumber"))
     shot.lens_model = _text(tags.get("LensModel")) or _text(libraw.get("lens_model"))
 
-    # Exposure time: ExposureTime, else APEX ShutterSpeedValue, else LibRaw.
+    _fill_exposure_time(shot, tags, libraw, exact_times)
+    _fill_aperture(shot, tags, libraw, setup_f_number)
+    _fill_iso(shot, tags, libraw)
+    _fill_capture_time(shot, tags, libraw)
+
+
+def _fill_exposure_time(
+    shot: ShotInfo, tags: dict[str, Any], libraw: _LazyLibRaw, exact_times: bool
+) -> None:
+    """Exposure time [s]: ExposureTime, else APEX ShutterSpeedValue, else LibRaw."""
     t = _positive(tags.get("ExposureTime"))
     if t is None and _number(tags.get("ShutterSpeedValue")) is not None:
         tv = _number(tags.get("ShutterSpeedValue"))
@@ -390,15 +399,19 @@ def _fill(
     shot.nominal_exposure_s = t
     if t is None:
         shot.problems.append("missing ExposureTime")
+        return
+    exact = exact_exposure_s(t) if exact_times else None
+    if exact is not None:
+        shot.exposure_s = exact
+        shot.exposure_rounding = "third-stop"
     else:
-        exact = exact_exposure_s(t) if exact_times else None
-        if exact is not None:
-            shot.exposure_s = exact
-            shot.exposure_rounding = "third-stop"
-        else:
-            shot.exposure_s = t
+        shot.exposure_s = t
 
-    # Aperture: FNumber, else APEX ApertureValue, else LibRaw, else set-up value.
+
+def _fill_aperture(
+    shot: ShotInfo, tags: dict[str, Any], libraw: _LazyLibRaw, setup_f_number: float | None
+) -> None:
+    """f-number: FNumber, else APEX ApertureValue, else LibRaw, else the set-up's."""
     n = _positive(tags.get("FNumber"))
     source = "exif"
     if n is None:
@@ -414,7 +427,9 @@ def _fill(
         shot.problems.append("missing FNumber (manual lens?): give the set-up f-number")
     shot.f_number, shot.f_number_source = n, source
 
-    # ISO speed: ISOSpeedRatings saturates at 65535.
+
+def _fill_iso(shot: ShotInfo, tags: dict[str, Any], libraw: _LazyLibRaw) -> None:
+    """ISO speed: ISOSpeedRatings, which saturates at 65535, else the extended tags."""
     iso = _positive(_first(tags.get("ISOSpeedRatings")))
     for extended in ("RecommendedExposureIndex", "ISOSpeed", "StandardOutputSensitivity"):
         value = _positive(tags.get(extended))
@@ -429,7 +444,9 @@ def _fill(
         shot.problems.append("missing ISOSpeedRatings")
     shot.iso = iso
 
-    # Capture time: DateTimeOriginal + SubSecTimeOriginal, else DateTime, else LibRaw.
+
+def _fill_capture_time(shot: ShotInfo, tags: dict[str, Any], libraw: _LazyLibRaw) -> None:
+    """Capture time: DateTimeOriginal + SubSecTimeOriginal, else DateTime, else LibRaw."""
     when = _parse_exif_time(_text(tags.get("DateTimeOriginal")))
     if when is None:
         when = _parse_exif_time(_text(tags.get("DateTime")))
