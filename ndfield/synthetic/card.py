@@ -518,6 +518,16 @@ def _default_scene(index: int, size_px: int, seed: int) -> SyntheticScene:
     )
 
 
+@dataclasses.dataclass
+class _WrittenShots:
+    """The files one bracket wrote, and when each frame was taken."""
+
+    files: list[Path] = dataclasses.field(default_factory=list)
+    raw_files: list[Path] = dataclasses.field(default_factory=list)
+    jpeg_files: list[Path] = dataclasses.field(default_factory=list)
+    frame_times: list[datetime] = dataclasses.field(default_factory=list)
+
+
 class _CardWriter:
     def __init__(self, root: Path, camera: SyntheticCamera, size_px: int, quality: int, seed):
         folder = root / _FOLDER
@@ -551,13 +561,54 @@ class _CardWriter:
     ) -> BracketTruth:
         camera = self.camera
         index = len(self.brackets) + 1
-        files: list[Path] = []
-        raw_files: list[Path] = []
-        jpeg_files: list[Path] = []
-        frame_times: list[datetime] = []
+        shot = self._write_frames(scene, frames, start, raw=raw, jpeg=jpeg, rng=rng)
+        radiance_path, overflow_path = self._write_truth(scene, frames, start, index, raw, jpeg)
+        first = frames[0]
+        truth = BracketTruth(
+            index=index,
+            capture_time=start,
+            files=shot.files,
+            exposures_s=[f.exposure_s for f in frames],
+            nominal_exposures_s=[
+                math.nan
+                if EXPOSURE_TIME_TAG in f.omit_tags
+                else float(nominal_exposure_s(f.series_s))
+                for f in frames
+            ],
+            f_number=first.f_number,
+            iso=first.iso,
+            f_numbers=[f.f_number for f in frames],
+            isos=[f.iso for f in frames],
+            frame_times=shot.frame_times,
+            exposure_factors=[f.exposure_s / f.series_s for f in frames],
+            shifts_px=[(float(f.shift_px[0]), float(f.shift_px[1])) for f in frames],
+            truth_radiance_path=radiance_path,
+            overflow_truth=overflow_path,
+            radiance_scale=first.f_number**2 / (camera.sensitivity * first.iso / 100.0),
+            sun_xy_px=scene.sun_xy_px,
+            fault=fault,
+            raw_files=shot.raw_files,
+            jpeg_files=shot.jpeg_files,
+        )
+        self.brackets.append(truth)
+        return truth
+
+    def _write_frames(
+        self,
+        scene: SyntheticScene,
+        frames: list[_Frame],
+        start: datetime,
+        *,
+        raw: bool,
+        jpeg: bool,
+        rng: np.random.Generator,
+    ) -> _WrittenShots:
+        """Expose, quantise and write each frame (JPEG and/or DNG), one after the other."""
+        camera = self.camera
+        shot = _WrittenShots()
         moment = start
         for frame in frames:
-            frame_times.append(moment)
+            shot.frame_times.append(moment)
             x = camera.scene_exposure(
                 scene.radiance, frame.exposure_s, frame.f_number, frame.iso, shift_px=frame.shift_px
             )
@@ -568,16 +619,27 @@ class _CardWriter:
                 data = _encode_jpeg(z, _jpeg_exif(camera, frame, moment, z.shape), self.quality)
                 path = self.root / _FOLDER / f"{name}.JPG"
                 write_bytes_atomic(path, data)
-                files.append(path)
-                jpeg_files.append(path)
+                shot.files.append(path)
+                shot.jpeg_files.append(path)
             if raw:
                 mosaic = camera.raw_from_exposure(x)
                 path = self.root / _FOLDER / f"{name}.DNG"
                 write_bytes_atomic(path, _dng_bytes(camera, frame, moment, mosaic))
-                files.append(path)
-                raw_files.append(path)
+                shot.files.append(path)
+                shot.raw_files.append(path)
             moment = moment + timedelta(seconds=frame.exposure_s + _FRAME_GAP_S)
+        return shot
 
+    def _write_truth(
+        self,
+        scene: SyntheticScene,
+        frames: list[_Frame],
+        start: datetime,
+        index: int,
+        raw: bool,
+        jpeg: bool,
+    ) -> tuple[Path, Path]:
+        """The bracket's true radiance (EXR with its masks) and overflow mask (PNG)."""
         truth_dir = self.root / "truth"
         overflow, overflow_all = self._overflow(scene, frames, raw=raw and not jpeg)
         radiance_path = truth_dir / f"bracket_{index:04d}_radiance.exr"
@@ -599,35 +661,7 @@ class _CardWriter:
         )
         overflow_path = truth_dir / f"bracket_{index:04d}_overflow.png"
         _write_mask_png(overflow_path, overflow)
-        first = frames[0]
-        truth = BracketTruth(
-            index=index,
-            capture_time=start,
-            files=files,
-            exposures_s=[f.exposure_s for f in frames],
-            nominal_exposures_s=[
-                math.nan
-                if EXPOSURE_TIME_TAG in f.omit_tags
-                else float(nominal_exposure_s(f.series_s))
-                for f in frames
-            ],
-            f_number=first.f_number,
-            iso=first.iso,
-            f_numbers=[f.f_number for f in frames],
-            isos=[f.iso for f in frames],
-            frame_times=frame_times,
-            exposure_factors=[f.exposure_s / f.series_s for f in frames],
-            shifts_px=[(float(f.shift_px[0]), float(f.shift_px[1])) for f in frames],
-            truth_radiance_path=radiance_path,
-            overflow_truth=overflow_path,
-            radiance_scale=first.f_number**2 / (camera.sensitivity * first.iso / 100.0),
-            sun_xy_px=scene.sun_xy_px,
-            fault=fault,
-            raw_files=raw_files,
-            jpeg_files=jpeg_files,
-        )
-        self.brackets.append(truth)
-        return truth
+        return radiance_path, overflow_path
 
     def _overflow(self, scene: SyntheticScene, frames: list[_Frame], raw: bool):
         """Pixels saturated in every frame (noise-free, unshifted): in some / in all channels.
