@@ -327,7 +327,7 @@ def _fmt(stats: dict[str, float]) -> str:
     return f"{stats['median']:.3f} / {stats['p90']:.3f} / {stats['bias']:+.3f} ({stats['n']})"
 
 
-def main(argv: list[str] | None = None) -> int:
+def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="2 hours, rtrace -ad 256")
     parser.add_argument(
@@ -350,101 +350,19 @@ def main(argv: list[str] | None = None) -> int:
         "--furniture", action="store_true", help="three desks and a building (own section)"
     )
     parser.add_argument("--no-write", action="store_true", help="print only, do not update docs")
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
+
+
+def _rtrace_options(args: argparse.Namespace) -> tuple[str, ...]:
     options = RTRACE_QUICK if args.quick else RTRACE_FULL
     if args.ab is not None:
         at = options.index("-ab") + 1
         options = options[:at] + (str(args.ab),) + options[at + 1 :]
-    picks = QUICK_CHOICES if args.quick else FULL_CHOICES
-    if args.hours:
-        picks = tuple(int(v) for v in args.hours.split(","))
+    return options
 
-    site = read_site(SITE)
-    room = site.room()
-    if args.furniture:
-        room = dataclasses.replace(room, boxes=FURNITURE)
-    if args.ground_reflectance is not None:
-        room = dataclasses.replace(room, ground_reflectance=args.ground_reflectance)
-    room = _separate_ground(room)
-    camera = np.asarray(site.camera_position_m, dtype=np.float64)
-    hours = [_pick(site, *HOUR_CHOICES[i][1:], HOUR_CHOICES[i][0]) for i in picks]
-    params = _our_sky(hours, room.ground_reflectance)
 
-    start = time.perf_counter()
-    renderer = RoomRenderer(
-        room, tuple(camera), width=WIDTH, supersample=SUPERSAMPLE, patch_m=args.patch_m
-    )
-    setup_s = time.perf_counter() - start
-    start = time.perf_counter()
-    rendered = renderer.render(params)
-    render_s = (time.perf_counter() - start) / len(hours)
-    ours_all = rendered.lum_cdm2.reshape(len(hours), -1).astype(np.float64)
-    sun_ours_all = rendered.sunpatch_cdm2.reshape(len(hours), -1).astype(np.float64)
-    fraction = rendered.window_fraction.ravel()
-    window_px = fraction >= 1.0 - 1e-6
-    room_px = fraction <= 1e-6
-    faces = _centre_faces(room, camera, _pixel_directions(WIDTH)[:, 0])
-
-    rows, direct_rows, sky_rows, pooled = [], [], [], {"window": [], "room": [], "all": []}
-    face_pooled: dict[int, list] = {f: [] for f in range(6)}
-    radiance_s = []
-    with tempfile.TemporaryDirectory() as folder:
-        run = RadianceRun(room, camera, Path(folder), WIDTH, args.radiance_supersample)
-        for i, hour in enumerate(hours):
-            sky_text, values, k = run.sky(hour)
-            # gendaylit's A1 (x179) and coefficients against ours
-            a1_ratio = 179.0 * values[0] / k / params.scale_cdm2[i]
-            coef_diff = float(np.max(np.abs(np.array(values[2:7]) - params.coefficients[i])))
-            ground = params.ground_lum_cdm2[i]
-            ground_ratio = f"{179.0 * values[1] / k / ground:.4f}" if ground > 0 else "-"
-            sky_rows.append([
-                hour.label, f"{params.epsilon[i]:.2f}", f"{params.delta[i]:.3f}",
-                f"{a1_ratio:.4f}", f"{coef_diff:.1e}", ground_ratio,
-            ])  # fmt: skip
-            t0 = time.perf_counter()
-            theirs = run.trace(sky_text, options, k)
-            radiance_s.append(time.perf_counter() - t0)
-            direct = run.trace(sky_text, ("-ab", "0"), k)
-            ours = ours_all[i]
-            not_sun = ~((sun_ours_all[i] > 0) & (fraction > 0))
-            win = _errors(ours, theirs, window_px & not_sun)
-            rm = _errors(ours, theirs, room_px)
-            both = _errors(ours, theirs, (window_px & not_sun) | room_px)
-            for name, stats in (("window", win), ("room", rm), ("all", both)):
-                if stats["n"]:
-                    pooled[name].append(stats["abs"])
-            valid = room_px & (ours >= MIN_LUM_CDM2) & (theirs >= MIN_LUM_CDM2)
-            signed = np.log10(np.maximum(ours, MIN_LUM_CDM2)) - np.log10(
-                np.maximum(theirs, MIN_LUM_CDM2)
-            )
-            for f in range(6):
-                face_pooled[f].append(signed[valid & (faces == f)])
-            lit = room_px & (sun_ours_all[i] > 0) & (direct > 0)
-            sun_stats = _errors(sun_ours_all[i], direct, lit)
-            lit_ours = room_px & (sun_ours_all[i] > 0)
-            lit_theirs = room_px & (direct > 0)
-            agree = (lit_ours == lit_theirs)[room_px].mean()
-            rows.append([
-                hour.label, hour.time, f"{hour.altitude_deg:.1f} / {hour.azimuth_deg:.1f}",
-                f"{hour.dni_wm2:.0f} / {hour.dhi_wm2:.0f}", _fmt(win), _fmt(rm), _fmt(both),
-                f"{radiance_s[-1]:.1f}",
-            ])  # fmt: skip
-            direct_rows.append([
-                hour.label, int(lit_ours.sum()), int(lit_theirs.sum()), f"{agree:.3f}",
-                _fmt(sun_stats),
-            ])  # fmt: skip
-            print(rows[-1], direct_rows[-1], sky_rows[-1], flush=True)
-
-    overall = {
-        k: float(np.median(np.concatenate(v))) if v else float("nan") for k, v in pooled.items()
-    }
-    face_rows = []
-    for f, name in enumerate(("left", "right", "back", "front", "floor", "ceiling")):
-        d = np.concatenate(face_pooled[f])
-        if d.size:
-            face_rows.append([name, d.size, f"{np.median(np.abs(d)):.3f}", f"{np.median(d):+.3f}"])
-    print("overall median |dlog10|:", overall)
-    mode = ("quick" if args.quick else "full") + f" ({len(hours)} hours)"
+def _command(args: argparse.Namespace) -> str:
+    """The command line that reproduces this run."""
     command = "python -m benchmarks.synth_vs_radiance" + (" --quick" if args.quick else "")
     command += " --furniture" if args.furniture else ""
     if args.radiance_supersample != RADIANCE_SUPERSAMPLE:
@@ -458,20 +376,178 @@ def main(argv: list[str] | None = None) -> int:
             command += f" {flag} {value}"
     if args.patch_m != 0.5:
         command += f" --patch-m {args.patch_m:g}"
+    return command
+
+
+@dataclasses.dataclass
+class _Ours:
+    """Our render of the hours: luminance and sun-patch layer per hour, pixel classes."""
+
+    lum: np.ndarray
+    sun: np.ndarray
+    window_px: np.ndarray
+    room_px: np.ndarray
+    fraction: np.ndarray
+    faces: np.ndarray
+    setup_s: float
+    render_s: float
+
+
+def _render_ours(
+    room: RoomModel, camera: np.ndarray, params: PerezSkyParameters, patch_m: float
+) -> _Ours:
+    start = time.perf_counter()
+    renderer = RoomRenderer(
+        room, tuple(camera), width=WIDTH, supersample=SUPERSAMPLE, patch_m=patch_m
+    )
+    setup_s = time.perf_counter() - start
+    start = time.perf_counter()
+    rendered = renderer.render(params)
+    n = params.scale_cdm2.size
+    render_s = (time.perf_counter() - start) / n
+    fraction = rendered.window_fraction.ravel()
+    return _Ours(
+        lum=rendered.lum_cdm2.reshape(n, -1).astype(np.float64),
+        sun=rendered.sunpatch_cdm2.reshape(n, -1).astype(np.float64),
+        window_px=fraction >= 1.0 - 1e-6,
+        room_px=fraction <= 1e-6,
+        fraction=fraction,
+        faces=_centre_faces(room, camera, _pixel_directions(WIDTH)[:, 0]),
+        setup_s=setup_s,
+        render_s=render_s,
+    )
+
+
+@dataclasses.dataclass
+class _Comparison:
+    """The tables' rows and the pooled errors, filled hour by hour."""
+
+    rows: list = dataclasses.field(default_factory=list)
+    direct_rows: list = dataclasses.field(default_factory=list)
+    sky_rows: list = dataclasses.field(default_factory=list)
+    pooled: dict = dataclasses.field(default_factory=lambda: {"window": [], "room": [], "all": []})
+    face_pooled: dict = dataclasses.field(default_factory=lambda: {f: [] for f in range(6)})
+    radiance_s: list = dataclasses.field(default_factory=list)
+
+    def add_sky(self, hour: Hour, params: PerezSkyParameters, i: int, values, k: float) -> None:
+        """gendaylit's A1 (x179) and coefficients against ours."""
+        a1_ratio = 179.0 * values[0] / k / params.scale_cdm2[i]
+        coef_diff = float(np.max(np.abs(np.array(values[2:7]) - params.coefficients[i])))
+        ground = params.ground_lum_cdm2[i]
+        ground_ratio = f"{179.0 * values[1] / k / ground:.4f}" if ground > 0 else "-"
+        self.sky_rows.append([
+            hour.label, f"{params.epsilon[i]:.2f}", f"{params.delta[i]:.3f}",
+            f"{a1_ratio:.4f}", f"{coef_diff:.1e}", ground_ratio,
+        ])  # fmt: skip
+
+    def add_hour(self, hour: Hour, ours: _Ours, i: int, theirs: np.ndarray, direct: np.ndarray):
+        """Errors of one hour: window, room and all pixels; by surface; the direct sun."""
+        lum, sun = ours.lum[i], ours.sun[i]
+        not_sun = ~((sun > 0) & (ours.fraction > 0))
+        win = _errors(lum, theirs, ours.window_px & not_sun)
+        rm = _errors(lum, theirs, ours.room_px)
+        both = _errors(lum, theirs, (ours.window_px & not_sun) | ours.room_px)
+        for name, stats in (("window", win), ("room", rm), ("all", both)):
+            if stats["n"]:
+                self.pooled[name].append(stats["abs"])
+        valid = ours.room_px & (lum >= MIN_LUM_CDM2) & (theirs >= MIN_LUM_CDM2)
+        signed = np.log10(np.maximum(lum, MIN_LUM_CDM2)) - np.log10(
+            np.maximum(theirs, MIN_LUM_CDM2)
+        )
+        for f in range(6):
+            self.face_pooled[f].append(signed[valid & (ours.faces == f)])
+        lit = ours.room_px & (sun > 0) & (direct > 0)
+        sun_stats = _errors(sun, direct, lit)
+        lit_ours = ours.room_px & (sun > 0)
+        lit_theirs = ours.room_px & (direct > 0)
+        agree = (lit_ours == lit_theirs)[ours.room_px].mean()
+        self.rows.append([
+            hour.label, hour.time, f"{hour.altitude_deg:.1f} / {hour.azimuth_deg:.1f}",
+            f"{hour.dni_wm2:.0f} / {hour.dhi_wm2:.0f}", _fmt(win), _fmt(rm), _fmt(both),
+            f"{self.radiance_s[-1]:.1f}",
+        ])  # fmt: skip
+        self.direct_rows.append([
+            hour.label, int(lit_ours.sum()), int(lit_theirs.sum()), f"{agree:.3f}",
+            _fmt(sun_stats),
+        ])  # fmt: skip
+        print(self.rows[-1], self.direct_rows[-1], self.sky_rows[-1], flush=True)
+
+    def overall(self) -> dict[str, float]:
+        """Median absolute log10 error pooled over the hours: window, room, all."""
+        return {
+            k: float(np.median(np.concatenate(v))) if v else float("nan")
+            for k, v in self.pooled.items()
+        }
+
+    def face_rows(self) -> list[list]:
+        rows = []
+        for f, name in enumerate(("left", "right", "back", "front", "floor", "ceiling")):
+            d = np.concatenate(self.face_pooled[f])
+            if d.size:
+                rows.append([name, d.size, f"{np.median(np.abs(d)):.3f}", f"{np.median(d):+.3f}"])
+        return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _arguments(argv)
+    options = _rtrace_options(args)
+    picks = QUICK_CHOICES if args.quick else FULL_CHOICES
+    if args.hours:
+        picks = tuple(int(v) for v in args.hours.split(","))
+    site = read_site(SITE)
+    room = site.room()
+    if args.furniture:
+        room = dataclasses.replace(room, boxes=FURNITURE)
+    if args.ground_reflectance is not None:
+        room = dataclasses.replace(room, ground_reflectance=args.ground_reflectance)
+    room = _separate_ground(room)
+    camera = np.asarray(site.camera_position_m, dtype=np.float64)
+    hours = [_pick(site, *HOUR_CHOICES[i][1:], HOUR_CHOICES[i][0]) for i in picks]
+    params = _our_sky(hours, room.ground_reflectance)
+    ours = _render_ours(room, camera, params, args.patch_m)
+    result = _Comparison()
+    with tempfile.TemporaryDirectory() as folder:
+        run = RadianceRun(room, camera, Path(folder), WIDTH, args.radiance_supersample)
+        for i, hour in enumerate(hours):
+            sky_text, values, k = run.sky(hour)
+            result.add_sky(hour, params, i, values, k)
+            t0 = time.perf_counter()
+            theirs = run.trace(sky_text, options, k)
+            result.radiance_s.append(time.perf_counter() - t0)
+            direct = run.trace(sky_text, ("-ab", "0"), k)
+            result.add_hour(hour, ours, i, theirs, direct)
+    print("overall median |dlog10|:", result.overall())
+    markdown = _markdown(args, options, len(hours), ours, result)
+    print(markdown)
+    if not args.no_write:
+        update_section("synth-vs-radiance" + ("-furnished" if args.furniture else ""), markdown)
+    return 0
+
+
+def _markdown(
+    args: argparse.Namespace,
+    options: tuple[str, ...],
+    n_hours: int,
+    ours: _Ours,
+    result: _Comparison,
+) -> str:
+    overall = result.overall()
+    mode = ("quick" if args.quick else "full") + f" ({n_hours} hours)"
     target_met = overall["all"] <= 0.1
+    radiance_s = result.radiance_s
     rays_text = (
         "one ray per pixel centre"
         if args.radiance_supersample == 1
         else f"{args.radiance_supersample}x{args.radiance_supersample} rays per pixel, averaged"
         + (", the same rays as ours" if args.radiance_supersample == SUPERSAMPLE else "")
     )
-    markdown = "\n".join(
+    return "\n".join(
         [
             "## Synthetic site against Radiance rtrace -ab 4 (benchmarks/synth_vs_radiance.py)"
             + (", furnished" if args.furniture else ""),
             "",
             machine_line(),
-            f"Mode: {mode}. Reproduce with `{command}`.",
+            f"Mode: {mode}. Reproduce with `{_command(args)}`.",
             "",
             "The demo site (6 x 14 x 4.5 m south-facing office, window transmittance 0.6, camera "
             "(3, 10, 1.2) m"
@@ -504,31 +580,32 @@ def main(argv: list[str] | None = None) -> int:
                     "all",
                     "rtrace [s]",
                 ],
-                rows,
+                result.rows,
             ),  # fmt: skip
             "",
             f"**Overall median absolute log10 error: {overall['all']:.3f}** "
             f"(window {overall['window']:.3f}, room {overall['room']:.3f}; target <= 0.1: "
             f"{'met' if target_met else 'NOT met'}).",
             "",
-            f"Timings: ours {setup_s:.2f} s set-up (patches, form factors, radiosity inverse, "
-            f"rays) once per room, then {1000 * render_s:.1f} ms per hour (the hours rendered in "
-            "one batch); Radiance "
+            f"Timings: ours {ours.setup_s:.2f} s set-up (patches, form factors, radiosity "
+            f"inverse, rays) once per room, then {1000 * ours.render_s:.1f} ms per hour (the "
+            "hours rendered in one batch); Radiance "
             f"{np.median(radiance_s):.1f} s per hour (median of the `-ab` runs: oconv + "
             "rtrace, 1 core); "
-            f"ratio {np.median(radiance_s) / render_s:.0f}x per hour.",
+            f"ratio {np.median(radiance_s) / ours.render_s:.0f}x per hour.",
             "",
             "Room pixels by surface (pooled over the hours): median |log10 error| and "
             "signed median.",
             "",
-            markdown_table(["surface", "pixels", "median abs error", "bias"], face_rows),
+            markdown_table(["surface", "pixels", "median abs error", "bias"], result.face_rows()),
             "",
             "Direct sun alone: our sun-patch layer against `rtrace -ab 0` (room pixels; lit "
             "counts, share of room pixels whose lit/unlit class agrees, and the log10 error "
             "over pixels lit in both).",
             "",
             markdown_table(
-                ["hour", "lit ours", "lit Radiance", "class agreement", "error"], direct_rows
+                ["hour", "lit ours", "lit Radiance", "class agreement", "error"],
+                result.direct_rows,
             ),  # fmt: skip
             "",
             "Sky parameters: gendaylit's printed A1 x 179 / k and ground brightness A2 x 179 / k "
@@ -536,7 +613,7 @@ def main(argv: list[str] | None = None) -> int:
             "",
             markdown_table(
                 ["hour", "epsilon", "Delta", "A1 ratio", "max coef difference", "A2 ratio"],
-                sky_rows,
+                result.sky_rows,
             ),
             "",
             "(The ground brightness A2 only matters beyond the 400 m ground polygon.)",
@@ -544,10 +621,6 @@ def main(argv: list[str] | None = None) -> int:
             "" if args.furniture else NOTES,  # fmt: skip
         ]
     )
-    print(markdown)
-    if not args.no_write:
-        update_section("synth-vs-radiance" + ("-furnished" if args.furniture else ""), markdown)
-    return 0
 
 
 if __name__ == "__main__":
