@@ -14,17 +14,23 @@ their sky is dark, not missing.
 from __future__ import annotations
 
 import dataclasses
-from datetime import date
+from datetime import date, datetime
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.site import Site
-from ndfield.model.inputs.sky_perez1993 import PerezSkyParameters, sky_parameters_perez1993
+from ndfield.model.inputs.sky_perez1993 import (
+    PerezSkyParameters,
+    sky_maps_perez1993,
+    sky_parameters_perez1993,
+    sun_disc_perez1993,
+)
+from ndfield.model.inputs.sun import SunPosition
 from ndfield.model.inputs.weather import WeatherData
 
-__all__ = ["SiteHours", "site_daylight_hours", "conditions_sky"]
+__all__ = ["SiteHours", "SkyHour", "site_daylight_hours", "conditions_sky", "sky_hour"]
 
 
 @dataclasses.dataclass
@@ -108,3 +114,95 @@ def site_daylight_hours(
     )
     sky = conditions_sky(conditions, site.ground_reflectance)
     return SiteHours(conditions, sky, index)
+
+
+@dataclasses.dataclass(frozen=True)
+class SkyHour:
+    """One hour's Perez sky at a site, as a panorama.
+
+    Attributes
+    ----------
+    lum_cdm2 : ndarray (H, W)
+        Equirectangular sky (and ground) luminance [cd/m²], north at the centre column.
+    params : PerezSkyParameters
+        The hour's Perez parameters (one hour).
+    sun : SunPosition
+        The sun's position (one hour).
+    sun_lum_cdm2 : float
+        Luminance of the sun disc [cd/m²].
+    ground_reflectance : float
+        The site's ground reflectance [-].
+    normalisation : str
+        The Perez normalisation used (:func:`sky_parameters_perez1993`).
+    sun_in_map : bool
+        Whether the sun disc is painted into the map.
+    """
+
+    lum_cdm2: NDArray[np.float32]
+    params: PerezSkyParameters
+    sun: SunPosition
+    sun_lum_cdm2: float
+    ground_reflectance: float
+    normalisation: str
+    sun_in_map: bool
+
+    def header(self, dni_wm2: float, dhi_wm2: float, source: str) -> dict[str, str]:
+        """Image header entries saying what the map holds and where its inputs came from."""
+        params, position = self.params, self.sun
+        return {
+            "NDFIELD_PROJECTION": "equirect",
+            "NDFIELD_SKY_MODEL": "perez1993",
+            "NDFIELD_SKY_NORMALISATION": self.normalisation,
+            "NDFIELD_DNI_WM2": f"{dni_wm2:g}",
+            "NDFIELD_DHI_WM2": f"{dhi_wm2:g}",
+            "NDFIELD_WEATHER": source.replace(" ", "_"),
+            "NDFIELD_SUN_ALTITUDE_DEG": f"{position.altitude_deg[0]:.4f}",
+            "NDFIELD_SUN_AZIMUTH_DEG": f"{position.azimuth_deg[0]:.4f}",
+            "NDFIELD_SUN_LUMINANCE_CDM2": f"{self.sun_lum_cdm2:.6g}",
+            "NDFIELD_SUN_IN_MAP": "disc" if self.sun_in_map else "none",
+            "NDFIELD_SKY_EPSILON": f"{params.epsilon[0]:.4f}",
+            "NDFIELD_SKY_DELTA": f"{params.delta[0]:.4f}",
+            "NDFIELD_DIFFUSE_HORIZONTAL_LUX": f"{params.diffuse_horizontal_lux[0]:.6g}",
+            "NDFIELD_GLOBAL_HORIZONTAL_LUX": f"{params.global_horizontal_lux[0]:.6g}",
+            "NDFIELD_GROUND_REFLECTANCE": f"{self.ground_reflectance:g}",
+        }
+
+
+def sky_hour(
+    site: Site,
+    time: datetime,
+    dni_wm2: float,
+    dhi_wm2: float,
+    size_px: tuple[int, int],
+    *,
+    normalisation: str = "exact",
+    sun_in_map: bool = True,
+) -> SkyHour:
+    """The Perez sky of one hour at a site as a ``(width, height)`` panorama.
+
+    ``normalisation`` as :func:`sky_parameters_perez1993`; ``sun_in_map`` paints
+    the sun disc into the map (else the analytic sky only).
+    """
+    sun = site.sun_position([time])
+    params = sky_parameters_perez1993(
+        [dni_wm2],
+        [dhi_wm2],
+        sun.altitude_deg,
+        sun.azimuth_deg,
+        sun.day_of_year,
+        ground_reflectance=site.ground_reflectance,
+        normalisation=normalisation,
+    )
+    disc = sun_disc_perez1993(params, sun_altitude_deg=sun.altitude_deg)
+    width, height = size_px
+    mode = "disc" if sun_in_map else "analytic"
+    lum = sky_maps_perez1993(params, width, height, sun=mode)[0]
+    return SkyHour(
+        lum,
+        params,
+        sun,
+        float(disc.lum_cdm2[0]),
+        site.ground_reflectance,
+        normalisation,
+        sun_in_map,
+    )

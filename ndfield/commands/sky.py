@@ -58,12 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ndfield.cli import CliError
     from ndfield.io import ImageMeta, write_image
+    from ndfield.model.inputs.hours import sky_hour
     from ndfield.model.inputs.site import SiteError, read_site
-    from ndfield.model.inputs.sky_perez1993 import (
-        sky_maps_perez1993,
-        sky_parameters_perez1993,
-        sun_disc_perez1993,
-    )
     from ndfield.units import radiance_from_luminance
 
     width, height = parse_panorama_size(args.size)
@@ -73,42 +69,18 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(str(error)) from None
     time = parse_local_time(args.time, site.localize)
     dni, dhi, source = hour_irradiance(args, site, time)
-
-    sun = site.sun_position([time])
-    params = sky_parameters_perez1993(
-        [dni],
-        [dhi],
-        sun.altitude_deg,
-        sun.azimuth_deg,
-        sun.day_of_year,
-        ground_reflectance=site.ground_reflectance,
+    sky = sky_hour(
+        site,
+        time,
+        dni,
+        dhi,
+        (width, height),
         normalisation=args.normalisation,
+        sun_in_map=args.sun == "disc",
     )
-    disc = sun_disc_perez1993(params, sun_altitude_deg=sun.altitude_deg)
-    lum = sky_maps_perez1993(
-        params, width, height, sun="disc" if args.sun == "disc" else "analytic"
-    )[0]
-    meta = ImageMeta(
-        primaries="radiance",
-        capdate=time,
-        extra={
-            "NDFIELD_PROJECTION": "equirect",
-            "NDFIELD_SKY_MODEL": "perez1993",
-            "NDFIELD_SKY_NORMALISATION": args.normalisation,
-            "NDFIELD_DNI_WM2": f"{dni:g}",
-            "NDFIELD_DHI_WM2": f"{dhi:g}",
-            "NDFIELD_WEATHER": source.replace(" ", "_"),
-            "NDFIELD_SUN_ALTITUDE_DEG": f"{sun.altitude_deg[0]:.4f}",
-            "NDFIELD_SUN_AZIMUTH_DEG": f"{sun.azimuth_deg[0]:.4f}",
-            "NDFIELD_SUN_LUMINANCE_CDM2": f"{disc.lum_cdm2[0]:.6g}",
-            "NDFIELD_SUN_IN_MAP": "disc" if args.sun == "disc" else "none",
-            "NDFIELD_SKY_EPSILON": f"{params.epsilon[0]:.4f}",
-            "NDFIELD_SKY_DELTA": f"{params.delta[0]:.4f}",
-            "NDFIELD_DIFFUSE_HORIZONTAL_LUX": f"{params.diffuse_horizontal_lux[0]:.6g}",
-            "NDFIELD_GLOBAL_HORIZONTAL_LUX": f"{params.global_horizontal_lux[0]:.6g}",
-            "NDFIELD_GROUND_REFLECTANCE": f"{site.ground_reflectance:g}",
-        },
-    )
+    header = sky.header(dni, dhi, source)
+    meta = ImageMeta(primaries="radiance", capdate=time, extra=header)
+    lum, sun, params = sky.lum_cdm2, sky.sun, sky.params
     try:
         written = write_image(args.out, radiance_from_luminance(lum), meta)
     except OSError as error:
