@@ -28,7 +28,7 @@ import argparse
 import math
 import os
 from collections.abc import Callable
-from datetime import datetime
+from datetime import date, datetime
 from pathlib import Path
 from typing import Any
 
@@ -262,6 +262,23 @@ def parse_panorama_size(text: str) -> tuple[int, int]:
     if width > 16384:
         raise CliError(f"--size {text!r}: at most 16384x8192 px")
     return width, height
+
+
+def parse_date_range(args: argparse.Namespace) -> tuple[date | None, date | None]:
+    """``--from``/``--to`` (``args.start``, ``args.end``) as dates; None where not given.
+
+    A malformed date, or a start after the end, is a :class:`~ndfield.cli.CliError`.
+    """
+    from ndfield.cli import CliError
+
+    try:
+        start = date.fromisoformat(args.start) if args.start else None
+        end = date.fromisoformat(args.end) if args.end else None
+    except ValueError as error:
+        raise CliError(f"--from/--to: {error}") from None
+    if start and end and start > end:
+        raise CliError(f"--from {start} is after --to {end}: no hours in between")
+    return start, end
 
 
 def parse_local_time(text: str, localize: Callable[[datetime], datetime]) -> datetime:

@@ -51,12 +51,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from datetime import date
     from pathlib import Path
 
     from tqdm import tqdm
 
     from ndfield.cli import CliError
+    from ndfield.commands.common import parse_date_range
     from ndfield.model.inputs.room import RoomModelError
     from ndfield.model.inputs.site import SiteError, read_site
     from ndfield.model.inputs.weather import WeatherFormatError
@@ -65,13 +65,7 @@ def run(args: argparse.Namespace) -> int:
     from ndfield.progress import should_show_progress
 
     project = Path(args.project)
-    try:
-        start = date.fromisoformat(args.start) if args.start else None
-        end = date.fromisoformat(args.end) if args.end else None
-    except ValueError as error:
-        raise CliError(f"--from/--to: {error}") from None
-    if start and end and start > end:
-        raise CliError(f"--from {start} is after --to {end}: no hours to predict")
+    start, end = parse_date_range(args)
     bar = tqdm(unit="h", desc="predict", disable=not should_show_progress(args.quiet))
 
     def on_chunk(done: int, total: int) -> None:

@@ -148,18 +148,11 @@ def run(args: argparse.Namespace) -> int:
 
 def _train_options(args: argparse.Namespace, project: Path) -> TrainOptions:
     """The training options the arguments ask for (checkpoint in the project)."""
-    from datetime import date
-
-    from ndfield.cli import CliError
-    from ndfield.commands.common import parse_panorama_size
+    from ndfield.commands.common import parse_date_range, parse_panorama_size
     from ndfield.model.learn.workflow import TrainOptions
 
     width, _ = parse_panorama_size(args.resolution)
-    try:
-        start = date.fromisoformat(args.start) if args.start else None
-        end = date.fromisoformat(args.end) if args.end else None
-    except ValueError as error:
-        raise CliError(f"--from/--to: {error}") from None
+    start, end = parse_date_range(args)
     return TrainOptions(
         width=width,
         preset=args.preset,

@@ -141,6 +141,8 @@ CASES = [
     ["train", "{empty_project}", "--site", SITE, "--kmeans", "0"],
     ["train", "{empty_project}", "--site", SITE, "--epochs", "0"],
     ["train", "{empty_project}", "--site", SITE, "--resolution", "7x3"],
+    ["train", "{empty_project}", "--site", SITE, "--from", "2026-03-32"],
+    ["train", "{empty_project}", "--site", SITE, "--from", "2026-03-20", "--to", "2026-03-01"],
     ["train", "{empty_project}", "--site", "{bad_site_toml}"],
     # ingest and meters
     ["ingest", "{missing}", "--out", "{root}/p1", "--tz", "UTC"],
