@@ -6,7 +6,8 @@ Modules, in the order the light travels:
 - :mod:`~ndfield.model.inputs.weather` — hourly weather files (EPW, TMY3, TMY2)
 - :mod:`~ndfield.model.inputs.sun` — sun positions and daylight hours
 - :mod:`~ndfield.model.inputs.conditions` — the sun and weather of a list of hours
-- :mod:`~ndfield.model.inputs.hours` — a site's daylight hours with their Perez skies
+- :mod:`~ndfield.model.inputs.hours` — a site's daylight hours with their Perez skies; one
+  hour's sky panorama
 - :mod:`~ndfield.model.inputs.sky_perez1993` — Perez all-weather sky luminance maps
 - :mod:`~ndfield.model.inputs.room` — the crude room model written by hand
 - :mod:`~ndfield.model.inputs.glazing` — glazing transmittance at every angle (Fresnel panes)

@@ -8,7 +8,8 @@ prediction) is computed for.
 A daylight hour is a weather record whose mid-hour time (EPW and TMY records
 are hour-ending; see :mod:`ndfield.model.inputs.weather`) has the unrefracted sun
 above ``min_altitude_deg`` (default 0°).  Hours with zero irradiance are kept:
-their sky is dark, not missing.
+their sky is dark, not missing.  :func:`sky_hour` gives one hour's sky as a
+panorama with its provenance header (``ndfield sky``).
 """
 
 from __future__ import annotations
