@@ -107,9 +107,7 @@ def _dgp(lum: np.ndarray) -> np.ndarray:
 
 def run_config(config: Config, queue: mp.Queue) -> None:
     from ndfield.geometry import equirect_solid_angles
-    from ndfield.model.learn.dataset import TrainingSet
     from ndfield.model.learn.metrics import log10_errors
-    from ndfield.model.learn.predict import predict_arrays
     from ndfield.model.learn.selection import select_hours
     from ndfield.model.learn.workflow import TrainOptions, crude_base, train_model
 
@@ -120,20 +118,7 @@ def run_config(config: Config, queue: mp.Queue) -> None:
     train_idx = select_hours(conditions, config.selection, seed=0)
     test_idx = np.setdiff1d(np.arange(len(hours)), train_idx)
     omega = equirect_solid_angles(config.width)
-    sky, sun = inputs(conditions.subset(train_idx))
-    learn = None
-    if not config.sun_disc_physics:  # the disc goes to the network, which learns it all
-        sun = sun + inputs.sun_disc(conditions.subset(train_idx))
-        learn = np.ones(sun.shape, dtype=bool)
-    data = TrainingSet(
-        conditions.subset(train_idx),
-        truth[train_idx],
-        sky,
-        sun,
-        np.ones(omega.shape, dtype=bool),
-        omega,
-        learn,
-    )
+    data = _training_set(config, conditions.subset(train_idx), truth[train_idx], inputs, omega)
     options = TrainOptions(
         width=config.width,
         preset=config.preset,
@@ -142,52 +127,24 @@ def run_config(config: Config, queue: mp.Queue) -> None:
         sky_from_map=config.sky_from_map,
         target=config.target,
     )
-    base_of = crude_base(inputs)
     start = time.perf_counter()
     model, log = train_model(data, inputs, options, year_conditions=hours.conditions)
     train_s = time.perf_counter() - start
-    gained_of = crude_base(inputs, model.path_gains)
     # predict the whole year, inputs included, as `ndfield predict` does
-    results = []
     every = config.score_every or (8 if config.preset == "paper" else 1)
     test_idx = test_idx[::every]
     predicted = np.arange(len(hours)) if every == 1 else test_idx
-    crude = np.zeros_like(truth)  # the crude render alone, sun disc included
-    for first in range(0, len(test_idx), 256):
-        part = test_idx[first : first + 256]
-        sub = conditions.subset(part)
-        crude[part] = base_of(sub) + inputs.sun_disc(sub)
+    crude = _crude_prediction(crude_base(inputs), inputs, conditions, test_idx, truth.shape)
     crude_errors = log10_errors(crude[test_idx], truth[test_idx], omega)
     del crude
+    gained_of = crude_base(inputs, model.path_gains)
+    results = []
     for precision in (config.precision, *config.also_precisions):
         start = time.perf_counter()
-        pred = np.zeros_like(truth)
-        for first in range(0, len(predicted), 256):
-            part = predicted[first : first + 256]
-            sub = conditions.subset(part)
-            # a model without a network (path gains) needs neither sky maps nor sun patches
-            skymap, sunpatch = (None, None) if model.net is None else inputs(sub)
-            disc = inputs.sun_disc(sub)
-            if not config.sun_disc_physics:  # only the pixels copied from the sky map get it
-                sunpatch = sunpatch + disc
-                disc = disc * model.sky_pixels[None]
-            base = gained_of(sub) if model.uses_crude_render else None
-            pred[part] = predict_arrays(
-                model,
-                sub,
-                skymap,
-                sunpatch,
-                precision=precision,
-                sun_disc_cdm2=disc,
-                crude_cdm2=base,
-            )
+        pred = _prediction(
+            config, model, inputs, gained_of, conditions, predicted, precision, truth.shape
+        )
         predict_s = (time.perf_counter() - start) * len(hours) / len(predicted)
-        errors = log10_errors(pred[test_idx], truth[test_idx], omega)
-        dgp_idx = test_idx[:: max(1, 8 // every)]
-        dgp_true = _dgp(truth[dgp_idx]).ravel()
-        dgp_pred = _dgp(pred[dgp_idx]).ravel()
-        ss_res = float(((dgp_pred - dgp_true) ** 2).sum())
-        ss_tot = float(((dgp_true - dgp_true.mean()) ** 2).sum())
         name = config.name if precision == config.precision else f"{config.name}, {precision}"
         results.append(
             {
@@ -203,15 +160,75 @@ def run_config(config: Config, queue: mp.Queue) -> None:
                 "predict_year_s": predict_s,
                 "score_every": every,
                 "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
-                **errors,
+                **log10_errors(pred[test_idx], truth[test_idx], omega),
                 "crude_log10_mse": crude_errors["log10_mse"],
-                "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
-                "dgp_mse": ss_res / dgp_true.size,
+                **_dgp_scores(pred, truth, test_idx[:: max(1, 8 // every)]),
                 "gamma": model.info.get("gamma"),
             }
         )
         del pred
     queue.put(results)
+
+
+def _training_set(config: Config, conditions, truth, inputs, omega):
+    """The training hours' truth and inputs, as calibrated captures would give them."""
+    from ndfield.model.learn.dataset import TrainingSet
+
+    sky, sun = inputs(conditions)
+    learn = None
+    if not config.sun_disc_physics:  # the disc goes to the network, which learns it all
+        sun = sun + inputs.sun_disc(conditions)
+        learn = np.ones(sun.shape, dtype=bool)
+    valid = np.ones(omega.shape, dtype=bool)
+    return TrainingSet(conditions, truth, sky, sun, valid, omega, learn)
+
+
+def _crude_prediction(base_of, inputs, conditions, index, shape) -> np.ndarray:
+    """The crude render alone, sun disc included, of the hours ``index`` (others 0)."""
+    crude = np.zeros(shape, dtype=np.float32)
+    for first in range(0, len(index), 256):
+        part = index[first : first + 256]
+        sub = conditions.subset(part)
+        crude[part] = base_of(sub) + inputs.sun_disc(sub)
+    return crude
+
+
+def _prediction(
+    config: Config, model, inputs, gained_of, conditions, index, precision: str, shape
+) -> np.ndarray:
+    """The model's prediction of the hours ``index`` (others 0), as ``ndfield predict``."""
+    from ndfield.model.learn.predict import predict_arrays
+
+    pred = np.zeros(shape, dtype=np.float32)
+    for first in range(0, len(index), 256):
+        part = index[first : first + 256]
+        sub = conditions.subset(part)
+        # a model without a network (path gains) needs neither sky maps nor sun patches
+        skymap, sunpatch = (None, None) if model.net is None else inputs(sub)
+        disc = inputs.sun_disc(sub)
+        if not config.sun_disc_physics:  # only the pixels copied from the sky map get it
+            sunpatch = sunpatch + disc
+            disc = disc * model.sky_pixels[None]
+        base = gained_of(sub) if model.uses_crude_render else None
+        pred[part] = predict_arrays(
+            model,
+            sub,
+            skymap,
+            sunpatch,
+            precision=precision,
+            sun_disc_cdm2=disc,
+            crude_cdm2=base,
+        )
+    return pred
+
+
+def _dgp_scores(pred: np.ndarray, truth: np.ndarray, index: np.ndarray) -> dict[str, float]:
+    """DGP r² and MSE of the hours ``index`` (every view)."""
+    dgp_true = _dgp(truth[index]).ravel()
+    dgp_pred = _dgp(pred[index]).ravel()
+    ss_res = float(((dgp_pred - dgp_true) ** 2).sum())
+    ss_tot = float(((dgp_true - dgp_true.mean()) ** 2).sum())
+    return {"dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30), "dgp_mse": ss_res / dgp_true.size}
 
 
 def _run(config: Config) -> list[dict]:
