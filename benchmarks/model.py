@@ -40,7 +40,7 @@ SITE_YEAR = 2026
 #: Rendered truth years are kept here between configurations (not part of the results).
 CACHE_DIR = str(Path(tempfile.gettempdir()) / "ndfield-bench-model")
 #: Bumped when the synthetic site's physics changes (cached truths are then re-rendered).
-TRUTH_VERSION = "disc-splat"
+TRUTH_VERSION = "street-light"
 
 
 @dataclasses.dataclass

@@ -21,7 +21,12 @@ once: the panorama of an hour is ::
   the sharp sunlit surfaces seen by the camera and their interreflection (the
   direct-sun illuminance of every patch, ray traced per hour through the
   windows with the boxes' shadows, times the precomputed ``(I − ρF)⁻¹ ρ − ρ``),
-  and the sun disc seen through the glazing;
+  the sunlight that sunlit obstructions outside (a building across the street)
+  reflect in through the windows, with all its interreflections
+  (:func:`~ndfield.model.inputs.radiosity.sunlit_obstructions`), and the sun
+  disc seen through the glazing; the ground seen through the windows loses
+  the beam's share of its luminance where it lies in a shadow
+  (:func:`~ndfield.model.inputs.radiosity.shaded_ground`);
 * the sky seen straight through a window is, by default
   (``window_view="perez"``), the continuous Perez sky in each ray's direction
   times the glazing transmittance (sharp, as the captures show it);
@@ -78,7 +83,9 @@ from ndfield.model.inputs.radiosity import (
     obstruction_reflectance,
     obstruction_targets,
     patch_sun_lux,
+    shaded_ground,
     shaded_ground_cdm2,
+    sunlit_obstructions,
     view_rays,
     view_sun_cdm2,
     window_transfer,
@@ -162,11 +169,13 @@ class CrudeRender:
         rho = self.patches.reflectance
         self._solve = np.linalg.solve(np.eye(len(rho)) - rho[:, None] * self.form, np.diag(rho))
         self.transfer = window_transfer(room, self.patches)
+        self._sunlit = sunlit_obstructions(room, self.transfer)
         self.rays = view_rays(room, self.patches, camera, width, supersample)
         self._targets = obstruction_targets(np.array(interior_boxes(room)[1], dtype=np.int64))
         self._target_column = {key: k for k, key in enumerate(self._targets)}
         self._outside = self._outside_map()
         self._view = self.rays.interpolation_matrix(len(self.patches))  # (H·W, P) sparse
+        self._ground = shaded_ground(room, self.transfer, self.rays)
         # sunlight's interreflection: the exitance less the direct reflection (added per ray)
         self._sun_bounce = (self._solve - np.diag(rho)).astype(np.float32)
         self.d_sky = self._daylight_coefficients()
@@ -273,7 +282,8 @@ class CrudeRender:
 
         Keys (:data:`COMPONENTS`): ``"diffuse"`` (sky and ground light, seen
         through the windows or interreflected), ``"sun_bounce"`` (sunlight
-        after its first reflection), ``"sun_direct"`` (surfaces the camera sees
+        after a reflection: interreflected inside, or reflected in by sunlit
+        obstructions outside), ``"sun_direct"`` (surfaces the camera sees
         lit by the sun: the sharp sun patches), ``"sun_disc"`` (the disc seen
         through the glazing).  They sum to :meth:`render` (before its clip at 0).
         ``sun_disc=False`` leaves the disc at zero without tracing it (for a
@@ -298,29 +308,65 @@ class CrudeRender:
             diffuse += self._window_sky(part)
             if self._targets:
                 diffuse += self._shaded_ground(part).astype(np.float32) @ self._d_faces.T
+            e_shadow, seen_shadow = self._ground_shadows(part)
+            diffuse += self._reflected_pixels(e_shadow) + seen_shadow
             sun = self._sun_parts(part, self._sun_bounce_pixels, sun_disc)
             yield start, {"diffuse": diffuse, **sun}
 
-    def _sun_bounce_pixels(self, e_sun: NDArray[np.float64]) -> NDArray[np.float32]:
-        """Interreflected sunlight (n, H·W) [cd/m²] from the patches' direct-sun illuminance."""
-        lit = np.flatnonzero(e_sun.any(axis=0))
-        if lit.size == 0:
-            return np.zeros((e_sun.shape[0], self.height * self.width), dtype=np.float32)
-        exitance = e_sun[:, lit].astype(np.float32) @ self._sun_bounce[:, lit].T  # (n, P)
+    def _ground_shadows(
+        self, params: PerezSkyParameters
+    ) -> tuple[NDArray[np.float64], NDArray[np.float32]]:
+        """The shadows on the ground seen through the windows, as corrections.
+
+        Returns the patches' irradiance (n, P) [lux] and the pixels' luminance
+        (n, H·W) [cd/m²] seen straight through a window to take off.
+        """
+        sun_room = self.room.to_room(params.sun_direction)
+        lum = self._ground.correction_cdm2(self.room, params, sun_room)  # (n, G)
+        e_patch = lum @ self._ground.patch_weights.T
+        seen = (self._ground.pixel_weights @ lum.T).T.astype(np.float32)
+        return e_patch, seen
+
+    def _reflected_pixels(self, e_outside: NDArray[np.float64]) -> NDArray[np.float32]:
+        """Pixels (n, H·W) [cd/m²] of the room's response to irradiance (n, P) [lux] from
+        outside, all reflections included."""
+        exitance = (e_outside @ self._solve.T).astype(np.float32)
         return (self._view @ exitance.T).T.astype(np.float32) / np.float32(np.pi)
+
+    def _sun_bounce_pixels(
+        self, e_sun: NDArray[np.float64], e_reflected: NDArray[np.float64]
+    ) -> NDArray[np.float32]:
+        """Sunlight after a reflection (n, H·W) [cd/m²].
+
+        ``e_sun`` is the patches' direct-sun illuminance (its first reflection
+        is traced per ray, so only the interreflection is added here) and
+        ``e_reflected`` the illuminance they get from sunlit obstructions
+        outside (n, P) [lux], all its reflections included.
+        """
+        lit = np.flatnonzero(e_sun.any(axis=0))
+        exitance = np.zeros((e_sun.shape[0], len(self.patches)), dtype=np.float32)
+        if lit.size:
+            exitance += e_sun[:, lit].astype(np.float32) @ self._sun_bounce[:, lit].T  # (n, P)
+        out = (self._view @ exitance.T).T.astype(np.float32) / np.float32(np.pi)
+        if e_reflected.any():
+            out += self._reflected_pixels(e_reflected)
+        return out
 
     def _sun_parts(
         self, params: PerezSkyParameters, bounce: Callable, sun_disc: bool = True
     ) -> dict[str, NDArray]:
         """Everything the direct sun adds, by path, each (n, H·W) [cd/m²], exact direction.
 
-        ``bounce`` turns the patches' direct-sun illuminance (n, P) [lux] into
-        the pixels' interreflected light (the operator's, or a per-hour solve).
+        ``bounce(e_sun, e_reflected)`` turns the patches' direct-sun
+        illuminance and the illuminance from sunlit obstructions (n, P) [lux]
+        into the pixels' reflected sunlight (the operator's, or a per-hour solve).
         """
         sun = sun_disc_perez1993(params)
         sun_room = self.room.to_room(sun.direction)
         edn = sun.direct_normal_lux
-        parts = {"sun_bounce": bounce(patch_sun_lux(self.room, self.patches, sun_room, edn))}
+        e_sun = patch_sun_lux(self.room, self.patches, sun_room, edn)
+        e_reflected = self._sunlit.patch_lux(self.room, sun_room, edn)
+        parts = {"sun_bounce": bounce(e_sun, e_reflected)}
         zero = np.zeros_like(parts["sun_bounce"])
         if not np.any(edn > 0):
             return {**parts, "sun_direct": zero, "sun_disc": zero}
@@ -368,15 +414,17 @@ class CrudeRender:
                 for t in range(n)
             ]
         )
+        e_shadow, seen_shadow = self._ground_shadows(params)
+        e_sky += e_shadow
         rho = self.patches.reflectance
         system = np.eye(count) - rho[:, None] * self.form
 
-        def bounce(e_sun: NDArray[np.float64]) -> NDArray[np.float64]:
-            exitance = np.linalg.solve(system, (rho[None] * (e_sky + e_sun)).T).T
+        def bounce(e_sun: NDArray[np.float64], e_reflected: NDArray[np.float64]) -> NDArray:
+            exitance = np.linalg.solve(system, (rho[None] * (e_sky + e_sun + e_reflected)).T).T
             return self._read(exitance - rho[None] * e_sun)  # the sharp sun is added per ray
 
         sun = sum(self._sun_parts(params, bounce).values())
-        lum = sun + self._read_view(params, sky, outside)
+        lum = sun + self._read_view(params, sky, outside) + seen_shadow
         return np.maximum(lum, 0.0).reshape(n, self.height, self.width)
 
     def _read(self, exitance: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -33,8 +33,9 @@ sky and ground their orientation faces (:func:`obstruction_irradiance_weights`,
 :func:`ground_view_weight_sr`: luminance ``ρ E / π``), less the sunlit ground
 for faces that look away from the sun (:func:`shaded_ground_cdm2`: that ground
 lies in their own shadow); their sunlit parts are traced per ray by the
-callers.  Light reflected by sunlit obstructions into the room, specular
-reflection and angle-dependent glazing transmittance are left out.
+callers, and the sunlight they reflect into the room enters through
+:func:`sunlit_obstructions` (cells of the faces the patches see, each traced
+to the sun per hour).  Specular reflection is left out.
 
 All geometry uses the room coordinates of :mod:`ndfield.model.inputs.room`; the
 camera rays follow the panorama convention of :mod:`ndfield.units` (column
@@ -47,7 +48,9 @@ Public objects
 :data:`SURFACES`, :class:`Face`, :class:`Patches`, :class:`WindowTransfer`,
 :class:`ViewRays`, :func:`room_faces`, :func:`make_patches`,
 :func:`form_factors`, :func:`radiosity_operator`, :func:`window_transfer`,
-:func:`sun_irradiance_lux`, :func:`patch_sun_lux`, :func:`view_rays`, :func:`view_sun_cdm2`,
+:func:`sun_irradiance_lux`, :func:`patch_sun_lux`, :class:`SunlitObstructions`,
+:func:`sunlit_obstructions`, :class:`ShadedGround`, :func:`shaded_ground`,
+:func:`view_rays`, :func:`view_sun_cdm2`,
 :func:`obstruction_targets`, :func:`obstruction_irradiance_weights`,
 :func:`ground_view_weight_sr`, :func:`shaded_ground_cdm2`, :func:`obstruction_reflectance`,
 :func:`face_normal`,
@@ -93,6 +96,10 @@ __all__ = [
     "room_faces",
     "shaded_ground_cdm2",
     "sun_irradiance_lux",
+    "SunlitObstructions",
+    "sunlit_obstructions",
+    "ShadedGround",
+    "shaded_ground",
     "view_rays",
     "view_sun_cdm2",
     "window_transfer",
@@ -441,6 +448,8 @@ class WindowTransfer:
     cell : (Q, 3) the window cell the ray passes, room coordinates [m]
     obstruction_face : (Q,) int, the face of that obstruction the ray meets
         (``2 · axis + (outward normal along +axis)``, room axes), or -1
+    obstruction_point : (Q, 3) where the ray meets that face, room coordinates
+        [m] (zeros where it meets none)
     """
 
     patch: NDArray[np.int64]
@@ -450,6 +459,7 @@ class WindowTransfer:
     count: int
     cell: NDArray[np.float64]
     obstruction_face: NDArray[np.int64]
+    obstruction_point: NDArray[np.float64]
 
     def binned(
         self,
@@ -552,7 +562,7 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
     inside, outside = interior_boxes(room)
     occluders = _box_bounds(room, inside)
     parts: dict[str, list] = {
-        k: [] for k in ("patch", "weight", "direction", "obstruction", "cell", "face")
+        k: [] for k in ("patch", "weight", "direction", "obstruction", "cell", "face", "point")
     }
     for pts, normal_out, area, window, surface in _window_cells(room, cell_m):
         delta = pts[None, None] - receivers[:, :, None]  # (P, S, K, 3)
@@ -575,11 +585,12 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
         found, face = _outside_obstruction(room, start, direction[keep], outside)
         parts["obstruction"].append(found)
         parts["face"].append(face)
+        parts["point"].append(_obstruction_points(room, start, direction[keep], found)[0])
     if not parts["patch"]:
         empty = np.zeros(0)
         none = np.zeros((0, 3))
         index = empty.astype(np.int64)
-        return WindowTransfer(index, empty, none, index, len(patches), none, index)
+        return WindowTransfer(index, empty, none, index, len(patches), none, index, none)
     return WindowTransfer(
         np.concatenate(parts["patch"]),
         np.concatenate(parts["weight"]),
@@ -588,6 +599,7 @@ def window_transfer(room: RoomModel, patches: Patches, cell_m: float = 0.2) -> W
         len(patches),
         np.concatenate(parts["cell"]),
         np.concatenate(parts["face"]),
+        np.concatenate(parts["point"]),
     )
 
 
@@ -651,6 +663,154 @@ def obstruction_reflectance(room: RoomModel, targets: list[tuple[int, int]]) -> 
 
 
 # -- the direct sun ------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class SunlitObstructions:
+    """The obstruction faces the patches see through the windows, cut into cells.
+
+    The sun lights an obstruction's face (a building across the street) and the
+    face reflects that light into the room: on a clear morning with the sun
+    behind the facade it can be most of the room's light.  Each cell's
+    luminance ``ρ E_sun / π`` is traced per hour at its centroid
+    (:func:`sun_irradiance_lux`, shadows of the room and the boxes included);
+    ``weights`` turn the cells' luminance into the patches' irradiance.
+
+    Attributes
+    ----------
+    points, normals : (G, 3) cell centroids and outward normals, room coordinates
+    reflectance : (G,) the obstruction's reflectance
+    weights : (P, G) irradiance [lux] of each patch per cd/m² of each cell
+    """
+
+    points: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    reflectance: NDArray[np.float64]
+    weights: NDArray[np.float64]
+
+    def patch_lux(
+        self, room: RoomModel, sun_room: NDArray[np.float64], edn_lux: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Irradiance of every patch (n, P) [lux] from the sunlit obstruction cells."""
+        if not len(self.points):
+            return np.zeros((sun_room.shape[0], self.weights.shape[0]))
+        exterior = np.ones(len(self.points), dtype=bool)
+        e_sun = sun_irradiance_lux(room, self.points, self.normals, sun_room, edn_lux, exterior)
+        return (e_sun * (self.reflectance / np.pi)[None]) @ self.weights.T
+
+
+def sunlit_obstructions(
+    room: RoomModel, transfer: WindowTransfer, cell_m: float = 0.5
+) -> SunlitObstructions:
+    """Group the window rays that meet obstruction faces into ``cell_m`` cells of those faces."""
+    hit = np.flatnonzero(transfer.obstruction >= 0)
+    box, face = transfer.obstruction[hit], transfer.obstruction_face[hit]
+    point, weight = transfer.obstruction_point[hit], transfer.weight[hit]
+    axis = face // 2
+    in_plane = np.stack([(axis + 1) % 3, (axis + 2) % 3], axis=1)
+    uv = np.floor(np.take_along_axis(point, in_plane, axis=1) / cell_m).astype(np.int64)
+    keys = np.stack([box, face, uv[:, 0], uv[:, 1]], axis=1)
+    _, cell, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    cell = cell.reshape(-1)
+    n_cells = counts.size
+    total = np.bincount(cell, weight, minlength=n_cells)
+    centroid = (
+        np.stack(
+            [np.bincount(cell, weight * point[:, c], minlength=n_cells) for c in range(3)], axis=1
+        )
+        / np.maximum(total, 1e-300)[:, None]
+    )
+    first = np.zeros(n_cells, dtype=np.int64)
+    first[cell[::-1]] = np.arange(len(cell))[::-1]
+    normals = np.stack([face_normal(int(f)) for f in face[first]]) if n_cells else np.zeros((0, 3))
+    reflectance = np.array([room.boxes[int(b)].reflectance for b in box[first]])
+    weights = np.zeros((transfer.count, n_cells))
+    np.add.at(weights, (transfer.patch[hit], cell), weight)
+    return SunlitObstructions(centroid, normals, reflectance.reshape(n_cells), weights)
+
+
+@dataclasses.dataclass(frozen=True)
+class ShadedGround:
+    """The ground the room sees through its windows, cut into cells, for its shadows.
+
+    The sky vector gives the ground one luminance, sunlit everywhere.  Near a
+    building the ground seen from a window is often in a shadow (of the
+    building across the street in the evening, of the room's own building):
+    there the direct sun's share of the ground luminance is taken off, per hour
+    and per cell, traced from the cell's centroid to the sun.
+
+    Attributes
+    ----------
+    points : (G, 3) cell centroids on the ground plane, room coordinates [m]
+    patch_weights : (P, G) irradiance [lux] of each patch per cd/m² of each cell
+        (through the windows)
+    pixel_weights : (H·W, G) sparse, each pixel's luminance per cd/m² of each
+        cell seen straight through a window (glazing included)
+    """
+
+    points: NDArray[np.float64]
+    patch_weights: NDArray[np.float64]
+    pixel_weights: sparse.csr_matrix
+
+    def correction_cdm2(
+        self, room: RoomModel, params: PerezSkyParameters, sun_room: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Luminance (n, G) [cd/m²] to add to each cell: minus the beam's part where shaded."""
+        out = np.zeros((len(params), len(self.points)))
+        if not len(self.points):
+            return out
+        edn = params.direct_normal_lux
+        up = np.zeros_like(self.points)
+        up[:, 2] = 1.0
+        exterior = np.ones(len(self.points), dtype=bool)
+        lit = sun_irradiance_lux(room, self.points, up, sun_room, edn, exterior) > 0
+        beam = edn * np.sin(np.radians(params.sun_altitude_deg))
+        egh = params.global_horizontal_lux
+        sunny = (beam > 0) & (egh > 0)
+        ground_sun = np.zeros(len(params))
+        ground_sun[sunny] = params.ground_lum_cdm2[sunny] * beam[sunny] / egh[sunny]
+        return np.where(lit, 0.0, -ground_sun[:, None]) * sunny[:, None]
+
+
+def shaded_ground(
+    room: RoomModel, transfer: WindowTransfer, rays: ViewRays, cell_m: float = 0.5
+) -> ShadedGround:
+    """Group the window rays and camera rays that reach the ground into ``cell_m`` cells."""
+    z_ground = -room.floor_height_m
+    down_t = np.flatnonzero((transfer.obstruction < 0) & (transfer.direction[:, 2] < 0))
+    d_t = room.to_room(transfer.direction[down_t])
+    p_t = _ground_point(transfer.cell[down_t], d_t, z_ground)
+    down_v = np.flatnonzero(rays.through & (rays.obstruction < 0) & (rays.world[:, 2] < 0))
+    p_v = _ground_point(rays.point[down_v], room.to_room(rays.world[down_v]), z_ground)
+    keys = np.floor(np.concatenate([p_t, p_v])[:, :2] / cell_m).astype(np.int64)
+    if not len(keys):
+        return ShadedGround(np.zeros((0, 3)), np.zeros((transfer.count, 0)), sparse.csr_matrix(
+            (rays.shape[0] * rays.shape[2], 0)))  # fmt: skip
+    _, cell = np.unique(keys, axis=0, return_inverse=True)
+    cell = cell.reshape(-1)
+    n_cells = int(cell.max()) + 1
+    points = np.concatenate([p_t, p_v])
+    count = np.bincount(cell, minlength=n_cells)
+    centroid = (
+        np.stack([np.bincount(cell, points[:, c], minlength=n_cells) for c in range(3)], axis=1)
+        / count[:, None]
+    )
+    cell_t, cell_v = cell[: len(down_t)], cell[len(down_t) :]
+    patch_weights = np.zeros((transfer.count, n_cells))
+    np.add.at(patch_weights, (transfer.patch[down_t], cell_t), transfer.weight[down_t])
+    h, k, w, _ = rays.shape
+    pixel_weights = sparse.csr_matrix(
+        (rays.tau[down_v] / (k * k), (rays.pixel[down_v], cell_v)), shape=(h * w, n_cells)
+    )
+    return ShadedGround(centroid, patch_weights, pixel_weights)
+
+
+def _ground_point(
+    start: NDArray[np.float64], d: NDArray[np.float64], z_ground: float
+) -> NDArray[np.float64]:
+    """Where rays heading down (room coordinates) meet the ground plane ``z = z_ground``."""
+    t = (z_ground - start[:, 2]) / d[:, 2]
+    return start + t[:, None] * d
 
 
 def sun_irradiance_lux(
@@ -949,16 +1109,20 @@ def _view_transmittance(
 
 
 def _obstruction_points(
-    room: RoomModel, camera: NDArray, d: NDArray, obstruction: NDArray[np.int64]
+    room: RoomModel, origin: NDArray, d: NDArray, obstruction: NDArray[np.int64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Hit points and normals (R, 3) on the obstruction each ray meets (zeros elsewhere)."""
+    """Hit points and normals (R, 3) on the obstruction each ray meets (zeros elsewhere).
+
+    ``origin`` is one start point (3,) for every ray or one per ray (R, 3).
+    """
     points = np.zeros(d.shape)
     normals = np.zeros(d.shape)
     inv = 1.0 / _safe(d)
     for k in np.unique(obstruction[obstruction >= 0]):
         sel = np.flatnonzero(obstruction == k)
-        t_in, _, axis = _slab(camera, inv[sel], room.boxes[k].lo_m, room.boxes[k].hi_m)
-        points[sel] = camera + t_in[:, None] * d[sel]
+        start = origin if origin.ndim == 1 else origin[sel]
+        t_in, _, axis = _slab(start, inv[sel], room.boxes[k].lo_m, room.boxes[k].hi_m)
+        points[sel] = start + t_in[:, None] * d[sel]
         normals[sel, axis] = -np.sign(d[sel, axis])
     return points, normals
 

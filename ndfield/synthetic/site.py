@@ -27,10 +27,11 @@ The physics lives in the stage; this module only chooses the continuous sky
 (the crude-model render, :mod:`ndfield.model.inputs.crude_render`, uses sky
 patches instead).  What it leaves out, on purpose (it is a *crude* truth,
 checked against ``rtrace -ab 4`` in ``benchmarks/synth_vs_radiance.py``):
-specular reflection, angle-dependent glazing transmittance, light reflected
-into the room by sunlit obstructions, and light reflected back into the room
-from outside surfaces other than the ground and obstruction luminance seen
-through the windows.
+specular reflection, angle-dependent glazing transmittance, and light
+reflected back into the room from outside surfaces other than the ground and
+the obstructions (whose sunlit faces reflect into the room,
+:func:`~ndfield.model.inputs.radiosity.sunlit_obstructions`; the ground's
+shadows are traced, :func:`~ndfield.model.inputs.radiosity.shaded_ground`).
 
 All geometry uses the room coordinates of :mod:`ndfield.model.inputs.room`; the
 panoramas use the project's convention (:mod:`ndfield.units`).
@@ -55,7 +56,9 @@ from ndfield.model.inputs.radiosity import (
     obstruction_targets,
     patch_sun_lux,
     radiosity_operator,
+    shaded_ground,
     shaded_ground_cdm2,
+    sunlit_obstructions,
     view_rays,
     view_sun_cdm2,
     window_transfer,
@@ -148,6 +151,8 @@ class RoomRenderer:
             equirect_solid_angles(2 * _LOOKUP_HEIGHT).ravel(),
         )
         self._prepare_rays(supersample)
+        self._sunlit = sunlit_obstructions(room, self._transfer)
+        self._ground = shaded_ground(room, self._transfer, self.rays)
 
     def _prepare_rays(self, supersample: int) -> None:
         rays = view_rays(self.room, self.patches, self.camera, self.width, supersample)
@@ -187,6 +192,10 @@ class RoomRenderer:
         face_lum = self._obstruction_lum(lookup_lum, params)
         outside = np.concatenate([lookup_lum, face_lum], axis=1)
         e_sky_patch = outside.astype(np.float32) @ self._sky_weights.T  # (n, P)
+        # sunlight reflected in by sunlit obstructions; the ground's shadows taken off
+        e_sky_patch += self._sunlit.patch_lux(self.room, sun_room, edn)
+        shadow_cdm2 = self._ground.correction_cdm2(self.room, params, sun_room)  # (n, G)
+        e_sky_patch += shadow_cdm2 @ self._ground.patch_weights.T
         exitance = (e_sun_patch + e_sky_patch) @ self._solve_matrix.T  # (n, P)
         indirect = exitance - p.reflectance[None] * e_sun_patch  # sharp sun added per ray
         lum = (indirect.astype(np.float32) @ self._smooth_to_pixel) / np.float32(np.pi)
@@ -195,6 +204,7 @@ class RoomRenderer:
         if self._obst_rays.size:
             lum += rays.scatter(self._obstruction_diffuse(face_lum), self._obst_rays)
         lum += sunpatch
+        lum += (self._ground.pixel_weights @ shadow_cdm2.T).T.astype(np.float32)
         if self._sky_rays.size:
             seen = sky_luminance_perez1993(params, rays.world[self._sky_rays])
             seen *= rays.tau[self._sky_rays][None]

@@ -221,3 +221,55 @@ def test_faces_turned_from_the_sun_lose_the_sunlit_ground():
     assert correction[0, 0] == pytest.approx(expected_north) and correction[0, 0] <= 0
     assert correction[0, 1] == 0.0 and correction[0, 2] == 0.0
     assert np.all(correction[1] == 0.0)
+
+
+#: A south window on the first floor facing a building across a 7 m street.
+STREET = RoomModel(
+    4.0, 5.0, 3.0, 180.0, windows=(Window("front", 0.5, 0.8, 3.0, 1.6, 0.7),),
+    boxes=(Box((-6.0, 12.0, -3.0), (16.0, 6.0, 9.0), reflectance=0.35, name="across"),),
+    floor_height_m=3.0,
+)  # fmt: skip
+
+
+@requires_radiance
+@pytest.mark.radiance
+def test_street_light_matches_rtrace_ab4():
+    """Sun behind the room, lighting the facade across the street (clear, dim sky: that
+    facade lights the room), and sun behind that building, the street in its shadow:
+    median |log10(ours / rtrace -ab 4)| over room pixels <= 0.1 in each hour, for the
+    crude render and the synthetic site.  Measured: 0.02 and 0.07; without the facade's
+    reflected sunlight the first hour is 0.53 decades too dark, without the street's
+    shadow the second 0.13 too bright."""
+    from benchmarks.synth_vs_radiance import RadianceRun
+
+    hours = [
+        SimpleNamespace(day_of_year=172, altitude_deg=20.0, azimuth_deg=20.0, dni_wm2=700.0,
+                        dhi_wm2=40.0, time="sun behind the room"),
+        SimpleNamespace(day_of_year=172, altitude_deg=25.0, azimuth_deg=180.0, dni_wm2=700.0,
+                        dhi_wm2=60.0, time="sun behind the building"),
+    ]  # fmt: skip
+    params = sky_parameters_perez1993(
+        [h.dni_wm2 for h in hours], [h.dhi_wm2 for h in hours],
+        [h.altitude_deg for h in hours], [h.azimuth_deg for h in hours],
+        [h.day_of_year for h in hours], ground_reflectance=STREET.ground_reflectance,
+        normalisation="gendaylit",
+    )  # fmt: skip
+    renderer = RoomRenderer(STREET, CAMERA, width=16, supersample=2, patch_m=0.5)
+    ours = {
+        "site": renderer.render(params).lum_cdm2.reshape(len(hours), -1),
+        "crude": CrudeRender(STREET, CAMERA, 16, supersample=2, patch_m=0.5)
+        .render(params)
+        .reshape(len(hours), -1),
+    }
+    room_px = renderer.window_fraction.ravel() <= 1e-6
+    with tempfile.TemporaryDirectory() as folder:
+        run = RadianceRun(STREET, np.asarray(CAMERA), Path(folder), 16, 2)
+        for i, hour in enumerate(hours):
+            sky_text, _, k = run.sky(hour)
+            theirs = run.trace(sky_text, RTRACE, k)
+            for name, lum in ours.items():
+                keep = room_px & (lum[i] >= 1.0) & (theirs >= 1.0)
+                error = np.log10(lum[i][keep]) - np.log10(theirs[keep])
+                print(hour.time, name, "median log10 error", float(np.median(error)))
+                assert keep.sum() > 50
+                assert np.median(np.abs(error)) <= 0.1, (hour.time, name)
