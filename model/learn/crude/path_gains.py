@@ -24,7 +24,12 @@ new model of the room::
   written by eye, pixels whose March patches the captures never showed learned
   gains near 0, and the sun patches of the other months there went missing:
   DGP r² fell from 0.994 to 0.973);
-* the sun disc stays physics.
+* the sun disc stays physics, and so does the sunlit outside seen through a
+  window (a building's facade across the street, pixels that show no surface
+  of the room): the room's sun-patch gains say nothing about it, and fitted
+  on its own it trades against the diffuse gain of the same pixels (on the
+  validation room west55, the facade's DGP fell from r² 0.993 with physics to
+  0.94 with the room's pooled gain).
 
 Every gain is non-negative and pulled toward the room's pooled gain of its
 path by a ridge penalty of strength ``λ`` (in hours in which the path carries
@@ -184,6 +189,7 @@ def _fit(parts, captured, usable, pixel_face, hours, floor, strength):
     lum = np.maximum(captured[hours], floor).astype(np.float32)
     gains = {key: np.ones(pixel_face.shape, dtype=np.float32) for key in FITTED_PATHS}
     pooled = dict.fromkeys(FITTED_PATHS, 1.0)
+    outside = pixel_face < 0
     for _ in range(_ITERATIONS):
         pred = np.maximum(_render(gains, sel), floor)
         # relative to the current prediction, so that each step is a convex least-squares
@@ -195,9 +201,11 @@ def _fit(parts, captured, usable, pixel_face, hours, floor, strength):
         huber = huber * _hour_weights(signed, use)[:, None, None]
         weight = (np.sqrt(np.where(use, huber, 0.0)) / pred).astype(np.float32)
         x = {k: sel[k] * weight for k in FITTED_PATHS}
-        y = (lum - sel["sun_disc"]) * weight
+        # the sunlit outside seen through a window keeps gain 1, as the sun disc does
+        y = (lum - sel["sun_disc"]) * weight - x["sun_direct"] * outside
+        x["sun_direct"] = x["sun_direct"] * ~outside
         pooled = _pooled_gains(x, y)
-        direct = _face_gains(x, y, pooled, pixel_face, strength)
+        direct = np.where(outside, 1.0, _face_gains(x, y, pooled, pixel_face, strength))
         rest = y - direct[None] * x["sun_direct"]
         diffuse, bounce = _pixel_gains(x["diffuse"], x["sun_bounce"], rest, pooled, strength)
         gains = {"diffuse": diffuse, "sun_bounce": bounce, "sun_direct": direct}

@@ -123,3 +123,27 @@ def test_a_few_hours_calibrated_wrong_do_not_shift_the_gains(crude, monkeypatch)
     monkeypatch.setattr(path_gains, "_HOUR_HUBER_DECADES", np.inf)  # every hour alike
     alike = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
     assert worst_error(fit) < 0.03 < worst_error(alike)  # measured: 1.8 % and 9.2 %
+
+
+def test_the_sunlit_facade_across_the_street_stays_physics():
+    """Captures whose room sun patches are 0.6 as bright as the crude model's: the room's
+    sun-patch gain falls to 0.6, the facade seen through the window keeps gain 1."""
+    across = Box((-6.0, 12.0, -3.0), (16.0, 6.0, 9.0), reflectance=0.35, name="across")
+    room = dataclasses.replace(ROOM, boxes=(across,), floor_height_m=3.0)
+    street = CrudeRender.for_room(room, CAMERA, 16, patch_m=0.5)
+    hours = np.arange(96)
+    day = hours // 8
+    # even days the sun behind the room, lighting the facade; odd days through the window
+    behind = day % 2 == 0
+    az = np.where(behind, 0.0, 180.0) - 40.0 + 10.0 * (hours % 8)
+    alt = np.where(behind, 15.0, 35.0)
+    params = sky_parameters_perez1993(np.full(96, 700.0), np.full(96, 60.0), alt, az, 172 + day)
+    parts = street.components(params)
+    faces = pixel_surfaces(street)
+    outside = faces < 0
+    assert (parts["sun_direct"][:, outside] > 0).any()  # the camera sees the sunlit facade
+    scale = np.where(outside, 1.0, 0.6)[None]
+    captured = parts["diffuse"] + parts["sun_bounce"] + scale * parts["sun_direct"]
+    fit = fit_path_gains(parts, captured + parts["sun_disc"], _usable(parts), faces, day)
+    np.testing.assert_allclose(fit.gains["sun_direct"][outside], 1.0)
+    assert fit.pooled["sun_direct"] == pytest.approx(0.6, rel=0.1)
