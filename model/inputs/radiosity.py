@@ -773,16 +773,25 @@ class ShadedGround:
 
 
 def shaded_ground(
-    room: RoomModel, transfer: WindowTransfer, rays: ViewRays, cell_m: float = 0.5
+    room: RoomModel, transfer: WindowTransfer, rays: ViewRays, cell_rad: float = 0.08
 ) -> ShadedGround:
-    """Group the window rays and camera rays that reach the ground into ``cell_m`` cells."""
+    """Group the window rays and camera rays that reach the ground into cells.
+
+    The cells are polar around the room's centre, ``cell_rad`` wide in azimuth
+    and in the logarithm of the distance (about 0.4 m at 5 m, 8 m at 100 m): far
+    ground is seen at grazing angles, where a shadow's edge moves few pixels.
+    """
     z_ground = -room.floor_height_m
     down_t = np.flatnonzero((transfer.obstruction < 0) & (transfer.direction[:, 2] < 0))
     d_t = room.to_room(transfer.direction[down_t])
     p_t = _ground_point(transfer.cell[down_t], d_t, z_ground)
     down_v = np.flatnonzero(rays.through & (rays.obstruction < 0) & (rays.world[:, 2] < 0))
     p_v = _ground_point(rays.point[down_v], room.to_room(rays.world[down_v]), z_ground)
-    keys = np.floor(np.concatenate([p_t, p_v])[:, :2] / cell_m).astype(np.int64)
+    flat = np.concatenate([p_t, p_v])[:, :2] - 0.5 * room.size_m[:2]
+    radius = np.maximum(np.hypot(flat[:, 0], flat[:, 1]), 1e-3)
+    keys = np.floor(
+        np.stack([np.log(radius), np.arctan2(flat[:, 1], flat[:, 0])], axis=1) / cell_rad
+    ).astype(np.int64)
     if not len(keys):
         return ShadedGround(np.zeros((0, 3)), np.zeros((transfer.count, 0)), sparse.csr_matrix(
             (rays.shape[0] * rays.shape[2], 0)))  # fmt: skip
