@@ -18,8 +18,8 @@ the median over the captured hours of ``log10(L_captured / L_crude)``:
   a pixel (the sharp sun is most of its light), a capture far darker (by
   more than :data:`DARK_VIEW_DECADES`) says something the model lacks
   stands in front of that spot or over it (a desk, a cupboard, a
-  partition): the warning says where, in room coordinates, so that a box
-  can be added;
+  partition, or outside, a building taller than the model has it): the
+  warning says where, in room coordinates, so that a box can be added;
 * **surfaces** - over the pixels wholly on one surface (the walls, the floor,
   the ceiling, each box), the log ratio less the glazing's is the error of
   the light that surface reflects: ``ρ_apparent = ρ_given · 10^(median −
@@ -273,7 +273,7 @@ def _sun_patch_warning(region: dict, lit_pixels: int) -> str:
         f"fall at x {x0:.1f}-{x1:.1f} m, y {y0:.1f}-{y1:.1f} m, z {z0:.1f}-{z1:.1f} m (room "
         "coordinates): something the model lacks stands there or in front of it (a desk, a "
         "cupboard, a partition?): add it as a [[room.boxes]] (or a window is drawn in the "
-        "wrong place)"
+        "wrong place, or a building outside stands taller or nearer than the model has it)"
     )
 
 
