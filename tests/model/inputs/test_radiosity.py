@@ -169,40 +169,53 @@ def test_furnished_room_radiosity_matches_rtrace_ab4():
     """Median |log10(ours / rtrace -ab 4)| over room pixels (16 x 8 px, 2 x 2 rays, an overcast
     and a sunny hour pooled) <= 0.1, for the synthetic site and the crude render alike.
 
-    Measured: 0.03-0.05 for both (the spread is rtrace's sampling noise at these settings).
+    Measured: 0.03-0.055 for both (the spread is rtrace's sampling noise at these settings).
     """
-    from benchmarks.synth_vs_radiance import RadianceRun
-
     hours = [
         SimpleNamespace(day_of_year=80, altitude_deg=30.0, azimuth_deg=180.0, dni_wm2=0.0,
                         dhi_wm2=200.0, time="overcast"),
         SimpleNamespace(day_of_year=80, altitude_deg=40.0, azimuth_deg=170.0, dni_wm2=700.0,
                         dhi_wm2=100.0, time="clear"),
     ]  # fmt: skip
-    params = sky_parameters_perez1993(
-        [h.dni_wm2 for h in hours], [h.dhi_wm2 for h in hours],
-        [h.altitude_deg for h in hours], [h.azimuth_deg for h in hours],
-        [h.day_of_year for h in hours], ground_reflectance=FURNISHED.ground_reflectance,
-        normalisation="gendaylit",
-    )  # fmt: skip
-    renderer = RoomRenderer(FURNISHED, CAMERA, width=16, supersample=2, patch_m=0.5)
-    site = renderer.render(params).lum_cdm2.reshape(len(hours), -1)
-    crude = CrudeRender(FURNISHED, CAMERA, 16, supersample=2, patch_m=0.5)
-    crude_lum = crude.render(params).reshape(len(hours), -1)
-    room_px = renderer.window_fraction.ravel() <= 1e-6
-    errors: dict[str, list] = {"site": [], "crude": []}
-    with tempfile.TemporaryDirectory() as folder:
-        run = RadianceRun(FURNISHED, np.asarray(CAMERA), Path(folder), 16, 2)
-        for i, hour in enumerate(hours):
-            sky_text, _, k = run.sky(hour)
-            theirs = run.trace(sky_text, RTRACE, k)
-            for name, ours in (("site", site[i]), ("crude", crude_lum[i])):
-                keep = room_px & (ours >= 1.0) & (theirs >= 1.0)
-                errors[name].append(np.abs(np.log10(ours[keep]) - np.log10(theirs[keep])))
-    median = {name: float(np.median(np.concatenate(e))) for name, e in errors.items()}
+    errors = _errors_against_rtrace(FURNISHED, hours)
+    median = {
+        name: float(np.median(np.abs(np.concatenate(per_hour))))
+        for name, per_hour in errors.items()
+    }
     print("median |log10 error| against rtrace -ab 4:", median)
     assert sum(len(e) for e in errors["site"]) > 100
     assert max(median.values()) <= 0.1
+
+
+def _errors_against_rtrace(room: RoomModel, hours: list) -> dict[str, list[np.ndarray]]:
+    """log10(ours / rtrace -ab 4) over the room pixels (L >= 1 cd/m² in both) of each hour,
+    for the synthetic site and the crude render (16 x 8 px, 2 x 2 rays)."""
+    from benchmarks.synth_vs_radiance import RadianceRun
+
+    params = sky_parameters_perez1993(
+        [h.dni_wm2 for h in hours], [h.dhi_wm2 for h in hours],
+        [h.altitude_deg for h in hours], [h.azimuth_deg for h in hours],
+        [h.day_of_year for h in hours], ground_reflectance=room.ground_reflectance,
+        normalisation="gendaylit",
+    )  # fmt: skip
+    renderer = RoomRenderer(room, CAMERA, width=16, supersample=2, patch_m=0.5)
+    ours = {
+        "site": renderer.render(params).lum_cdm2.reshape(len(hours), -1),
+        "crude": CrudeRender(room, CAMERA, 16, supersample=2, patch_m=0.5)
+        .render(params)
+        .reshape(len(hours), -1),
+    }
+    room_px = renderer.window_fraction.ravel() <= 1e-6
+    errors: dict[str, list[np.ndarray]] = {name: [] for name in ours}
+    with tempfile.TemporaryDirectory() as folder:
+        run = RadianceRun(room, np.asarray(CAMERA), Path(folder), 16, 2)
+        for i, hour in enumerate(hours):
+            sky_text, _, k = run.sky(hour)
+            theirs = run.trace(sky_text, RTRACE, k)
+            for name, lum in ours.items():
+                keep = room_px & (lum[i] >= 1.0) & (theirs >= 1.0)
+                errors[name].append(np.log10(lum[i][keep]) - np.log10(theirs[keep]))
+    return errors
 
 
 def test_faces_turned_from_the_sun_lose_the_sunlit_ground():
@@ -223,11 +236,12 @@ def test_faces_turned_from_the_sun_lose_the_sunlit_ground():
     assert np.all(correction[1] == 0.0)
 
 
-#: A south window on the first floor facing a building across a 7 m street.
+#: A south window on the first floor facing a building across a 7 m street, over bright
+#: paving (so that the street's shadow weighs).
 STREET = RoomModel(
     4.0, 5.0, 3.0, 180.0, windows=(Window("front", 0.5, 0.8, 3.0, 1.6, 0.7),),
     boxes=(Box((-6.0, 12.0, -3.0), (16.0, 6.0, 9.0), reflectance=0.35, name="across"),),
-    floor_height_m=3.0,
+    floor_height_m=3.0, ground_reflectance=0.4,
 )  # fmt: skip
 
 
@@ -237,39 +251,18 @@ def test_street_light_matches_rtrace_ab4():
     """Sun behind the room, lighting the facade across the street (clear, dim sky: that
     facade lights the room), and sun behind that building, the street in its shadow:
     median |log10(ours / rtrace -ab 4)| over room pixels <= 0.1 in each hour, for the
-    crude render and the synthetic site.  Measured: 0.02 and 0.07; without the facade's
-    reflected sunlight the first hour is 0.53 decades too dark, without the street's
-    shadow the second 0.13 too bright."""
-    from benchmarks.synth_vs_radiance import RadianceRun
-
+    crude render and the synthetic site.  Measured: 0.02-0.03 and 0.04-0.07 (rtrace's
+    sampling moves them from run to run); without the facade's reflected sunlight
+    the first hour is about half a decade too dark, without the street's shadow the
+    second 0.15 too bright."""
     hours = [
         SimpleNamespace(day_of_year=172, altitude_deg=20.0, azimuth_deg=20.0, dni_wm2=700.0,
                         dhi_wm2=40.0, time="sun behind the room"),
         SimpleNamespace(day_of_year=172, altitude_deg=25.0, azimuth_deg=180.0, dni_wm2=700.0,
                         dhi_wm2=60.0, time="sun behind the building"),
     ]  # fmt: skip
-    params = sky_parameters_perez1993(
-        [h.dni_wm2 for h in hours], [h.dhi_wm2 for h in hours],
-        [h.altitude_deg for h in hours], [h.azimuth_deg for h in hours],
-        [h.day_of_year for h in hours], ground_reflectance=STREET.ground_reflectance,
-        normalisation="gendaylit",
-    )  # fmt: skip
-    renderer = RoomRenderer(STREET, CAMERA, width=16, supersample=2, patch_m=0.5)
-    ours = {
-        "site": renderer.render(params).lum_cdm2.reshape(len(hours), -1),
-        "crude": CrudeRender(STREET, CAMERA, 16, supersample=2, patch_m=0.5)
-        .render(params)
-        .reshape(len(hours), -1),
-    }
-    room_px = renderer.window_fraction.ravel() <= 1e-6
-    with tempfile.TemporaryDirectory() as folder:
-        run = RadianceRun(STREET, np.asarray(CAMERA), Path(folder), 16, 2)
-        for i, hour in enumerate(hours):
-            sky_text, _, k = run.sky(hour)
-            theirs = run.trace(sky_text, RTRACE, k)
-            for name, lum in ours.items():
-                keep = room_px & (lum[i] >= 1.0) & (theirs >= 1.0)
-                error = np.log10(lum[i][keep]) - np.log10(theirs[keep])
-                print(hour.time, name, "median log10 error", float(np.median(error)))
-                assert keep.sum() > 50
-                assert np.median(np.abs(error)) <= 0.1, (hour.time, name)
+    for name, per_hour in _errors_against_rtrace(STREET, hours).items():
+        for hour, error in zip(hours, per_hour, strict=True):
+            print(hour.time, name, "median log10 error", float(np.median(error)))
+            assert error.size > 50
+            assert np.median(np.abs(error)) <= 0.1, (hour.time, name)
