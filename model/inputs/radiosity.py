@@ -52,7 +52,8 @@ Public objects
 :func:`sunlit_obstructions`, :class:`ShadedGround`, :func:`shaded_ground`,
 :func:`view_rays`, :func:`view_sun_cdm2`,
 :func:`obstruction_targets`, :func:`obstruction_irradiance_weights`,
-:func:`ground_view_weight_sr`, :func:`shaded_ground_cdm2`, :func:`obstruction_reflectance`,
+:func:`ground_view_weight_sr`, :func:`shaded_ground_cdm2`, :func:`ground_sun_cdm2`,
+:func:`obstruction_reflectance`,
 :func:`face_normal`,
 :func:`interior_boxes`, :func:`check_camera`.
 
@@ -95,6 +96,7 @@ __all__ = [
     "radiosity_operator",
     "room_faces",
     "shaded_ground_cdm2",
+    "ground_sun_cdm2",
     "sun_irradiance_lux",
     "SunlitObstructions",
     "sunlit_obstructions",
@@ -633,6 +635,14 @@ def ground_view_weight_sr(room: RoomModel, targets: list[tuple[int, int]]) -> ND
     return np.pi * (1.0 - n_z) / 2.0
 
 
+def ground_sun_cdm2(params: PerezSkyParameters) -> NDArray[np.float64]:
+    """The direct sun's share (n,) [cd/m²] of the ground luminance: ``L_g · E_dn sin(h) / E_gh``."""
+    beam = params.direct_normal_lux * np.sin(np.radians(params.sun_altitude_deg))
+    egh = params.global_horizontal_lux
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(egh > 0, params.ground_lum_cdm2 * beam / np.where(egh > 0, egh, 1), 0.0)
+
+
 def shaded_ground_cdm2(
     room: RoomModel,
     targets: list[tuple[int, int]],
@@ -647,10 +657,7 @@ def shaded_ground_cdm2(
     ``L_g · E_dn sin(altitude) / E_gh``, does not light it: ``−ρ · g · L_g,sun / π``
     with ``g`` the face's ground weight [sr] (:func:`ground_view_weight_sr`).
     """
-    beam = params.direct_normal_lux * np.sin(np.radians(params.sun_altitude_deg))
-    egh = params.global_horizontal_lux
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ground_sun = np.where(egh > 0, params.ground_lum_cdm2 * beam / np.where(egh > 0, egh, 1), 0)
+    ground_sun = ground_sun_cdm2(params)
     normals = room.to_world(np.array([face_normal(f) for _, f in targets]).reshape(-1, 3))
     away = (params.sun_direction @ normals.T) <= 0.0  # (n, T)
     rho = obstruction_reflectance(room, targets)
@@ -764,12 +771,7 @@ class ShadedGround:
         up[:, 2] = 1.0
         exterior = np.ones(len(self.points), dtype=bool)
         lit = sun_irradiance_lux(room, self.points, up, sun_room, edn, exterior) > 0
-        beam = edn * np.sin(np.radians(params.sun_altitude_deg))
-        egh = params.global_horizontal_lux
-        sunny = (beam > 0) & (egh > 0)
-        ground_sun = np.zeros(len(params))
-        ground_sun[sunny] = params.ground_lum_cdm2[sunny] * beam[sunny] / egh[sunny]
-        return np.where(lit, 0.0, -ground_sun[:, None]) * sunny[:, None]
+        return np.where(lit, 0.0, -ground_sun_cdm2(params)[:, None])
 
 
 def shaded_ground(
