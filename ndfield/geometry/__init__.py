@@ -24,7 +24,8 @@ Contents
 :mod:`ndfield.geometry.remap` — float32, flux-conserving remapping with a validity mask
     :func:`panorama_to_fisheye` ``(pano, yaw_deg, pitch_deg, size_px, ...) -> (img, valid)``,
     :func:`fisheye_to_panorama` ``(img, width, lens, yaw_deg=, pitch_deg=) -> (pano, valid)``,
-    :func:`panorama_resize`, :func:`resample_conserving_flux` (the engine behind them),
+    :func:`panorama_resize`, :func:`resample_conserving_flux` (the engine behind them,
+    with :class:`SourceGrid`, :class:`DestinationGrid` and :class:`Sampling`),
     :data:`MAX_SIDE_PX`
 
 Everything listed is importable from :mod:`ndfield.geometry` itself.
@@ -87,6 +88,9 @@ from ndfield.geometry.fisheye import (
 from ndfield.geometry.image_circle import detect_image_circle
 from ndfield.geometry.remap import (
     MAX_SIDE_PX,
+    DestinationGrid,
+    Sampling,
+    SourceGrid,
     fisheye_to_panorama,
     panorama_resize,
     panorama_to_fisheye,
@@ -126,6 +130,9 @@ __all__ = [
     "disc_solid_angle_sr",
     "detect_image_circle",
     "resample_conserving_flux",
+    "SourceGrid",
+    "DestinationGrid",
+    "Sampling",
     "panorama_to_fisheye",
     "fisheye_to_panorama",
     "panorama_resize",

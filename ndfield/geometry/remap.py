@@ -9,7 +9,9 @@ Contents
 :func:`panorama_resize`
     ``(pano, width) -> (pano, valid)``, area-averaging when shrinking.
 :func:`resample_conserving_flux`
-    The engine behind them: any picture through any coordinate mapping.
+    The engine behind them: any picture through any coordinate mapping, the pictures
+    described by :class:`SourceGrid` and :class:`DestinationGrid`, the sub-sampling by
+    :class:`Sampling`.
 :data:`MAX_SIDE_PX`
     OpenCV's limit on the side of a picture.
 
@@ -65,6 +67,9 @@ _Density = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float
 
 __all__ = [
     "MAX_SIDE_PX",
+    "DestinationGrid",
+    "Sampling",
+    "SourceGrid",
     "resample_conserving_flux",
     "panorama_to_fisheye",
     "fisheye_to_panorama",
@@ -175,23 +180,98 @@ def _splat_flux(
     return added / np.where(dest_omega > 0, dest_omega, 1.0)[..., None]
 
 
+@dataclasses.dataclass(frozen=True)
+class SourceGrid:
+    """What the remapping needs to know of the source picture's pixels.
+
+    Attributes
+    ----------
+    valid : array_like of bool, shape (H, W), optional
+        Source pixels that may be used; NaN, infinite and negative pixels are always
+        excluded.
+    solid_angles : array_like, shape (H, W), optional
+        Solid angle of each source pixel [sr], the weights of the block means; default
+        uniform.
+    wrap_x : bool
+        Source columns wrap around (panoramas).
+    pole_rows : bool
+        The source is an equirectangular panorama: sampling above the top row or below the
+        bottom row continues across the pole (half a turn round in azimuth).
+    """
+
+    valid: ArrayLike | None = None
+    solid_angles: ArrayLike | None = None
+    wrap_x: bool = False
+    pole_rows: bool = False
+
+    @classmethod
+    def panorama(cls, width: int, valid: ArrayLike | None = None) -> SourceGrid:
+        """An equirectangular panorama ``width`` px wide."""
+        return cls(valid, equirect_solid_angles(width), wrap_x=True, pole_rows=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class DestinationGrid:
+    """The destination picture's size and what its pixels span on the sphere.
+
+    Attributes
+    ----------
+    shape : (int, int)
+        Destination (height, width) [px].
+    density : callable, optional
+        ``(x, y) -> density``: solid angle per unit destination area at destination points
+        (any constant factor); sub-samples are weighted by it so that each destination
+        pixel is a solid-angle mean.  Default uniform.
+    solid_angles : array_like, shape (height, width), optional
+        Solid angle of each destination pixel [sr], for the bright-pixel flux.
+    wrap_x : bool
+        Destination columns wrap around (panoramas), for the bright-pixel flux.
+    """
+
+    shape: tuple[int, int]
+    density: _Density | None = None
+    solid_angles: ArrayLike | None = None
+    wrap_x: bool = False
+
+    @classmethod
+    def panorama(cls, width: int) -> DestinationGrid:
+        """An equirectangular panorama ``width`` px wide."""
+        shape = (_pano_height(width), width)
+        return cls(shape, equirect_density(width), equirect_solid_angles(width), wrap_x=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sampling:
+    """How finely destination footprints are sampled and when flux is moved exactly.
+
+    Attributes
+    ----------
+    supersample : int, optional
+        Sub-samples per destination pixel side; default from the mapping's local scale
+        (90th percentile) and ``sample_spacing_px``, at most ``max_supersample``.
+    max_supersample : int
+        Upper bound on the automatic ``supersample``.
+    sample_spacing_px : float
+        Largest wanted distance between sub-samples [source px].
+    splat_ratio : float
+        Brightness, relative to the median valid pixel, above which a pixel's flux is
+        moved exactly instead of interpolated.
+    """
+
+    supersample: int | None = None
+    max_supersample: int = 16
+    sample_spacing_px: float = 0.1
+    splat_ratio: float = 1.0e3
+
+
 def resample_conserving_flux(
     src: ArrayLike,
     dest_to_src: _Mapping,
-    dest_shape: tuple[int, int],
+    dest: DestinationGrid,
     *,
-    src_valid: ArrayLike | None = None,
-    src_solid_angles: ArrayLike | None = None,
-    wrap_x: bool = False,
-    pole_rows: bool = False,
-    dest_density: _Density | None = None,
+    source: SourceGrid = SourceGrid(),
     src_to_dest: _Mapping | None = None,
-    dest_solid_angles: ArrayLike | None = None,
-    dest_wrap_x: bool = False,
-    splat_ratio: float = 1.0e3,
-    supersample: int | None = None,
-    max_supersample: int = 16,
-    sample_spacing_px: float = 0.1,
+    sampling: Sampling = Sampling(),
 ) -> tuple[NDArray[np.float32], NDArray[np.bool_]]:
     """Resample a float picture through a coordinate mapping, averaging over footprints.
 
@@ -199,14 +279,15 @@ def resample_conserving_flux(
 
     1. where the destination is at least ``k`` times coarser than the source everywhere
        (5th percentile of the local scale), the source is first reduced by exact
-       ``k × k`` block means weighted by solid angle (``src_solid_angles``), which
+       ``k × k`` block means weighted by solid angle (``source.solid_angles``), which
        conserve ``Σ L ω``;
     2. each destination pixel is the mean of ``s × s`` bilinear sub-samples spread evenly
        over its footprint, ``s`` chosen so that sub-samples are at most
-       ``sample_spacing_px`` (reduced) source pixels apart, where the sampled integral of
-       a bilinear spike is exact to a fraction of a percent.  The mapping is evaluated
-       exactly at the destination pixel corners and interpolated bilinearly between them,
-       and sub-samples are weighted by ``dest_density`` (solid angle per unit area).
+       ``sampling.sample_spacing_px`` (reduced) source pixels apart, where the sampled
+       integral of a bilinear spike is exact to a fraction of a percent.  The mapping is
+       evaluated exactly at the destination pixel corners and interpolated bilinearly
+       between them, and sub-samples are weighted by ``dest.density`` (solid angle per
+       unit area).
 
     Invalid source pixels carry zero weight and each mean is taken over the valid weight
     only, so a NaN, or the black border outside a fisheye's circle, never leaks in.
@@ -218,46 +299,21 @@ def resample_conserving_flux(
     dest_to_src : callable
         ``(x, y) -> (sx, sy, ok)``: continuous destination coordinates [px] (float64 arrays)
         to continuous source coordinates [px] and a mask of points that have a source.
-    dest_shape : (int, int)
-        Destination (height, width) [px].
-    src_valid : array_like of bool, shape (H, W), optional
-        Source pixels that may be used; NaN, infinite and negative pixels are always
-        excluded.
-    src_solid_angles : array_like, shape (H, W), optional
-        Solid angle of each source pixel [sr], the weights of the block means; default
-        uniform.
-    wrap_x : bool
-        Source columns wrap around (panoramas).
-    pole_rows : bool
-        The source is an equirectangular panorama: sampling above the top row or below the
-        bottom row continues across the pole (half a turn round in azimuth).
-    dest_density : callable, optional
-        ``(x, y) -> density``: solid angle per unit destination area at destination points
-        (any constant factor); sub-samples are weighted by it so that each destination
-        pixel is a solid-angle mean.  Default uniform.
+    dest : DestinationGrid
+        The destination's size, density, solid angles and wrap.
+    source : SourceGrid
+        The source's valid pixels, solid angles, wrap and poles.
     src_to_dest : callable, optional
-        Inverse mapping ``(sx, sy) -> (x, y, ok)``.  With it, ``src_solid_angles`` and
-        ``dest_solid_angles``, pixels brighter than ``splat_ratio`` × the median (a sun;
-        at most 0.5 % of the pixels) that land in a destination pixel of at least their
-        own solid angle are not interpolated but their flux ``L ω`` is put exactly into
-        the destination pixels around where they land (split bilinearly), so a point sun
-        keeps its flux even next to a panorama's poles, where interpolation weights do
-        not follow the pixels' solid angles.  Where the destination is finer, bright
-        pixels are interpolated like the rest and keep their angular size.
-    dest_solid_angles : array_like, shape (dest_h, dest_w), optional
-        Solid angle of each destination pixel [sr], for the bright-pixel flux.
-    dest_wrap_x : bool
-        Destination columns wrap around (panoramas), for the bright-pixel flux.
-    splat_ratio : float
-        Brightness, relative to the median valid pixel, above which a pixel's flux is
-        moved exactly instead of interpolated.
-    supersample : int, optional
-        Sub-samples per destination pixel side; default from the mapping's local scale
-        (90th percentile) and ``sample_spacing_px``, at most ``max_supersample``.
-    max_supersample : int
-        Upper bound on the automatic ``supersample``.
-    sample_spacing_px : float
-        Largest wanted distance between sub-samples [source px].
+        Inverse mapping ``(sx, sy) -> (x, y, ok)``.  With it and both grids' solid angles,
+        pixels brighter than ``sampling.splat_ratio`` × the median (a sun; at most 0.5 %
+        of the pixels) that land in a destination pixel of at least their own solid angle
+        are not interpolated but their flux ``L ω`` is put exactly into the destination
+        pixels around where they land (split bilinearly), so a point sun keeps its flux
+        even next to a panorama's poles, where interpolation weights do not follow the
+        pixels' solid angles.  Where the destination is finer, bright pixels are
+        interpolated like the rest and keep their angular size.
+    sampling : Sampling
+        Sub-sampling density and the bright-pixel threshold.
 
     Returns
     -------
@@ -267,32 +323,33 @@ def resample_conserving_flux(
         Destination pixels whose footprint is at least half covered by valid source.
     """
     data, squeeze = _as_picture(src)
-    dest_h, dest_w = (int(v) for v in dest_shape)
+    dest_h, dest_w = (int(v) for v in dest.shape)
     _check_side((dest_h, dest_w), "destination picture")
     src_h, src_w, channels = data.shape
     good = np.all(np.isfinite(data) & (data >= 0), axis=-1)
-    if src_valid is not None:
-        good &= np.asarray(src_valid, dtype=bool)
-    omega = _solid_angle_map(src_solid_angles, (src_h, src_w), "src_solid_angles")
-    dest_omega = _solid_angle_map(dest_solid_angles, (dest_h, dest_w), "dest_solid_angles")
+    if source.valid is not None:
+        good &= np.asarray(source.valid, dtype=bool)
+    omega = _solid_angle_map(source.solid_angles, (src_h, src_w), "source solid angles")
+    dest_omega = _solid_angle_map(dest.solid_angles, (dest_h, dest_w), "destination solid angles")
     bright = np.zeros((src_h, src_w), dtype=bool)
     if src_to_dest is not None and omega is not None and dest_omega is not None:
-        bright = _bright_pixels(data, good, splat_ratio)
+        bright = _bright_pixels(data, good, sampling.splat_ratio)
         if bright.any():
-            bright = _keep_where_dest_coarser(bright, omega, dest_omega, src_to_dest, dest_wrap_x)
-    corners = _corner_mapping(dest_to_src, dest_h, dest_w, src_w, wrap_x, dest_density)
-    k = _block_size(corners.scale_lo, src_h, src_w, pole_rows or wrap_x)
+            bright = _keep_where_dest_coarser(bright, omega, dest_omega, src_to_dest, dest.wrap_x)
+    corners = _corner_mapping(dest_to_src, dest_h, dest_w, src_w, source.wrap_x, dest.density)
+    k = _block_size(corners.scale_lo, src_h, src_w, source.pole_rows or source.wrap_x)
     coarse = _reduced_source(data, good, bright, omega, k)
-    coarse, pad = _pad_source(coarse, wrap_x, pole_rows)
-    s = _supersample_level(supersample, corners.scale_hi / k / sample_spacing_px, max_supersample)
-    acc, dens_sum = _sample_footprints(coarse, corners, s, k, pad, src_w, wrap_x)
-    dest, valid = _weighted_means(acc, dens_sum, channels)
+    coarse, pad = _pad_source(coarse, source.wrap_x, source.pole_rows)
+    level = corners.scale_hi / k / sampling.sample_spacing_px
+    s = _supersample_level(sampling.supersample, level, sampling.max_supersample)
+    acc, dens_sum = _sample_footprints(coarse, corners, s, k, pad, src_w, source.wrap_x)
+    out, valid = _weighted_means(acc, dens_sum, channels)
     if bright.any():
-        dest += _splat_flux(data, bright, omega, src_to_dest, dest_omega, valid, dest_wrap_x)
-    dest = np.maximum(dest, 0.0).astype(np.float32)
+        out += _splat_flux(data, bright, omega, src_to_dest, dest_omega, valid, dest.wrap_x)
+    out = np.maximum(out, 0.0).astype(np.float32)
     if squeeze:
-        dest = dest[..., 0]
-    return dest, valid
+        out = out[..., 0]
+    return out, valid
 
 
 def _as_picture(src: ArrayLike) -> tuple[NDArray[np.float32], bool]:
@@ -584,18 +641,14 @@ def panorama_to_fisheye(
         dirs = equirect_directions_at(sx, sy, width)
         return fisheye_pixels_from_directions(dirs, (out_h, out_w), lens, **orientation)
 
+    dest = DestinationGrid((out_h, out_w), density, fisheye_solid_angles((out_h, out_w), lens))
     return resample_conserving_flux(
         data,
         mapping,
-        (out_h, out_w),
-        src_valid=valid,
-        src_solid_angles=equirect_solid_angles(width),
-        dest_density=density,
+        dest,
+        source=SourceGrid.panorama(width, valid),
         src_to_dest=inverse,
-        dest_solid_angles=fisheye_solid_angles((out_h, out_w), lens),
-        wrap_x=True,
-        pole_rows=True,
-        supersample=supersample,
+        sampling=Sampling(supersample),
     )
 
 
@@ -641,7 +694,6 @@ def fisheye_to_panorama(
     data = np.asarray(img, dtype=np.float32)
     lens = _as_lens(lens)
     src_h, src_w = data.shape[:2]
-    height = _pano_height(width)
     cx, cy, radius = lens.circle(src_h, src_w)
     _, geom_ok = fisheye_off_axis_deg((src_h, src_w), lens)
     src_valid = geom_ok if valid is None else geom_ok & np.asarray(valid, dtype=bool)
@@ -661,14 +713,10 @@ def fisheye_to_panorama(
     return resample_conserving_flux(
         data,
         mapping,
-        (height, width),
-        src_valid=src_valid,
-        src_solid_angles=fisheye_solid_angles((src_h, src_w), lens),
-        dest_density=equirect_density(width),
+        DestinationGrid.panorama(width),
+        source=SourceGrid(src_valid, fisheye_solid_angles((src_h, src_w), lens)),
         src_to_dest=inverse,
-        dest_solid_angles=equirect_solid_angles(width),
-        dest_wrap_x=True,
-        supersample=supersample,
+        sampling=Sampling(supersample),
     )
 
 
@@ -701,7 +749,6 @@ def panorama_resize(
     """
     data = np.asarray(pano, dtype=np.float32)
     src_w = _pano_width_of(data)
-    height = _pano_height(width)
     scale = src_w / width
 
     def mapping(x, y):
@@ -713,14 +760,8 @@ def panorama_resize(
     return resample_conserving_flux(
         data,
         mapping,
-        (height, width),
-        src_valid=valid,
-        src_solid_angles=equirect_solid_angles(src_w),
-        dest_density=equirect_density(width),
+        DestinationGrid.panorama(width),
+        source=SourceGrid.panorama(src_w, valid),
         src_to_dest=inverse,
-        dest_solid_angles=equirect_solid_angles(width),
-        dest_wrap_x=True,
-        wrap_x=True,
-        pole_rows=True,
-        supersample=supersample,
+        sampling=Sampling(supersample),
     )

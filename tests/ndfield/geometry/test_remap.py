@@ -176,7 +176,7 @@ def test_size_limit():
         geo.resample_conserving_flux(
             np.zeros((1, 32768), np.float32),
             lambda x, y: (x, y, np.ones(x.shape, bool)),
-            (4, 4),
+            geo.DestinationGrid((4, 4)),
         )
 
 
