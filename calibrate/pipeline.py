@@ -787,7 +787,7 @@ def _stitch(
     cals: list[_Calibrated], setup: CameraSetup, width_px: int | None, supersample: int | None
 ) -> tuple[Any, int]:
     """The set's shots stitched into one panorama (one lens for all), and its width [px]."""
-    from ndfield.calibrate.stitch import auto_panorama_width, stitch_fisheyes
+    from ndfield.calibrate.stitch import RotationRefinement, auto_panorama_width, stitch_fisheyes
 
     lenses = {(c.projection, c.fov_deg) for c in cals}
     if len(lenses) > 1:
@@ -804,9 +804,7 @@ def _stitch(
         [FisheyeLens(projection, fov, c.centre_px, c.radius_px) for c in cals],
         heading_deg=setup.heading_deg,
         pitch_deg=setup.pitch_deg,
-        refine=setup.refine,
-        dof=setup.refine_dof,
-        max_refine_deg=setup.max_refine_deg,
+        refine=RotationRefinement(setup.refine_dof, setup.max_refine_deg) if setup.refine else None,
         feather_deg=setup.feather_deg,
         supersample=supersample,
     )

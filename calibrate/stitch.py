@@ -8,7 +8,7 @@ Contents
     linear units, with a validity mask (a single fisheye leaves its hidden half invalid).
 :func:`refine_rotations`
     Small corrections to the head's nominal rotations from features matched where the
-    pictures overlap.
+    pictures overlap, as :class:`RotationRefinement` asks.
 :func:`shot_rotation`, :func:`rotation_angles_deg`
     Camera-to-world rotation matrices of a shot and back to (yaw, pitch, roll).
 :class:`StitchResult`
@@ -78,6 +78,7 @@ from ndfield.units import luminance_cdm2
 __all__ = [
     "StitchResult",
     "stitch_fisheyes",
+    "RotationRefinement",
     "refine_rotations",
     "shot_rotation",
     "rotation_angles_deg",
@@ -352,16 +353,39 @@ def _solve_corrections(
     return q
 
 
+@dataclasses.dataclass(frozen=True)
+class RotationRefinement:
+    """How a panoramic head's rotations are refined by feature matching.
+
+    Attributes
+    ----------
+    dof : {"yaw", "full"}
+        Refine rotations about the vertical only, or about all three axes.
+    max_deg : float
+        Largest correction accepted [deg]; larger ones are refused (nominal kept).
+    proxy_width : int, optional
+        Width of the 8-bit matching proxies [px]; default from the fisheye resolution.
+    seed : int
+        Seed of the RANSAC sampling (results are reproducible).
+    """
+
+    dof: str = "yaw"
+    max_deg: float = 5.0
+    proxy_width: int | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.dof not in ("yaw", "full"):
+            raise ValueError(f"dof must be 'yaw' or 'full', got {self.dof!r}")
+
+
 def refine_rotations(
     images: Sequence[ArrayLike],
     rotations: Sequence[ArrayLike],
     lens: FisheyeLens | Sequence[FisheyeLens] = DEFAULT_LENS,
     *,
     valid: Sequence[ArrayLike | None] | None = None,
-    dof: str = "yaw",
-    max_refine_deg: float = 5.0,
-    proxy_width: int | None = None,
-    seed: int = 0,
+    options: RotationRefinement = RotationRefinement(),
 ) -> tuple[list[NDArray[np.float64]], dict[str, int], list[str]]:
     """Refine a panoramic head's rotations by feature matching in the overlaps.
 
@@ -376,14 +400,8 @@ def refine_rotations(
         shot (:class:`ndfield.geometry.FisheyeLens`; a circle left ``None`` is inscribed).
     valid : sequence of array_like of bool, optional
         Usable pixels of each shot.
-    dof : {"yaw", "full"}
-        Refine rotations about the vertical only, or about all three axes.
-    max_refine_deg : float
-        Largest correction accepted [deg]; larger ones are refused (nominal kept).
-    proxy_width : int, optional
-        Width of the 8-bit matching proxies [px]; default from the fisheye resolution.
-    seed : int
-        Seed of the RANSAC sampling (results are reproducible).
+    options : RotationRefinement
+        Degrees of freedom, largest correction, proxy width and seed.
 
     Returns
     -------
@@ -394,8 +412,6 @@ def refine_rotations(
     notes : list of str
         What was done or refused.
     """
-    if dof not in ("yaw", "full"):
-        raise ValueError(f"dof must be 'yaw' or 'full', got {dof!r}")
     imgs = [np.asarray(img, dtype=np.float32) for img in images]
     rots = [np.asarray(r, dtype=np.float64) for r in rotations]
     n = len(imgs)
@@ -407,12 +423,13 @@ def refine_rotations(
     inliers: dict[str, int] = {}
     if n < 2:
         return rots, inliers, ["a single shot: nothing to refine"]
+    proxy_width = options.proxy_width
     if proxy_width is None:
         px_per_deg = max(lens.radius_px / (lens.fov_deg / 2.0) for lens in lenses)
         proxy_width = int(np.clip(360.0 * px_per_deg, _PROXY_MIN_WIDTH, _PROXY_MAX_WIDTH))
     proxy_width += proxy_width % 2
     small = _matching_proxies(imgs, lenses, valids, proxy_width)
-    pairs, inliers, notes = _matched_pairs(small, rots, proxy_width, seed)
+    pairs, inliers, notes = _matched_pairs(small, rots, proxy_width, options.seed)
     if not pairs:
         notes.append("no overlap with enough feature matches: nominal rotations kept")
         return rots, inliers, notes
@@ -421,21 +438,21 @@ def refine_rotations(
     if len(linked) == 1:
         notes.append("no matched overlap links the reference shot: nominal rotations kept")
         return rots, inliers, notes
-    corrections = _solve_corrections(pairs, n, dof)
+    corrections = _solve_corrections(pairs, n, options.dof)
     out = list(rots)
     for k in range(1, n):
         if k not in linked:
             notes.append(f"shot {k}: not linked to the reference by matches; nominal kept")
             continue
         angle = _angle_deg(corrections[k])
-        if angle > max_refine_deg:
+        if angle > options.max_deg:
             notes.append(
                 f"shot {k}: feature matching suggests a {angle:.2f} deg correction, more than "
-                f"the {max_refine_deg:g} deg allowed; nominal rotation kept"
+                f"the {options.max_deg:g} deg allowed; nominal rotation kept"
             )
             continue
         out[k] = corrections[k] @ rots[k]
-        notes.append(f"shot {k}: rotation refined by {angle:.3f} deg ({dof})")
+        notes.append(f"shot {k}: rotation refined by {angle:.3f} deg ({options.dof})")
     return out, inliers, notes
 
 
@@ -622,12 +639,9 @@ def stitch_fisheyes(
     heading_deg: float = 0.0,
     pitch_deg: float = 0.0,
     valid: Sequence[ArrayLike | None] | None = None,
-    refine: bool = True,
-    dof: str = "yaw",
-    max_refine_deg: float = 5.0,
+    refine: RotationRefinement | None = RotationRefinement(),
     feather_deg: float = 10.0,
     supersample: int | None = None,
-    proxy_width: int | None = None,
 ) -> StitchResult:
     """Stitch fisheye shots taken at known yaw angles into one north-aligned panorama.
 
@@ -650,19 +664,14 @@ def stitch_fisheyes(
         Elevation of the lens axes [deg].
     valid : sequence of array_like of bool, optional
         Usable pixels of each shot.
-    refine : bool
-        Refine the rotations by feature matching (:func:`refine_rotations`).
-    dof : {"yaw", "full"}
-        Degrees of freedom of the refinement.
-    max_refine_deg : float
-        Largest refinement accepted [deg].
+    refine : RotationRefinement, optional
+        How the rotations are refined by feature matching (:func:`refine_rotations`);
+        ``None`` keeps the nominal ones.
     feather_deg : float
         Width of the weight ramp inside each circle's edge [deg].
     supersample : int, optional
         Sub-samples per panorama pixel side (see
         :func:`ndfield.geometry.resample_conserving_flux`).
-    proxy_width : int, optional
-        Width of the matching proxies [px].
 
     Returns
     -------
@@ -687,15 +696,10 @@ def stitch_fisheyes(
     valids = _valids(imgs, lenses, valid)
     nominal = [shot_rotation((heading_deg + y) % 360.0, pitch_deg) for y in yaw_deg]
     rotations, inliers, notes = list(nominal), {}, []
-    if refine and len(imgs) > 1:
+    if refine is not None and len(imgs) > 1:
+        lens_list = [shot.fisheye() for shot in lenses]
         rotations, inliers, notes = refine_rotations(
-            imgs,
-            nominal,
-            [shot.fisheye() for shot in lenses],
-            valid=valids,
-            dof=dof,
-            max_refine_deg=max_refine_deg,
-            proxy_width=proxy_width,
+            imgs, nominal, lens_list, valid=valids, options=refine
         )
     elif len(imgs) == 1:
         notes.append("single fisheye: the part of the sphere it does not see is marked invalid")

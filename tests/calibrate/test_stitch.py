@@ -7,6 +7,7 @@ import pytest
 
 from ndfield.calibrate.illuminance import ev_panorama_lux
 from ndfield.calibrate.stitch import (
+    RotationRefinement,
     rotation_angles_deg,
     shot_rotation,
     stitch_fisheyes,
@@ -115,7 +116,7 @@ def test_seam_is_continuous_across_the_overlap(truth):
         [0.0, 180.0],
         WIDTH,
         lens=LENS,
-        refine=False,
+        refine=None,
     )
     assert np.allclose(result.pano[result.valid], 10.0, rtol=1e-4)
 
@@ -129,7 +130,7 @@ def test_north_alignment_and_flux_of_the_sun():
     yaws = [0.0, 180.0]
     heading = 75.0  # the sun is 25 deg right of the first shot's axis
     shots = _shots(pano, yaws, heading=heading, size=384)
-    result = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=heading, refine=False)
+    result = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=heading, refine=None)
     row, col = np.unravel_index(np.argmax(result.pano[..., 1]), result.valid.shape)
     az = (col + 0.5) / WIDTH * 360.0
     el = 90.0 - (row + 0.5) / (WIDTH // 2) * 180.0
@@ -138,7 +139,7 @@ def test_north_alignment_and_flux_of_the_sun():
         ev_true = ev_panorama_lux(pano, yaw, 20.0)
         assert ev_panorama_lux(result.pano, yaw, 20.0) == pytest.approx(ev_true, rel=0.02)
     # the same shots with the heading forgotten put the sun 75 deg too far west
-    wrong = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=0.0, refine=False)
+    wrong = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=0.0, refine=None)
     col_wrong = np.argmax(wrong.pano[..., 1].max(axis=0))
     assert abs((col - col_wrong) - 75.0 / 360.0 * WIDTH) <= 1.0
 
@@ -146,7 +147,7 @@ def test_north_alignment_and_flux_of_the_sun():
 def test_small_yaw_error_refined_by_feature_matching(truth, reference):
     yaws, errors = [0.0, 120.0, 240.0], [0.0, 2.0, -1.5]
     shots = _shots(truth, yaws, errors)
-    plain = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=HEADING, refine=False)
+    plain = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=HEADING, refine=None)
     assert not plain.refined and plain.corrections_deg == (0.0, 0.0, 0.0)
     refined = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=HEADING)
     assert refined.refined
@@ -169,7 +170,8 @@ def test_full_refinement_recovers_pitch_and_roll(truth, reference):
         )[0]
         for y, e in zip(yaws, errors, strict=True)
     ]
-    result = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=HEADING, dof="full")
+    full = RotationRefinement("full")
+    result = stitch_fisheyes(shots, yaws, WIDTH, lens=LENS, heading_deg=HEADING, refine=full)
     for k, (y, e) in enumerate(zip(yaws, errors, strict=True)):
         assert abs((result.yaw_deg[k] - (HEADING + y + e[0]) + 180) % 360 - 180) < 0.2
         assert result.pitch_deg[k] == pytest.approx(e[1], abs=0.2)
@@ -186,7 +188,7 @@ def test_refinement_beyond_the_limit_is_refused(truth):
         WIDTH,
         lens=LENS,
         heading_deg=HEADING,
-        max_refine_deg=1.0,
+        refine=RotationRefinement(max_deg=1.0),
     )
     assert any("allowed" in note for note in result.notes)
     assert result.corrections_deg[1] == 0.0
