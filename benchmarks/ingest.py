@@ -115,7 +115,8 @@ def _peak_rss_gb(card: Path, project: Path, response: Path | None) -> float:
     code = (
         "import sys; from pathlib import Path; from ndfield.capture.ingest import ingest; "
         "r = sys.argv[3] or None; "
-        "s = ingest(Path(sys.argv[1]), Path(sys.argv[2]), response_path=r, quiet=True); "
+        "s = ingest(Path(sys.argv[1]), Path(sys.argv[2]), response_path=r, quiet=True, "
+        "tz='UTC'); "
         "sys.exit(0 if s.ok else 1)"
     )
     child = subprocess.Popen(
@@ -184,116 +185,151 @@ def _speed_rows(work: Path, cards: list[tuple[bool, int, int]], repeats: int) ->
     return rows
 
 
-def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
-    """Each stage of one DNG bracket run one after another: wall and CPU time and shares."""
-    import cv2
-    import numpy as np
+class _OneBracket:
+    """The stages of one DNG bracket, each a method timed on its own.
 
-    import ndfield.capture.ingest as ingest_mod
-    from ndfield.capture.decode import load_frame
-    from ndfield.capture.exif import read_shot
-    from ndfield.capture.exposure_ratio import measure_exposures
-    from ndfield.capture.merge import merge_bracket
-    from ndfield.io import ImageMeta, write_bytes_atomic, write_exr, write_hdr
-    from ndfield.synthetic.card import write_card
+    The stages hand their results on (shots, frames, merge result, radiance) through
+    the instance, as the ingest does; ``radiance`` is prepared before the file writes
+    and not timed.
+    """
 
-    card = work / "stages"
-    manifest = write_card(card, brackets=1, size_px=size_px, raw=True, seed=2)
-    files = list(manifest.brackets[0].files)
-    out = work / "stage-out"
-    out.mkdir()
-    state: dict[str, Any] = {}
+    def __init__(self, work: Path, size_px: int) -> None:
+        import ndfield.capture.ingest as ingest_mod
+        from ndfield.synthetic.card import write_card
 
-    def read() -> None:
-        state["shots"] = [read_shot(p) for p in files]
+        self.ingest = ingest_mod
+        self.work = work
+        self.card = work / "stages"
+        manifest = write_card(self.card, brackets=1, size_px=size_px, raw=True, seed=2)
+        self.files = list(manifest.brackets[0].files)
+        self.out = work / "stage-out"
+        self.out.mkdir()
+        self.done = work / "stages-done"
+        ingest_mod.ingest(self.card, self.done, quiet=True, tz="UTC")
+        self.runs = 0
+        self.state: dict[str, Any] = {}
 
-    def decode_ndfield() -> None:
-        state["frames"] = [load_frame(p, s, raw_dtype="uint16") for p, s in
-                           zip(files, state["shots"], strict=True)]  # fmt: skip
+    def read(self) -> None:
+        from ndfield.capture.exif import read_shot
 
-    def measure() -> None:
-        shots = state["shots"]
-        exposures = np.asarray([s.relative_exposure for s in shots])
+        self.state["shots"] = [read_shot(p) for p in self.files]
+
+    def decode(self) -> None:
+        from ndfield.capture.decode import load_frame
+
+        self.state["frames"] = [load_frame(p, s, raw_dtype="uint16") for p, s in
+                                zip(self.files, self.state["shots"], strict=True)]  # fmt: skip
+
+    def measure(self) -> None:
+        import numpy as np
+
+        from ndfield.capture.exposure_ratio import measure_exposures
+
+        exposures = np.asarray([s.relative_exposure for s in self.state["shots"]])
         order = np.argsort(exposures)
-        frames = [state["frames"][i].pixels for i in order]
+        frames = [self.state["frames"][i].pixels for i in order]
         measure_exposures(frames, exposures[order], low=8 * 0.002, high=0.9 * 0.98)
 
-    def merge() -> None:
-        exposures = [s.relative_exposure for s in state["shots"]]
-        state["result"] = merge_bracket([f.pixels for f in state["frames"]], exposures)
+    def merge(self) -> None:
+        from ndfield.capture.merge import merge_bracket
 
-    def radiance() -> np.ndarray:
-        rad = state["result"].radiance * np.float32(ingest_mod.nominal_scale(None, True))
-        return np.ascontiguousarray(rad, dtype=np.float32)
+        exposures = [s.relative_exposure for s in self.state["shots"]]
+        self.state["result"] = merge_bracket([f.pixels for f in self.state["frames"]], exposures)
 
-    def hdr() -> None:  # as the ingest: the file's hash from the bytes written
-        write_hdr(out / "c.hdr", state["rad"], ImageMeta(), digest=hashlib.sha256())
+    def radiance(self) -> None:
+        import numpy as np
 
-    def exr() -> None:
-        planes = {"overflow": state["result"].overflow_mask.astype(np.float32)}
-        write_exr(out / "c.exr", state["rad"], ImageMeta(), planes=planes,
-                  compression=ingest_mod.EXR_COMPRESSION)  # fmt: skip
+        rad = self.state["result"].radiance * np.float32(self.ingest.nominal_scale(None, True))
+        self.state["rad"] = np.ascontiguousarray(rad, dtype=np.float32)
 
-    def png() -> None:
-        _, data = cv2.imencode(".png", state["result"].overflow_mask.astype(np.uint8) * 255)
-        write_bytes_atomic(out / "c.overflow.png", data.tobytes())
+    def hdr(self) -> None:  # as the ingest: the file's hash from the bytes written
+        from ndfield.io import ImageMeta, write_hdr
+
+        write_hdr(self.out / "c.hdr", self.state["rad"], ImageMeta(), digest=hashlib.sha256())
+
+    def exr(self) -> None:
+        import numpy as np
+
+        from ndfield.io import ImageMeta, write_exr
+
+        planes = {"overflow": self.state["result"].overflow_mask.astype(np.float32)}
+        write_exr(self.out / "c.exr", self.state["rad"], ImageMeta(), planes=planes,
+                  compression=self.ingest.EXR_COMPRESSION)  # fmt: skip
+
+    def png(self) -> None:
+        import cv2
+        import numpy as np
+
+        from ndfield.io import write_bytes_atomic
+
+        _, data = cv2.imencode(".png", self.state["result"].overflow_mask.astype(np.uint8) * 255)
+        write_bytes_atomic(self.out / "c.overflow.png", data.tobytes())
         hashlib.sha256(data.tobytes()).hexdigest()
 
-    def hash_exr() -> None:  # OpenEXR writes to a path: its hash is read back
-        ingest_mod._sha256_file(out / "c.exr")
+    def hash_exr(self) -> None:  # OpenEXR writes to a path: its hash is read back
+        self.ingest._sha256_file(self.out / "c.exr")
 
-    def hash_outputs() -> None:  # what a re-run checks
+    def hash_outputs(self) -> None:  # what a re-run checks
         for name in ("c.hdr", "c.exr", "c.overflow.png"):
-            ingest_mod._sha256_file(out / name)
+            self.ingest._sha256_file(self.out / name)
 
-    counter = iter(range(10**6))
-
-    def whole_serial() -> None:
-        ahead = ingest_mod._DECODE_AHEAD
-        ingest_mod._DECODE_AHEAD = 0
+    def whole_serial(self) -> None:
+        ahead = self.ingest._DECODE_AHEAD
+        self.ingest._DECODE_AHEAD = 0
         try:
-            project = work / f"s{next(counter)}"
-            summary = ingest_mod.ingest(card, project, quiet=True)
+            self.runs += 1
+            project = self.work / f"s{self.runs}"
+            summary = self.ingest.ingest(self.card, project, quiet=True, tz="UTC")
             if not summary.ok:
                 raise RuntimeError(summary.report())
             shutil.rmtree(project)
         finally:
-            ingest_mod._DECODE_AHEAD = ahead
+            self.ingest._DECODE_AHEAD = ahead
 
-    done = work / "stages-done"
-    ingest_mod.ingest(card, done, quiet=True)
-
-    def rerun() -> None:  # nothing to redo: walk, read, catalog, output check
-        summary = ingest_mod.ingest(card, done, quiet=True)
+    def rerun(self) -> None:  # nothing to redo: walk, read, catalog, output check
+        summary = self.ingest.ingest(self.card, self.done, quiet=True, tz="UTC")
         if summary.brackets_skipped != 1:
             raise RuntimeError(summary.report())
 
-    stages: list[tuple[str, Callable[[], Any]]] = [
-        ("file reading, hashing, EXIF (exifread; LibRaw only for tags it lacks)", read),
-        ("re-run of the done card", rerun),
-        ("LibRaw decode (postprocess)", lambda: _decode_dng(files)),
-        ("ndfield decode (LibRaw + levels + saturation mask)", decode_ndfield),
-        ("exposure measurement (in the merge)", measure),
-        ("merge (with the exposure measurement)", merge),
-        (".hdr write (RGBE RLE, SHA-256 of the bytes, fsync)", hdr),
-        (f".exr write ({ingest_mod.EXR_COMPRESSION.upper()}, fsync)", exr),
-        ("overflow PNG (with its SHA-256)", png),
-        ("SHA-256 of the .exr (read back)", hash_exr),
-        ("re-run check: SHA-256 of the 3 outputs", hash_outputs),
-        ("whole ingest, one bracket at a time (no decode ahead)", whole_serial),
-    ]
+    def stages(self) -> list[tuple[str, Callable[[], Any]]]:
+        """(name, action) in the order they run; the table's arithmetic relies on it."""
+        exr = self.ingest.EXR_COMPRESSION.upper()
+        return [
+            ("file reading, hashing, EXIF (exifread; LibRaw only for tags it lacks)", self.read),
+            ("re-run of the done card", self.rerun),
+            ("LibRaw decode (postprocess)", lambda: _decode_dng(self.files)),
+            ("ndfield decode (LibRaw + levels + saturation mask)", self.decode),
+            ("exposure measurement (in the merge)", self.measure),
+            ("merge (with the exposure measurement)", self.merge),
+            (".hdr write (RGBE RLE, SHA-256 of the bytes, fsync)", self.hdr),
+            (f".exr write ({exr}, fsync)", self.exr),
+            ("overflow PNG (with its SHA-256)", self.png),
+            ("SHA-256 of the .exr (read back)", self.hash_exr),
+            ("re-run check: SHA-256 of the 3 outputs", self.hash_outputs),
+            ("whole ingest, one bracket at a time (no decode ahead)", self.whole_serial),
+        ]
+
+
+def _stage_times(bench: _OneBracket, repeats: int) -> dict[str, tuple[float, float]]:
+    """Median (wall, CPU) of each stage [s] over ``repeats`` runs of them all in order."""
+    stages = bench.stages()
     walls: dict[str, list[float]] = {name: [] for name, _ in stages}
     cpus: dict[str, list[float]] = {name: [] for name, _ in stages}
     for _ in range(max(1, repeats)):
         for name, action in stages:
             if name.startswith(".hdr"):
-                state["rad"] = radiance()
+                bench.radiance()
             wall, cpu, _ = _timed(action)
             walls[name].append(wall)
             cpus[name].append(cpu)
-    wall = {n: statistics.median(v) for n, v in walls.items()}
-    cpu = {n: statistics.median(v) for n, v in cpus.items()}
-    names = [name for name, _ in stages]
+    return {n: (statistics.median(walls[n]), statistics.median(cpus[n])) for n in walls}
+
+
+def _stage_table(times: dict[str, tuple[float, float]]) -> str:
+    """The stages' table: nested stages are taken apart by difference (decode, merge, catalog)."""
+    wall = {n: t[0] for n, t in times.items()}
+    cpu = {n: t[1] for n, t in times.items()}
+    names = list(times)
     rd, again, lib, nd, meas, mrg = names[:6]
     sha, whole = names[-2], names[-1]  # the re-run's output hashing, the whole ingest
     parts = [
@@ -313,8 +349,13 @@ def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
     rows.append(["sum of the stages", f"{sum(w for _, w, _ in parts):.3f}", f"{total:.3f}",
                  "100 %"])  # fmt: skip
     rows.append([whole, f"{wall[whole]:.3f}", f"{cpu[whole]:.3f}", ""])
-    table = markdown_table(["stage (7 frames)", "wall [s]", "CPU [s]", "share of CPU"], rows)
-    return table, out
+    return markdown_table(["stage (7 frames)", "wall [s]", "CPU [s]", "share of CPU"], rows)
+
+
+def _stage_shares(work: Path, size_px: int, repeats: int) -> tuple[str, Path]:
+    """Each stage of one DNG bracket run one after another: wall and CPU time and shares."""
+    bench = _OneBracket(work, size_px)
+    return _stage_table(_stage_times(bench, repeats)), bench.out
 
 
 def _exr_table(rad_path: Path, repeats: int) -> str:
