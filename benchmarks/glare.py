@@ -32,16 +32,20 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from benchmarks.report import machine_line, markdown_table, update_section
 from ndfield.model.glare.dgp import (
-    _dgp_panoramas_projected,
     default_view_yaws_deg,
     dgp_batch_wienold2006,
     dgp_class,
     fisheye_geometry_vta,
 )
-from ndfield.model.glare.panorama_dgp import _default_projector, dgp_panoramas
+from ndfield.model.glare.panorama_dgp import (
+    _default_projector,
+    _dgp_panoramas_projected,
+    dgp_panoramas,
+)
 from ndfield.synthetic.glare_scenes import random_glare_scene
 
 YEAR_HOURS = 4400
@@ -221,102 +225,119 @@ def _profile_shares(run) -> dict[str, float]:
     }
 
 
+def _evalglare_views(lum, yaws, projector, dgp_new, n_views: int, seed: int):
+    """evalglare on ``n_views`` of the views, written as the pictures it reads.
+
+    Returns evalglare's median seconds per image, its DGP per view, and ndfield's DGP of
+    the same views (annual path, and from the same file) as an (n, 2) array.
+    """
+    from tests.model.evalglare_runner import read_luminance, run_evalglare, write_fisheye
+
+    rng = np.random.default_rng(seed)
+    picks = rng.choice(len(lum) * 10, size=min(n_views, len(lum) * 10), replace=False)
+    ev_times, ref, ours = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in picks:
+            t, v = divmod(int(k), 10)
+            view = projector.project(lum[t], float(yaws[v]))[0]
+            path = write_fisheye(Path(tmp) / f"v{k}.hdr", view)
+            begin = time.perf_counter()
+            ref.append(run_evalglare(path)["dgp"])
+            ev_times.append(time.perf_counter() - begin)
+            ours.append([dgp_new[t, v], dgp_batch_wienold2006(read_luminance(path)[None]).dgp[0]])
+    return float(np.median(ev_times)), np.asarray(ref), np.asarray(ours)
+
+
+def _annual_stat(lum, yaws, width: int, size: int, n_evalglare: int) -> tuple[dict, NDArray]:
+    """Timings and agreement of the annual path at one panorama width and view size."""
+    from ndfield.model.glare.view_projector import FisheyeViewProjector
+
+    if not isinstance(_default_projector(width, size), FisheyeViewProjector):
+        raise RuntimeError(f"{width} px panoramas, {size} px views: not the sparse path")
+    # a fresh projector: the one-off cost is building its operators and the per-view
+    # tables the new path uses (the first call)
+    projector = FisheyeViewProjector(width, size)
+    start = time.perf_counter()
+    dgp_panoramas(lum[:1], yaws, size_px=size, projector=projector)
+    build_s = time.perf_counter() - start
+
+    def run_new():
+        return _annual_run(lum, size, projector)
+
+    def run_old():
+        return _annual_run(lum, size, projector, old=True)
+
+    new_s = _median_seconds_per_hour(run_new, len(lum), 3)
+    old_s = _median_seconds_per_hour(run_old, len(lum), 2)
+    dgp_new, dgp_old = run_new(), run_old()
+    shares = _profile_shares(run_new)
+    ev_s, ref, ours = _evalglare_views(lum, yaws, projector, dgp_new, n_evalglare, size + width)
+    stat = {
+        "width": width,
+        "size": size,
+        "build_s": build_s,
+        "new_s": new_s,
+        "old_s": old_s,
+        "evalglare_s": ev_s,
+        "year_new_s": build_s + YEAR_HOURS * new_s,
+        "year_old_s": build_s + YEAR_HOURS * old_s,
+        "max_delta_old": float(np.abs(dgp_new - dgp_old).max()),
+        "max_delta_annual": float(np.abs(ours[:, 0] - ref).max()),
+        "max_delta_file": float(np.abs(ours[:, 1] - ref).max()),
+        "shares": shares,
+    }
+    return stat, dgp_new
+
+
+def _against_largest_view(stats: list[dict], dgp_by_size: dict[int, NDArray]) -> None:
+    """Add each view size's DGP agreement with the largest size's to its stat."""
+    reference = dgp_by_size[max(dgp_by_size)]
+    for stat in stats:
+        delta = np.abs(dgp_by_size[stat["size"]] - reference)
+        stat["median_vs_max"] = float(np.median(delta))
+        stat["p95_vs_max"] = float(np.percentile(delta, 95))
+        stat["same_class_vs_max"] = float(
+            np.mean(dgp_class(dgp_by_size[stat["size"]]) == dgp_class(reference))
+        )
+
+
+def _annual_row(stat: dict) -> list:
+    """One table row of the annual path's timings and agreement."""
+    sh = stat["shares"]
+    return [
+        f"{stat['width']}×{stat['width'] // 2}",
+        stat["size"],
+        f"{stat['build_s']:.1f}",
+        f"{stat['old_s'] * 1e3:.0f} / {stat['new_s'] * 1e3:.1f}",
+        f"{stat['year_old_s'] / 60:.1f} / {stat['year_new_s'] / 60:.2f} min",
+        f"{stat['evalglare_s'] * 1e3:.0f}",
+        f"{YEAR_VIEWS * stat['evalglare_s'] / 3600:.1f} h",
+        f"{10 * stat['evalglare_s'] / stat['old_s']:.0f}× / "
+        f"{10 * stat['evalglare_s'] / stat['new_s']:.0f}×",
+        f"{stat['old_s'] / stat['new_s']:.1f}×",
+        f"{stat['max_delta_old']:.1e}",
+        f"{stat['max_delta_annual']:.1e} / {stat['max_delta_file']:.1e}",
+        f"{stat['median_vs_max']:.4f} / {stat['p95_vs_max']:.4f} / "
+        f"{100 * stat['same_class_vs_max']:.0f} %",
+        f"{100 * sh['grouping']:.0f} / {100 * sh['values']:.0f} / {100 * sh['rest']:.0f} %",
+    ]
+
+
 def annual_section(
     n_hours: int, n_evalglare: int, widths: tuple[int, ...], sizes: tuple[int, ...]
 ) -> tuple[str, list[dict]]:
     """Seconds per hour of the annual path, old and new, against evalglare per image."""
-    from ndfield.model.glare.view_projector import FisheyeViewProjector
-    from tests.model.evalglare_runner import read_luminance, run_evalglare, write_fisheye
-
     yaws = default_view_yaws_deg()
-    rows, stats = [], []
+    stats = []
     for width in widths:
         lum, _ = demo_office_panoramas(n_hours, width)
-        dgp_by_size = {}
+        dgp_by_size, width_stats = {}, []
         for size in sizes:
-            if not isinstance(_default_projector(width, size), FisheyeViewProjector):
-                raise RuntimeError(f"{width} px panoramas, {size} px views: not the sparse path")
-            # a fresh projector: the one-off cost is building its operators and the
-            # per-view tables the new path uses (the first call)
-            projector = FisheyeViewProjector(width, size)
-            start = time.perf_counter()
-            dgp_panoramas(lum[:1], yaws, size_px=size, projector=projector)
-            build_s = time.perf_counter() - start
-
-            def run_new(p=projector, s=size, hours=lum):
-                return _annual_run(hours, s, p)
-
-            def run_old(p=projector, s=size, hours=lum):
-                return _annual_run(hours, s, p, old=True)
-
-            new_s = _median_seconds_per_hour(run_new, len(lum), 3)
-            old_s = _median_seconds_per_hour(run_old, len(lum), 2)
-            dgp_new, dgp_old = run_new(), run_old()
-            shares = _profile_shares(run_new)
-            dgp_by_size[size] = dgp_new
-            # evalglare on some of the same views, written as the pictures it reads
-            rng = np.random.default_rng(size + width)
-            picks = rng.choice(len(lum) * 10, size=min(n_evalglare, len(lum) * 10), replace=False)
-            ev_times, ref, ours = [], [], []
-            with tempfile.TemporaryDirectory() as tmp:
-                for k in picks:
-                    t, v = divmod(int(k), 10)
-                    view = projector.project(lum[t], float(yaws[v]))[0]
-                    path = write_fisheye(Path(tmp) / f"v{k}.hdr", view)
-                    begin = time.perf_counter()
-                    ref.append(run_evalglare(path)["dgp"])
-                    ev_times.append(time.perf_counter() - begin)
-                    ours.append(
-                        [dgp_new[t, v], dgp_batch_wienold2006(read_luminance(path)[None]).dgp[0]]
-                    )
-            ev_s = float(np.median(ev_times))
-            ours_a = np.asarray(ours)
-            ref_a = np.asarray(ref)
-            stats.append(
-                {
-                    "width": width,
-                    "size": size,
-                    "build_s": build_s,
-                    "new_s": new_s,
-                    "old_s": old_s,
-                    "evalglare_s": ev_s,
-                    "year_new_s": build_s + YEAR_HOURS * new_s,
-                    "year_old_s": build_s + YEAR_HOURS * old_s,
-                    "max_delta_old": float(np.abs(dgp_new - dgp_old).max()),
-                    "max_delta_annual": float(np.abs(ours_a[:, 0] - ref_a).max()),
-                    "max_delta_file": float(np.abs(ours_a[:, 1] - ref_a).max()),
-                    "shares": shares,
-                }
-            )
-        reference = dgp_by_size[max(sizes)]
-        for stat in stats[-len(sizes) :]:
-            delta = np.abs(dgp_by_size[stat["size"]] - reference)
-            stat["median_vs_max"] = float(np.median(delta))
-            stat["p95_vs_max"] = float(np.percentile(delta, 95))
-            stat["same_class_vs_max"] = float(
-                np.mean(dgp_class(dgp_by_size[stat["size"]]) == dgp_class(reference))
-            )
-    for stat in stats:
-        sh = stat["shares"]
-        rows.append(
-            [
-                f"{stat['width']}×{stat['width'] // 2}",
-                stat["size"],
-                f"{stat['build_s']:.1f}",
-                f"{stat['old_s'] * 1e3:.0f} / {stat['new_s'] * 1e3:.1f}",
-                f"{stat['year_old_s'] / 60:.1f} / {stat['year_new_s'] / 60:.2f} min",
-                f"{stat['evalglare_s'] * 1e3:.0f}",
-                f"{YEAR_VIEWS * stat['evalglare_s'] / 3600:.1f} h",
-                f"{10 * stat['evalglare_s'] / stat['old_s']:.0f}× / "
-                f"{10 * stat['evalglare_s'] / stat['new_s']:.0f}×",
-                f"{stat['old_s'] / stat['new_s']:.1f}×",
-                f"{stat['max_delta_old']:.1e}",
-                f"{stat['max_delta_annual']:.1e} / {stat['max_delta_file']:.1e}",
-                f"{stat['median_vs_max']:.4f} / {stat['p95_vs_max']:.4f} / "
-                f"{100 * stat['same_class_vs_max']:.0f} %",
-                f"{100 * sh['grouping']:.0f} / {100 * sh['values']:.0f} / {100 * sh['rest']:.0f} %",
-            ]
-        )
+            stat, dgp_by_size[size] = _annual_stat(lum, yaws, width, size, n_evalglare)
+            width_stats.append(stat)
+        _against_largest_view(width_stats, dgp_by_size)
+        stats += width_stats
+    rows = [_annual_row(stat) for stat in stats]
     header = [
         "panorama",
         "fisheye px",
