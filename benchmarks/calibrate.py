@@ -104,64 +104,71 @@ def evalglare_seconds(img, ev_lux, repeats):
         )
 
 
+def _projection_rows(calibrated, side: int, t_steps: float, repeats: int) -> list[list[str]]:
+    """Fisheye to panorama at the model's sizes: ours against a plain remap, time and flux."""
+    flux_src = float(np.sum(calibrated * geo.fisheye_solid_angles(side)))
+    rows = []
+    for width in PANO_WIDTHS:
+        t_ours = median_seconds(partial(geo.fisheye_to_panorama, calibrated, width), repeats)
+        t_naive = median_seconds(partial(naive_remap, calibrated, width), repeats)
+        ours, _ = geo.fisheye_to_panorama(calibrated, width)
+        err_ours = pano_flux(ours) / flux_src - 1
+        err_naive = pano_flux(naive_remap(calibrated, width)) / flux_src - 1
+        rows.append(
+            [
+                f"{side}x{side}",
+                f"{width}x{width // 2}",
+                f"{t_ours:.2f}",
+                f"{t_naive:.3f}",
+                f"{100 * err_ours:+.2f}",
+                f"{100 * err_naive:+.1f}",
+                f"{t_steps + t_ours:.2f}",
+            ]
+        )
+    return rows
+
+
+def _capture_rows(side: int, repeats: int, profile) -> tuple[list[str], list[list[str]]]:
+    """One capture of ``side`` px: the calibration steps' row and its projection rows."""
+    captured, sun_px, ev_true, valid = make_capture(side)
+    box = BoxRegion(side // 2 - side // 40, side * 3 // 4, side // 2 + side // 40, side * 4 // 5)
+    card = float(np.mean(captured[box.y0 : box.y1, box.x0 : box.x1])) / 0.8
+    # geometry: first capture pays for the solid angles, later ones reuse the cache
+    geo.solid_angles._cached_integral_map.cache_clear()
+    start = time.perf_counter()
+    geo.fisheye_solid_angles(side)
+    geo.fisheye_projected_solid_angles(side)
+    geometry_s = time.perf_counter() - start
+    t_vig = median_seconds(partial(correct_vignetting, captured, profile), repeats)
+    t_grey = median_seconds(partial(_grey, captured, box, card), repeats)
+    t_over = median_seconds(
+        partial(correct_overflow_jakubiec2016, captured, sun_px, ev_true), repeats
+    )
+    before, calibrated = calibrate_capture(captured, sun_px, ev_true, profile, box, card)
+    ev_before = ev_fisheye_lux(before)
+    ev_after = ev_fisheye_lux(calibrated)
+    t_eg = evalglare_seconds(calibrated, ev_true, max(1, repeats // 2)) if side <= 5000 else None
+    row = [
+        f"{side}x{side} ({side * side / 1e6:.1f} MP)",
+        f"{geometry_s:.2f}",
+        f"{t_vig:.2f}",
+        f"{t_grey:.3f}",
+        f"{t_over:.2f}",
+        "n/a" if t_eg is None else f"{t_eg:.2f}",
+        f"{100 * (ev_before / ev_true - 1):+.1f}",
+        f"{100 * (ev_after / ev_true - 1):+.2f}",
+    ]
+    return row, _projection_rows(calibrated, side, t_vig + t_grey + t_over, repeats)
+
+
 def run(sides: list[int], repeats: int, mode: str) -> str:
     theta = np.arange(0.0, 91.0, 10.0)
     profile = VignettingProfile("synthetic", 11.0, COEF, 90.0, 0.0, theta.size, "target series")
     rows, proj_rows = [], []
     for side in sides:
-        captured, sun_px, ev_true, valid = make_capture(side)
-        box = BoxRegion(
-            side // 2 - side // 40, side * 3 // 4, side // 2 + side // 40, side * 4 // 5
-        )
-        card = float(np.mean(captured[box.y0 : box.y1, box.x0 : box.x1])) / 0.8
-        # geometry: first capture pays for the solid angles, later ones reuse the cache
-        geo.solid_angles._cached_integral_map.cache_clear()
-        start = time.perf_counter()
-        geo.fisheye_solid_angles(side)
-        geo.fisheye_projected_solid_angles(side)
-        geometry_s = time.perf_counter() - start
-        t_vig = median_seconds(partial(correct_vignetting, captured, profile), repeats)
-        t_grey = median_seconds(partial(_grey, captured, box, card), repeats)
-        t_over = median_seconds(
-            partial(correct_overflow_jakubiec2016, captured, sun_px, ev_true), repeats
-        )
-        before, calibrated = calibrate_capture(captured, sun_px, ev_true, profile, box, card)
-        ev_before = ev_fisheye_lux(before)
-        ev_after = ev_fisheye_lux(calibrated)
-        t_eg = (
-            evalglare_seconds(calibrated, ev_true, max(1, repeats // 2)) if side <= 5000 else None
-        )
-        flux_src = float(np.sum(calibrated * geo.fisheye_solid_angles(side)))
-        t_total = t_vig + t_grey + t_over
-        for width in PANO_WIDTHS:
-            t_ours = median_seconds(partial(geo.fisheye_to_panorama, calibrated, width), repeats)
-            t_naive = median_seconds(partial(naive_remap, calibrated, width), repeats)
-            ours, _ = geo.fisheye_to_panorama(calibrated, width)
-            err_ours = pano_flux(ours) / flux_src - 1
-            err_naive = pano_flux(naive_remap(calibrated, width)) / flux_src - 1
-            proj_rows.append(
-                [
-                    f"{side}x{side}",
-                    f"{width}x{width // 2}",
-                    f"{t_ours:.2f}",
-                    f"{t_naive:.3f}",
-                    f"{100 * err_ours:+.2f}",
-                    f"{100 * err_naive:+.1f}",
-                    f"{t_total + t_ours:.2f}",
-                ]
-            )
-        rows.append(
-            [
-                f"{side}x{side} ({side * side / 1e6:.1f} MP)",
-                f"{geometry_s:.2f}",
-                f"{t_vig:.2f}",
-                f"{t_grey:.3f}",
-                f"{t_over:.2f}",
-                "n/a" if t_eg is None else f"{t_eg:.2f}",
-                f"{100 * (ev_before / ev_true - 1):+.1f}",
-                f"{100 * (ev_after / ev_true - 1):+.2f}",
-            ]
-        )
+        row, projections = _capture_rows(side, repeats, profile)
+        rows.append(row)
+        proj_rows += projections
     command = "python -m benchmarks.calibrate" + (" --quick" if mode == "quick" else "")
     return "\n\n".join(
         [
