@@ -160,7 +160,7 @@ def _train(case: RoomCase, target: str, preset: str, budget_s: float):
     from ndfield.geometry import equirect_solid_angles
     from ndfield.model.learn.dataset import TrainingSet
     from ndfield.model.learn.predict import predict_arrays
-    from ndfield.model.learn.workflow import TrainOptions, crude_base, train_model
+    from ndfield.model.learn.workflow import TrainOptions, crude_base, fitted_inputs, train_model
 
     inputs, width = case.inputs, case.width
     train_c = case.conditions.subset(case.train)
@@ -171,6 +171,7 @@ def _train(case: RoomCase, target: str, preset: str, budget_s: float):
     )
     options = TrainOptions(width=width, preset=preset, budget_s=budget_s, target=target)
     model, log = train_model(data, inputs, options, year_conditions=case.conditions)
+    inputs = fitted_inputs(model, inputs)
     sub = case.conditions.subset(case.test)
     skymap, sunpatch = inputs(sub)
     base = crude_base(inputs, model.path_gains)(sub) if model.uses_crude_render else None

@@ -128,12 +128,19 @@ class ModelInputs:
     ) -> None:
         self.width, self.height = width, width // 2
         self.ground_reflectance = ground_reflectance
+        self.camera_m = tuple(float(v) for v in camera_m)
+        self.supersample = supersample
         self.sunpatch_renderer = SunPatchRenderer(
             room, camera_m, self.width, self.height, supersample
         )
         self.window = window_view(room, camera_m, self.width, self.height)
         self.room = room
         self._window_normals, self._window_weights = _window_planes(room)
+
+    def with_room(self, room: RoomModel) -> ModelInputs:
+        """The same camera, width and ground for another crude room (e.g. one fitted)."""
+        ground = self.ground_reflectance
+        return ModelInputs(room, self.camera_m, self.width, ground, self.supersample)
 
     def __call__(
         self, conditions: HourConditions

@@ -3,6 +3,8 @@
 Modules, in the order a training set travels:
 
 - :mod:`~ndfield.model.learn.crude` — learning relative to the crude model:
+  :mod:`~ndfield.model.learn.crude.room_fit` (its glazing fall-off and the height
+  and distance of buildings outside fitted to the captures),
   :mod:`~ndfield.model.learn.crude.check` (its glazing, reflectances, window views
   and missing furniture checked against the captures),
   :mod:`~ndfield.model.learn.crude.path_gains` (its light paths re-weighted by gains

@@ -43,6 +43,7 @@ from ndfield.model.learn.coverage import TrainingCoverage
 from ndfield.model.learn.crude.base import TARGETS, CrudeBase, LogRatioTarget
 from ndfield.model.learn.crude.check import CrudeCheck, check_crude_model
 from ndfield.model.learn.crude.path_gains import PathGains, fit_path_gains, pixel_surfaces
+from ndfield.model.learn.crude.room_fit import RoomFit, apply_room_fit, fit_room
 from ndfield.model.learn.dataset import (
     HourConditions,
     TrainingSet,
@@ -88,6 +89,9 @@ class TrainOptions:
     #: on, docs/benchmarks.md), a network on top of them, a network on the crude render's log
     #: ratio, or a network of the absolute log luminance
     target: str = "path_gains"
+    #: fit the glazing's fall-off and the outside boxes' height and distance to the
+    #: captures before anything is learned (:mod:`ndfield.model.learn.crude.room_fit`)
+    fit_room: bool = True
 
 
 def sun_disc_pixels(sun_disc_cdm2: NDArray[np.float32], margin_px: int = 1) -> NDArray[np.bool_]:
@@ -175,6 +179,9 @@ def train_model(
         data = dataclasses.replace(data, conditions=inputs.annotate(data.conditions))
     if data.learn is None:
         data = dataclasses.replace(data, learn=~sun_disc_pixels(inputs.sun_disc(data.conditions)))
+    fit = _room_fit(data, inputs) if options.fit_room else None
+    if fit is not None and fit.changes:
+        inputs = inputs.with_room(fit.room)
     sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
     crude = CapturedCrude.of(data, inputs)
     check = crude.check()
@@ -186,8 +193,26 @@ def train_model(
         use_sun = _needs_sun_branch(data, inputs, options, year_conditions)
         model, log = _network_model(data, inputs, options, gains, sky_pixels, use_sun, on_epoch)
     model.info["crude_check"] = check.to_dict()
+    model.info["room_fit"] = fit.to_dict() if fit is not None else None
     model.info["seconds"] = time.perf_counter() - began
     return model, log
+
+
+def _room_fit(data: TrainingSet, inputs: ModelInputs) -> RoomFit:
+    """The crude room's glazing and outside boxes fitted to the captures (:mod:`.room_fit`)."""
+    usable = data.valid[None] & (data.lum_cdm2 > 0)
+    if data.learn is not None:
+        usable &= data.learn
+    day = np.array([t.toordinal() for t in data.conditions.times])
+    return fit_room(
+        inputs.room, inputs.camera_m, inputs.width, data.conditions, data.lum_cdm2, usable, day
+    )
+
+
+def fitted_inputs(model: TrainedModel, inputs: ModelInputs) -> ModelInputs:
+    """``inputs`` for the site file's room with the model's ``room_fit`` applied."""
+    fit = model.info.get("room_fit")
+    return inputs.with_room(apply_room_fit(inputs.room, fit)) if fit and fit["changes"] else inputs
 
 
 def _network_model(
@@ -312,7 +337,8 @@ def predict_site(
     """
     hours = site_daylight_hours(site, weather, start=start, end=end)
     width, _ = model.resolution
-    inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
+    room = apply_room_fit(site.room(), model.info.get("room_fit"))
+    inputs = ModelInputs(room, site.camera_position_m, width, site.ground_reflectance)
     conditions = hours.conditions
     if model.info.get("window_features"):
         conditions = inputs.annotate(conditions)

@@ -75,6 +75,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--seed", type=seed, default=0)
     parser.add_argument("--device", help="torch device (default: cuda if present, else cpu)")
+    parser.add_argument(
+        "--keep-room",
+        action="store_true",
+        help="keep the site file's glazing fall-off and outside boxes as written (default: "
+        "fitted to the captures where they predict held-out days better)",
+    )
     parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(handler=run, lock="project")
@@ -141,6 +147,7 @@ def run(args: argparse.Namespace) -> int:
     model.save(out)
     options.checkpoint.unlink(missing_ok=True)
     print(_summary(model.info, log.stopped_because))
+    print("\n".join(_room_fit_lines(model.info.get("room_fit"))))
     print("\n".join(_crude_check_lines(model.info.get("crude_check"))))
     print(f"model: {out}")
     return exit_status.OK
@@ -165,6 +172,7 @@ def _train_options(args: argparse.Namespace, project: Path) -> TrainOptions:
         device=args.device,
         checkpoint=project / "model.ckpt.pt",
         target=args.target,
+        fit_room=not args.keep_room,
     )
 
 
@@ -185,6 +193,19 @@ def _summary(info: dict, stopped_because: str) -> str:
         f"{'on' if info['sun_branch'] else 'off (no direct sun enters)'}, "
         f"{info['sky_pixels']} sky pixels from the sky map"
     )
+
+
+def _room_fit_lines(fit: dict | None) -> list[str]:
+    """What the captures changed in the crude model (glazing fall-off, buildings outside)."""
+    if not fit:
+        return []
+    if not fit["changes"]:
+        return ["crude model fitted: the site file's glazing and outside boxes predict best"]
+    mse = fit["held_out_mse"]
+    last = mse[fit["changes"][-1]]
+    return [f"crude model fitted: {change}" for change in fit["changes"]] + [
+        f"crude model fitted: held-out log10 MSE {mse['given']:.2e} as given, {last:.2e} fitted"
+    ]
 
 
 def _crude_check_lines(check: dict | None) -> list[str]:

@@ -1,2 +1,3 @@
-"""Learning relative to the crude model: its render as the base, its guesses checked, its
-light paths re-weighted by the captures."""
+"""Learning relative to the crude model: its render as the base, its hardest guesses fitted
+(:mod:`.room_fit`), the others checked (:mod:`.check`), its light paths re-weighted by the
+captures (:mod:`.path_gains`)."""

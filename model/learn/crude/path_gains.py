@@ -24,12 +24,16 @@ new model of the room::
   written by eye, pixels whose March patches the captures never showed learned
   gains near 0, and the sun patches of the other months there went missing:
   DGP r² fell from 0.994 to 0.973);
-* the sun disc stays physics, and so does the sunlit outside seen through a
-  window (a building's facade across the street, pixels that show no surface
-  of the room): the room's sun-patch gains say nothing about it, and fitted
-  on its own it trades against the diffuse gain of the same pixels (on the
-  validation room west55, the facade's DGP fell from r² 0.993 with physics to
-  0.94 with the room's pooled gain).
+* the sun disc stays physics;
+* the sunlit outside seen through a window (a building's facade across the
+  street, pixels that show no surface of the room) shares its pixel's
+  diffuse gain: both come through the same glass from the same outside
+  surface, so what the captures say about one holds for the other.  The
+  room's sun-patch gains say nothing about it (on the validation room west55
+  the facade's DGP fell from r² 0.993 with physics to 0.94 with the room's
+  pooled gain), and a gain of its own trades against the diffuse gain of the
+  same pixels (r² 0.96); kept at 1, a glazing guessed wrong stays wrong in
+  those pixels' sunlit hours.
 
 Every gain is non-negative and pulled toward the room's pooled gain of its
 path by a ridge penalty of strength ``λ`` (in hours in which the path carries
@@ -72,6 +76,7 @@ __all__ = [
     "RIDGE_STRENGTHS_H",
     "PathGains",
     "fit_path_gains",
+    "held_out_log_mse",
     "pixel_surfaces",
 ]
 
@@ -166,20 +171,52 @@ def fit_path_gains(
     if usable.shape != shape or not usable.any():
         raise ValueError("no usable (hour, pixel) sample to fit the path gains to")
     days = np.unique(day)
-    fold = np.searchsorted(days, day) % _FOLDS
-    scores: dict[float, float] = {}
-    for strength in strengths_h if len(days) >= 2 else ():  # one day: nothing to hold out
-        errors = []
-        for k in range(min(_FOLDS, len(days))):
-            train, test = fold != k, fold == k
-            gains, _ = _fit(parts, captured, usable, pixel_face, train, floor_cdm2, strength)
-            errors.append(_log_mse(gains, parts, captured, usable, test, floor_cdm2))
-        scores[strength] = float(np.nanmean(errors))
+    scores = {
+        strength: _held_out(parts, captured, usable, pixel_face, day, floor_cdm2, strength)
+        for strength in (strengths_h if len(days) >= 2 else ())  # one day: nothing to hold out
+    }
     middle = sorted(strengths_h)[len(strengths_h) // 2]
     best = min(scores, key=scores.get) if scores else middle
     everything = np.ones(shape[0], dtype=bool)
     gains, pooled = _fit(parts, captured, usable, pixel_face, everything, floor_cdm2, best)
     return PathGains(gains, pooled, best, scores)
+
+
+def held_out_log_mse(
+    parts: dict[str, NDArray[np.float32]],
+    captured_cdm2: NDArray[np.float32],
+    usable: NDArray[np.bool_],
+    pixel_face: NDArray[np.int64],
+    day: NDArray[np.int64],
+    *,
+    floor_cdm2: float = 1.0,
+    strength_h: float = sorted(RIDGE_STRENGTHS_H)[len(RIDGE_STRENGTHS_H) // 2],
+) -> float:
+    """log10 MSE of the path gains on held-out days (four folds, days kept whole).
+
+    How well a crude render's light paths, re-weighted by gains fitted on the other
+    days, predict the captures of days the fit never saw: the measure by which
+    :mod:`.room_fit` compares crude models.  Parameters as :func:`fit_path_gains`;
+    with one day only, the in-sample error.
+    """
+    captured = np.asarray(captured_cdm2, dtype=np.float64)
+    if len(np.unique(day)) < 2:
+        everything = np.ones(len(day), dtype=bool)
+        gains, _ = _fit(parts, captured, usable, pixel_face, everything, floor_cdm2, strength_h)
+        return _log_mse(gains, parts, captured, usable, everything, floor_cdm2)
+    return _held_out(parts, captured, usable, pixel_face, day, floor_cdm2, strength_h)
+
+
+def _held_out(parts, captured, usable, pixel_face, day, floor, strength) -> float:
+    """Mean over the folds of the log10 MSE on each fold's days, fitted on the others."""
+    days = np.unique(day)
+    fold = np.searchsorted(days, day) % _FOLDS
+    errors = []
+    for k in range(min(_FOLDS, len(days))):
+        train, test = fold != k, fold == k
+        gains, _ = _fit(parts, captured, usable, pixel_face, train, floor, strength)
+        errors.append(_log_mse(gains, parts, captured, usable, test, floor))
+    return float(np.nanmean(errors))
 
 
 def _fit(parts, captured, usable, pixel_face, hours, floor, strength):
@@ -201,13 +238,16 @@ def _fit(parts, captured, usable, pixel_face, hours, floor, strength):
         huber = huber * _hour_weights(signed, use)[:, None, None]
         weight = (np.sqrt(np.where(use, huber, 0.0)) / pred).astype(np.float32)
         x = {k: sel[k] * weight for k in FITTED_PATHS}
-        # the sunlit outside seen through a window keeps gain 1, as the sun disc does
-        y = (lum - sel["sun_disc"]) * weight - x["sun_direct"] * outside
+        # the sunlit outside seen through a window shares its pixel's diffuse gain: both
+        # come through the same glass from the same outside surface
+        x["diffuse"] = x["diffuse"] + x["sun_direct"] * outside
         x["sun_direct"] = x["sun_direct"] * ~outside
+        y = (lum - sel["sun_disc"]) * weight
         pooled = _pooled_gains(x, y)
-        direct = np.where(outside, 1.0, _face_gains(x, y, pooled, pixel_face, strength))
+        direct = _face_gains(x, y, pooled, pixel_face, strength)
         rest = y - direct[None] * x["sun_direct"]
         diffuse, bounce = _pixel_gains(x["diffuse"], x["sun_bounce"], rest, pooled, strength)
+        direct = np.where(outside, diffuse, direct)
         gains = {"diffuse": diffuse, "sun_bounce": bounce, "sun_direct": direct}
         gains = {k: v.astype(np.float32) for k, v in gains.items()}
     return gains, pooled

@@ -80,9 +80,12 @@ def test_a_path_the_captures_never_show_keeps_the_crude_gain(crude):
     parts = crude.components(params)
     assert parts["sun_direct"].max() == 0.0
     captured = 0.7 * parts["diffuse"]
-    fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
+    faces = pixel_surfaces(crude)
+    fit = fit_path_gains(parts, captured, _usable(parts), faces, day)
     assert fit.pooled["diffuse"] == pytest.approx(0.7, rel=0.05)
-    np.testing.assert_allclose(fit.gains["sun_direct"], 1.0)
+    room = faces >= 0  # seen through a window, the sun shares the pixel's diffuse gain
+    np.testing.assert_allclose(fit.gains["sun_direct"][room], 1.0)
+    np.testing.assert_allclose(fit.gains["sun_direct"][~room], fit.gains["diffuse"][~room])
     np.testing.assert_allclose(fit.gains["sun_bounce"], 1.0)
 
 
@@ -125,9 +128,10 @@ def test_a_few_hours_calibrated_wrong_do_not_shift_the_gains(crude, monkeypatch)
     assert worst_error(fit) < 0.03 < worst_error(alike)  # measured: 1.8 % and 9.2 %
 
 
-def test_the_sunlit_facade_across_the_street_stays_physics():
-    """Captures whose room sun patches are 0.6 as bright as the crude model's: the room's
-    sun-patch gain falls to 0.6, the facade seen through the window keeps gain 1."""
+def test_the_sunlit_facade_across_the_street_shares_the_glass_with_the_sky():
+    """Captures whose room sun patches are 0.6 as bright as the crude model's and whose
+    glass passes 0.8 of what the model says: the room's sun-patch gain falls to 0.6, and
+    the facade seen through the window takes the 0.8 of its pixel's diffuse light."""
     across = Box((-6.0, 12.0, -3.0), (16.0, 6.0, 9.0), reflectance=0.35, name="across")
     room = dataclasses.replace(ROOM, boxes=(across,), floor_height_m=3.0)
     street = CrudeRender.for_room(room, CAMERA, 16, patch_m=0.5)
@@ -142,8 +146,11 @@ def test_the_sunlit_facade_across_the_street_stays_physics():
     faces = pixel_surfaces(street)
     outside = faces < 0
     assert (parts["sun_direct"][:, outside] > 0).any()  # the camera sees the sunlit facade
-    scale = np.where(outside, 1.0, 0.6)[None]
-    captured = parts["diffuse"] + parts["sun_bounce"] + scale * parts["sun_direct"]
+    glass = np.where(outside, 0.8, 1.0)[None]
+    scale = np.where(outside, 0.8, 0.6)[None]
+    captured = glass * parts["diffuse"] + parts["sun_bounce"] + scale * parts["sun_direct"]
     fit = fit_path_gains(parts, captured + parts["sun_disc"], _usable(parts), faces, day)
-    np.testing.assert_allclose(fit.gains["sun_direct"][outside], 1.0)
+    seen = outside & (parts["sun_direct"] > 0).any(axis=0)
+    np.testing.assert_allclose(fit.gains["sun_direct"][seen], 0.8, rtol=0.05)
+    np.testing.assert_allclose(fit.gains["sun_direct"][outside], fit.gains["diffuse"][outside])
     assert fit.pooled["sun_direct"] == pytest.approx(0.6, rel=0.1)
