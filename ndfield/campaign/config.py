@@ -72,6 +72,9 @@ class RoomSpec:
         Network preset: ``fast``, ``balanced`` or ``paper``.
     target : str
         What the captures teach, as ``ndfield train --target`` (default ``path_gains``).
+    keep_room : bool
+        Keep the site file's glazing fall-off and outside boxes as written, as
+        ``ndfield train --keep-room`` (default: fitted to the captures).
     training_set : str or None
         Training hours, as ``ndfield train --set`` (``month:M``, ``9day``,
         ``kmeans:N`` ...); default every captured hour.
@@ -105,6 +108,7 @@ class RoomSpec:
     panoramas: Path | None = None
     preset: str = "fast"
     target: str = "path_gains"
+    keep_room: bool = False
     training_set: str | None = None
     resolution: str = "128x64"
     epochs: int | None = None
@@ -141,6 +145,7 @@ ROOM_KEYS: dict[str, type | tuple[type, ...]] = {
     "panoramas": str,
     "preset": str,
     "target": str,
+    "keep_room": bool,
     "training_set": str,
     "resolution": str,
     "epochs": int,
@@ -246,7 +251,8 @@ def _room(table: Any, source: Path, where: str) -> RoomSpec:
     for key, value in table.items():
         if key not in ROOM_KEYS:
             raise CampaignError(f"{source}: {where}: unknown key {key!r}")
-        if not isinstance(value, ROOM_KEYS[key]) or isinstance(value, bool):
+        wanted = ROOM_KEYS[key]
+        if not isinstance(value, wanted) or (isinstance(value, bool) and wanted is not bool):
             raise CampaignError(f"{source}: {where}: key {key!r}: unexpected value {value!r}")
     for key in ("project", "site"):
         if key not in table:

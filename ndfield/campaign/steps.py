@@ -123,7 +123,10 @@ def step_inputs(room: RoomSpec, step: str) -> str:
     project = room.project
     if step == "train":
         files = _site_files(room) + _panorama_files(room.panorama_folder)
-        keys = ("resolution", "preset", "training_set", "epochs", "budget_s", "seed")
+        keys = (
+            "resolution", "preset", "target", "keep_room", "training_set", "epochs", "budget_s",
+            "seed",
+        )  # fmt: skip
     elif step == "predict":
         files = [project / STEP_OUTPUTS["train"], *_site_files(room)]
         keys = ("weather_year", "predict_from", "predict_to")
@@ -164,6 +167,7 @@ def _train(room: RoomSpec) -> None:
         width=room.width_px,
         preset=room.preset,
         target=room.target,
+        fit_room=not room.keep_room,
         selection=room.training_set,
         budget_s=room.budget_s,
         max_epochs=room.epochs,

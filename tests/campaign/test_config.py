@@ -60,6 +60,8 @@ def test_steps_run_in_pipeline_order(tmp_path):
         ("[defaults]\nepoch = 3\n" + ROOMS, "unknown key 'epoch'"),
         ("[defaults]\nepochs = 0\n" + ROOMS, "'epochs': must be >= 1"),
         ('[defaults]\nepochs = "3"\n' + ROOMS, "key 'epochs': unexpected value '3'"),
+        ("[defaults]\nepochs = true\n" + ROOMS, "key 'epochs': unexpected value True"),
+        ("[defaults]\nkeep_room = 1\n" + ROOMS, "key 'keep_room': unexpected value 1"),
         ('[defaults]\nresolution = "30x30"\n' + ROOMS, "'resolution': expected WxH"),
         ('[defaults]\npreset = "huge"\n' + ROOMS, "'preset': choose from"),
         ('[defaults]\npredict_to = "June"\n' + ROOMS, "'predict_to': expected YYYY-MM-DD"),
@@ -79,3 +81,18 @@ def test_bad_campaign_files_are_named(tmp_path, text, message):
 def test_missing_campaign_file(tmp_path):
     with pytest.raises(CampaignError, match="no such campaign file"):
         read_campaign(tmp_path / "nope.toml")
+
+
+def test_the_training_choices_decide_when_training_reruns(tmp_path, monkeypatch):
+    import dataclasses
+
+    from ndfield.campaign import steps
+
+    monkeypatch.setattr(steps, "_site_files", lambda room: [])
+    monkeypatch.setattr(steps, "_panorama_files", lambda folder: [])
+    campaign = read_campaign(_write(tmp_path, "[defaults]\nkeep_room = true\n" + ROOMS))
+    room = campaign.rooms[0]
+    assert room.keep_room
+    given = steps.step_inputs(room, "train")
+    for change in ({"keep_room": False}, {"target": "absolute"}, {"seed": 1}):
+        assert steps.step_inputs(dataclasses.replace(room, **change), "train") != given, change
