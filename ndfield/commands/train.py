@@ -202,9 +202,9 @@ def _room_fit_lines(fit: dict | None) -> list[str]:
     if not fit["changes"]:
         return ["crude model fitted: the site file's glazing and outside boxes predict best"]
     mse = fit["held_out_mse"]
-    last = mse[fit["changes"][-1]]
     return [f"crude model fitted: {change}" for change in fit["changes"]] + [
-        f"crude model fitted: held-out log10 MSE {mse['given']:.2e} as given, {last:.2e} fitted"
+        f"crude model fitted: held-out log10 MSE {mse['given']:.2e} as given, "
+        f"{mse['fitted']:.2e} fitted"
     ]
 
 

@@ -191,24 +191,30 @@ def held_out_log_mse(
     *,
     floor_cdm2: float = 1.0,
     strength_h: float = sorted(RIDGE_STRENGTHS_H)[len(RIDGE_STRENGTHS_H) // 2],
-) -> float:
-    """log10 MSE of the path gains on held-out days (four folds, days kept whole).
+) -> NDArray[np.float64]:
+    """log10 MSE of the path gains on each fold of held-out days (four, days kept whole).
 
     How well a crude render's light paths, re-weighted by gains fitted on the other
     days, predict the captures of days the fit never saw: the measure by which
     :mod:`.room_fit` compares crude models.  Parameters as :func:`fit_path_gains`;
-    with one day only, the in-sample error.
+    with one day only, the in-sample error (one value).
     """
     captured = np.asarray(captured_cdm2, dtype=np.float64)
     if len(np.unique(day)) < 2:
         everything = np.ones(len(day), dtype=bool)
         gains, _ = _fit(parts, captured, usable, pixel_face, everything, floor_cdm2, strength_h)
-        return _log_mse(gains, parts, captured, usable, everything, floor_cdm2)
-    return _held_out(parts, captured, usable, pixel_face, day, floor_cdm2, strength_h)
+        return np.array([_log_mse(gains, parts, captured, usable, everything, floor_cdm2)])
+    return _fold_errors(parts, captured, usable, pixel_face, day, floor_cdm2, strength_h)
 
 
 def _held_out(parts, captured, usable, pixel_face, day, floor, strength) -> float:
     """Mean over the folds of the log10 MSE on each fold's days, fitted on the others."""
+    errors = _fold_errors(parts, captured, usable, pixel_face, day, floor, strength)
+    return float(np.nanmean(errors))
+
+
+def _fold_errors(parts, captured, usable, pixel_face, day, floor, strength) -> NDArray[np.float64]:
+    """log10 MSE on each fold's days, fitted on the other folds."""
     days = np.unique(day)
     fold = np.searchsorted(days, day) % _FOLDS
     errors = []
@@ -216,7 +222,7 @@ def _held_out(parts, captured, usable, pixel_face, day, floor, strength) -> floa
         train, test = fold != k, fold == k
         gains, _ = _fit(parts, captured, usable, pixel_face, train, floor, strength)
         errors.append(_log_mse(gains, parts, captured, usable, test, floor))
-    return float(np.nanmean(errors))
+    return np.asarray(errors, dtype=np.float64)
 
 
 def _fit(parts, captured, usable, pixel_face, hours, floor, strength):

@@ -17,7 +17,8 @@ The month of captures decides both by what it can predict: every candidate
 crude model is rendered, the path gains (:mod:`.path_gains`) are fitted on
 three quarters of the days and scored (log10 MSE) on the fourth, and a
 candidate replaces the given model only where it predicts the held-out days
-better by more than :data:`MIN_GAIN` (a few per cent is noise).  The search is
+better by more than :data:`MIN_GAIN` on average (a few per cent is noise) and
+better in every one of the four folds.  The search is
 coordinate-wise: the windows' ``panes`` (0 to :data:`MAX_PANES`), then each
 outside box's top height and its distance from the room, in steps of
 :data:`STEPS_M` and a half-metre refinement, then the panes again if only
@@ -60,7 +61,7 @@ MIN_GAP_M = 0.5
 #: Candidates are scored on at most about this many of the captured hours (every k-th).
 MAX_FIT_HOURS = 160
 
-Score = Callable[[RoomModel], float]
+Score = Callable[[RoomModel], NDArray[np.float64]]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,7 +75,8 @@ class RoomFit:
     changes : tuple of str
         What the fit changed, in words (empty: the given model stood).
     held_out_mse : dict
-        Held-out log10 MSE of the given model (``"given"``) and after each change.
+        Held-out log10 MSE of the given model (``"given"``) and the fitted one
+        (``"fitted"``), the mean over the four folds.
     """
 
     room: RoomModel
@@ -163,19 +165,17 @@ def fit_room(
     chosen = conditions.subset(hours)
     captured, use, days = captured_cdm2[hours], usable[hours], day[hours]
 
-    def score(candidate: RoomModel) -> float:
+    def score(candidate: RoomModel) -> NDArray[np.float64]:
         crude = CrudeRender.for_room(candidate, camera_m, width)
         parts = crude.components(chosen)
         return held_out_log_mse(parts, captured, use, pixel_surfaces(crude), days)
 
     search = _Search(room, score)
     search.panes()
-    for k, axis, sign in outside_boxes(room):
-        search.box_height(k)
-        search.box_distance(k, axis, sign)
-    if search.changes and not search.changes[0].startswith("glazing"):
-        search.panes()  # a wrong building outside can hide the glazing's fall-off
-    return RoomFit(search.room, tuple(search.changes), search.mse)
+    if search.boxes() and search.panes():  # a wrong building can hide the glazing's
+        search.boxes()  # fall-off, and the fall-off the building's height
+    fitted = {"given": float(np.mean(search.given)), "fitted": float(np.mean(search.folds))}
+    return RoomFit(search.room, tuple(_changes(room, search.room)), fitted)
 
 
 class _Search:
@@ -183,80 +183,99 @@ class _Search:
 
     def __init__(self, room: RoomModel, score: Score) -> None:
         self.room, self.score = room, score
-        self.best = score(room)
-        self.mse: dict[str, float] = {"given": self.best}
-        self.changes: list[str] = []
+        self.given = self.folds = score(room)
 
-    def _try(self, candidates: list[tuple[RoomModel, str]], min_gain: float = MIN_GAIN) -> bool:
-        """Score the candidates; keep the best one if it beats the room by ``min_gain``."""
-        scored = [(self.score(r), r, label) for r, label in candidates]
+    def _try(self, candidates: list[RoomModel], min_gain: float = MIN_GAIN) -> bool:
+        """Score the candidates; keep the best one if it beats the room by ``min_gain`` on
+        the mean and on every fold of held-out days."""
+        scored = [(self.score(r), r) for r in candidates]
         if not scored:
             return False
-        mse, room, label = min(scored, key=lambda s: s[0])
-        if mse >= self.best * (1.0 - min_gain):
+        folds, room = min(scored, key=lambda s: float(np.mean(s[0])))
+        better = np.mean(folds) < np.mean(self.folds) * (1.0 - min_gain)
+        if not (better and np.all(folds < self.folds)):
             return False
-        self.room, self.best = room, mse
-        self.changes.append(label)
-        self.mse[label] = mse
+        self.room, self.folds = room, folds
         return True
 
-    def panes(self) -> None:
+    def panes(self) -> bool:
+        """Try every number of panes on all the windows at once."""
         given = {w.panes for w in self.room.windows}
-        if not self.room.windows:
-            return
-        candidates = []
-        for p in range(MAX_PANES + 1):
-            if given == {p}:
-                continue
-            windows = tuple(dataclasses.replace(w, panes=p) for w in self.room.windows)
-            was = "/".join(str(w.panes) for w in self.room.windows)
-            label = f"glazing panes {was} given, {p} fitted (the fall-off at grazing incidence)"
-            candidates.append((dataclasses.replace(self.room, windows=windows), label))
-        self._try(candidates)
+        candidates = [
+            dataclasses.replace(
+                self.room, windows=tuple(dataclasses.replace(w, panes=p) for w in self.room.windows)
+            )
+            for p in range(MAX_PANES + 1)
+            if self.room.windows and given != {p}
+        ]
+        return self._try(candidates)
 
-    def box_height(self, k: int) -> None:
+    def boxes(self) -> bool:
+        """Each outside box's height, then its distance from the room."""
+        changed = False
+        for k, axis, sign in outside_boxes(self.room):
+            changed |= self._steps(lambda d, k=k: self._raised(k, d))
+            changed |= self._steps(lambda d, k=k, a=axis, s=sign: self._moved(k, a, s, d))
+        return changed
+
+    def _raised(self, k: int, dz: float) -> RoomModel | None:
         box = self.room.boxes[k]
-        top = float(box.hi_m[2])
+        if box.size_m[2] + dz < MIN_GAP_M:
+            return None
+        size = (*box.size_m[:2], box.size_m[2] + dz)
+        return self._with_box(k, dataclasses.replace(box, size_m=size))
 
-        def raised(dz: float) -> tuple[RoomModel, str] | None:
-            if box.size_m[2] + dz < MIN_GAP_M:
-                return None
-            size = (box.size_m[0], box.size_m[1], box.size_m[2] + dz)
-            label = f"{_name(box, k)}: top {top:.1f} m given, {top + dz:.1f} m fitted"
-            return self._with_box(k, dataclasses.replace(box, size_m=size)), label
-
-        self._steps(raised)
-
-    def box_distance(self, k: int, axis: int, sign: float) -> None:
+    def _moved(self, k: int, axis: int, sign: float, dd: float) -> RoomModel | None:
         box = self.room.boxes[k]
-        gap = float(box.lo_m[axis] - self.room.size_m[axis] if sign > 0 else -box.hi_m[axis])
+        if _gap_m(self.room, box, axis, sign) + dd < MIN_GAP_M:
+            return None
+        origin = list(box.origin_m)
+        origin[axis] += sign * dd
+        return self._with_box(k, dataclasses.replace(box, origin_m=tuple(origin)))
 
-        def moved(dd: float) -> tuple[RoomModel, str] | None:
-            if gap + dd < MIN_GAP_M:
-                return None
-            origin = list(box.origin_m)
-            origin[axis] += sign * dd
-            label = f"{_name(box, k)}: {gap:.1f} m from the room given, {gap + dd:.1f} m fitted"
-            return self._with_box(k, dataclasses.replace(box, origin_m=tuple(origin))), label
-
-        self._steps(moved)
-
-    def _steps(self, make: Callable[[float], tuple[RoomModel, str] | None]) -> None:
+    def _steps(self, make: Callable[[float], RoomModel | None]) -> bool:
         """Try :data:`STEPS_M`, then half a metre either side of the step taken (kept if
-        it predicts any better: the step itself has already beaten the given model)."""
+        it predicts any better: the step itself has already beaten the room before it)."""
+        before = self.room
         made = {d: m for d in STEPS_M if (m := make(d)) is not None}
         if not self._try(list(made.values())):
-            return
-        taken = next(d for d, m in made.items() if m[1] == self.changes[-1])
+            return False
+        taken = next(d for d, m in made.items() if m is self.room)
+        stepped, self.room = self.room, before  # the finer steps, from the room before
         finer = [m for d in (taken - 0.5, taken + 0.5) if (m := make(d)) is not None]
-        step_label = self.changes[-1]
-        if self._try(finer, min_gain=0.0):
-            self.changes.remove(step_label)
-            self.mse.pop(step_label)
+        self.room = stepped
+        self._try(finer, min_gain=0.0)
+        return True
 
     def _with_box(self, k: int, box: Box) -> RoomModel:
         boxes = tuple(box if i == k else b for i, b in enumerate(self.room.boxes))
         return dataclasses.replace(self.room, boxes=boxes)
+
+
+def _gap_m(room: RoomModel, box: Box, axis: int, sign: float) -> float:
+    """Distance from the room's wall to an outside box along ``axis`` [m]."""
+    return float(box.lo_m[axis] - room.size_m[axis] if sign > 0 else -box.hi_m[axis])
+
+
+def _changes(given: RoomModel, fitted: RoomModel) -> list[str]:
+    """What the fit changed, in words, against the site file's room."""
+    lines = []
+    was = [w.panes for w in given.windows]
+    now = [w.panes for w in fitted.windows]
+    if was != now:
+        lines.append(
+            f"glazing panes {'/'.join(map(str, was))} given, {'/'.join(map(str, now))} "
+            "fitted (the fall-off at grazing incidence)"
+        )
+    for k, axis, sign in outside_boxes(given):
+        old, new = given.boxes[k], fitted.boxes[k]
+        name = _name(old, k)
+        if old.hi_m[2] != new.hi_m[2]:
+            lines.append(f"{name}: top {old.hi_m[2]:.1f} m given, {new.hi_m[2]:.1f} m fitted")
+        gap_old, gap_new = _gap_m(given, old, axis, sign), _gap_m(fitted, new, axis, sign)
+        if gap_old != gap_new:
+            lines.append(f"{name}: {gap_old:.1f} m from the room given, {gap_new:.1f} m fitted")
+    return lines
 
 
 def _name(box: Box, k: int) -> str:

@@ -44,6 +44,11 @@ def _captures(room: RoomModel, hours: HourConditions) -> tuple[np.ndarray, np.nd
     return lum.astype(np.float32), (parts["sun_disc"] <= 0) & (lum > 0)
 
 
+def _top_edge_deg(box: Box) -> float:
+    """Elevation of a building's near top edge seen from the camera [deg]."""
+    return float(np.degrees(np.arctan2(box.hi_m[2] - CAMERA[2], box.lo_m[1] - CAMERA[1])))
+
+
 def test_outside_boxes_are_told_from_furniture():
     assert outside_boxes(ROOM) == [(1, 1, 1.0)]  # beyond the front wall, along +y
     behind = dataclasses.replace(ACROSS, origin_m=(-8.0, -12.0, -3.0))
@@ -67,9 +72,14 @@ def test_glazing_fall_off_and_a_lower_building_are_fitted():
     )
     fit = fit_room(by_eye, CAMERA, WIDTH, hours, captured, usable, day)
     assert fit.room.windows[0].panes >= 1
-    assert fit.room.boxes[1].hi_m[2] == pytest.approx(ACROSS.hi_m[2], abs=0.6)
+    # the captures see the building's top edge: its elevation above the camera is fitted
+    # (height and distance trade against each other along it)
+    given, fitted = _top_edge_deg(lower), _top_edge_deg(fit.room.boxes[1])
+    assert abs(fitted - _top_edge_deg(ACROSS)) < 3.0 < abs(given - _top_edge_deg(ACROSS))
     assert fit.room.boxes[0] == DESK  # furniture is not moved
-    assert fit.held_out_mse[fit.changes[-1]] < 0.5 * fit.held_out_mse["given"]
+    assert fit.held_out_mse["fitted"] < 0.5 * fit.held_out_mse["given"]
+    assert fit.changes[0] == "glazing panes 0 given, 1 fitted (the fall-off at grazing incidence)"
+    assert fit.changes[1].startswith("building across: top 5.0 m given")
     # what the model file keeps gives the same room back from the site file's
     assert apply_room_fit(by_eye, fit.to_dict()) == fit.room
 
@@ -85,7 +95,7 @@ def test_the_train_summary_says_what_was_fitted():
     from ndfield.commands.train import _room_fit_lines
 
     change = "building across: top 7.0 m given, 8.0 m fitted"
-    fit = RoomFit(ROOM, (change,), {"given": 2.0e-2, change: 5.0e-3}).to_dict()
+    fit = RoomFit(ROOM, (change,), {"given": 2.0e-2, "fitted": 5.0e-3}).to_dict()
     assert _room_fit_lines(fit) == [
         f"crude model fitted: {change}",
         "crude model fitted: held-out log10 MSE 2.00e-02 as given, 5.00e-03 fitted",
