@@ -345,6 +345,15 @@ reflectance = 0.5
             Box((1.47, 9.94, 1.0), (0.06, 0.06, 1.8), 0.6, "mullion 1"),
             Box((2.97, 9.94, 1.0), (0.06, 0.06, 1.8), 0.6, "mullion 2"),
         ),
+        # the warning: patches missing at x 0.0-2.3 m, y 2.0-9.9 m, z 0-1.5 m; the
+        # partition stands there (desk 2, outside that region, stays left out)
+        furnished="""
+[[room.boxes]]
+name = "partition, added after the warning"
+origin = [0.25, 4.95, 0.0]
+size = [2.1, 0.06, 1.45]
+reflectance = 0.45
+""",
     ),
 }
 
