@@ -202,7 +202,11 @@ def run(
         pred, flagged, epochs, model = _train(case, variant, preset, budget_s)
     fit_s = time.perf_counter() - began
     year = _predict_year(case, model) if year_timing and variant == "path_gains" else {}
-    check = {"crude_check": model.info["crude_check"]} if variant == "path_gains" else {}
+    check = (
+        {"crude_check": model.info["crude_check"], "room_fit": model.info.get("room_fit")}
+        if variant == "path_gains"
+        else {}
+    )
     return {
         "room": case.room,
         "crude_model": case.crude_model,
@@ -285,13 +289,16 @@ def _check_table(rows: list[dict]) -> str:
         if "crude_check" not in r:
             continue
         found = CrudeCheck.from_dict(r["crude_check"])
+        fit = r.get("room_fit")
+        fitted = "<br>".join(fit["changes"]) or "nothing" if fit else "not measured"
         body.append(
             [
-                r["room"], r["crude_model"].replace("_", " "), "<br>".join(found.lines()),
-                "<br>".join(found.warnings) or "none",
+                r["room"], r["crude_model"].replace("_", " "), fitted,
+                "<br>".join(found.lines()), "<br>".join(found.warnings) or "none",
             ]
         )  # fmt: skip
-    return markdown_table(["room", "crude model", "the captures say", "warnings"], body)
+    header = ["room", "crude model", "fitted to the captures", "the captures say", "warnings"]
+    return markdown_table(header, body)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -371,8 +378,10 @@ def _write(rows: list[dict], args: argparse.Namespace) -> None:
             "training budget, early stopping on held-out captures).\n\n"
             + _table(rows)
             + "\n\nWhat `ndfield train` reports about each crude model from the same March "
-            "renders (glazing fitted from the pixels that see the sky through the window, "
-            "apparent reflectances, sun patches the captures never show):\n\n" + checks,
+            "renders: what the room fit changed (the glazing's fall-off, the buildings "
+            "outside), then, on the fitted model, the glazing fitted from the pixels that "
+            "see the sky through the window, apparent reflectances and sun patches the "
+            "captures never show:\n\n" + checks,
         )
 
 
