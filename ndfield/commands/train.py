@@ -199,6 +199,8 @@ def _room_fit_lines(fit: dict | None) -> list[str]:
     """What the captures changed in the crude model (glazing fall-off, buildings outside)."""
     if not fit:
         return []
+    if not fit["held_out_mse"]:
+        return ["crude model as written: one day of captures, no day to hold out for a fit"]
     if not fit["changes"]:
         return ["crude model fitted: the site file's glazing and outside boxes predict best"]
     mse = fit["held_out_mse"]

@@ -76,7 +76,8 @@ class RoomFit:
         What the fit changed, in words (empty: the given model stood).
     held_out_mse : dict
         Held-out log10 MSE of the given model (``"given"``) and the fitted one
-        (``"fitted"``), the mean over the four folds.
+        (``"fitted"``), the mean over the four folds; empty when the captures
+        span one day (nothing to hold out, nothing fitted).
     """
 
     room: RoomModel
@@ -160,6 +161,8 @@ def fit_room(
         Day of each hour (held-out folds keep days whole).
     """
 
+    if len(np.unique(day)) < 2:  # nothing to hold out: the site file's model stands
+        return RoomFit(room, (), {})
     step = max(1, int(np.ceil(len(day) / MAX_FIT_HOURS)))
     hours = np.arange(0, len(day), step)  # every step-th hour: each day keeps some
     chosen = conditions.subset(hours)

@@ -84,6 +84,17 @@ def test_glazing_fall_off_and_a_lower_building_are_fitted():
     assert apply_room_fit(by_eye, fit.to_dict()) == fit.room
 
 
+def test_one_day_of_captures_keeps_the_model_as_written():
+    hours, day = _hours()
+    one = day == 0
+    captured, usable = _captures(ROOM, hours)
+    lower = dataclasses.replace(ACROSS, size_m=(20.0, 8.0, 8.0))
+    by_eye = dataclasses.replace(ROOM, boxes=(DESK, lower))
+    index = np.flatnonzero(one)
+    fit = fit_room(by_eye, CAMERA, WIDTH, hours.subset(index), captured[one], usable[one], day[one])
+    assert fit.room is by_eye and fit.changes == () and fit.held_out_mse == {}
+
+
 def test_a_fit_for_another_room_is_refused():
     fit = RoomFit(ROOM, ("building across: top 7.0 m given, 8.0 m fitted",), {}).to_dict()
     with pytest.raises(ValueError, match="1 windows and 2 boxes"):
@@ -100,6 +111,7 @@ def test_the_train_summary_says_what_was_fitted():
         f"crude model fitted: {change}",
         "crude model fitted: held-out log10 MSE 2.00e-02 as given, 5.00e-03 fitted",
     ]
-    stood = RoomFit(ROOM, (), {"given": 2.0e-2}).to_dict()
+    stood = RoomFit(ROOM, (), {"given": 2.0e-2, "fitted": 2.0e-2}).to_dict()
     assert "predict best" in _room_fit_lines(stood)[0]
+    assert "one day" in _room_fit_lines(RoomFit(ROOM, (), {}).to_dict())[0]
     assert _room_fit_lines(None) == []
