@@ -115,3 +115,18 @@ def test_the_train_summary_says_what_was_fitted():
     assert "predict best" in _room_fit_lines(stood)[0]
     assert "one day" in _room_fit_lines(RoomFit(ROOM, (), {}).to_dict())[0]
     assert _room_fit_lines(None) == []
+
+
+def test_prediction_renders_the_fitted_room():
+    from types import SimpleNamespace
+
+    from ndfield.model.inputs.hour_inputs import ModelInputs
+    from ndfield.model.learn.workflow import fitted_inputs
+
+    taller = dataclasses.replace(ACROSS, size_m=(20.0, 8.0, 12.0))
+    fitted = dataclasses.replace(ROOM, boxes=(DESK, taller))
+    model = SimpleNamespace(info={"room_fit": RoomFit(fitted, ("taller",), {}).to_dict()})
+    given = ModelInputs(ROOM, CAMERA, 16, ground_reflectance=0.3)
+    inputs = fitted_inputs(model, given)
+    assert inputs.room == fitted and (inputs.width, inputs.ground_reflectance) == (16, 0.3)
+    assert fitted_inputs(SimpleNamespace(info={}), given) is given  # an older model file
