@@ -78,29 +78,52 @@ class RoomFit:
         Held-out log10 MSE of the given model (``"given"``) and the fitted one
         (``"fitted"``), the mean over the four folds; empty when the captures
         span one day (nothing to hold out, nothing fitted).
+    given : RoomModel, optional
+        The site file's room the fit started from (default: ``room``).
     """
 
     room: RoomModel
     changes: tuple[str, ...]
     held_out_mse: dict[str, float]
+    given: RoomModel | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready form for the model file (:func:`apply_room_fit` reads it back)."""
+        given = self.given if self.given is not None else self.room
         return {
             "changes": list(self.changes),
             "held_out_mse": self.held_out_mse,
-            "panes": [w.panes for w in self.room.windows],
-            "boxes": [[list(b.origin_m), list(b.size_m)] for b in self.room.boxes],
+            **_geometry(self.room),
+            **{f"given_{key}": value for key, value in _geometry(given).items()},
         }
+
+
+def _geometry(room: RoomModel) -> dict[str, list]:
+    """What the fit may change: every window's panes, every box's origin and size [m]."""
+    return {
+        "panes": [w.panes for w in room.windows],
+        "boxes": [[list(map(float, b.origin_m)), list(map(float, b.size_m))] for b in room.boxes],
+    }
+
+
+def _same_geometry(a: dict[str, list], panes: list, boxes: list) -> bool:
+    return a["panes"] == list(panes) and np.allclose(
+        np.asarray(a["boxes"], dtype=float), np.asarray(boxes, dtype=float), atol=1e-9
+    )
 
 
 def apply_room_fit(room: RoomModel, fit: dict | None) -> RoomModel:
     """The site file's room with a model file's ``room_fit`` applied (as given without one).
 
+    The site file must hold the room the model was trained with, or the fitted one
+    (its fitted values written in): a window or box changed since would be
+    overridden by the fit without a word.
+
     Raises
     ------
     ValueError
-        The fit was made for a room with other windows or boxes.
+        The fit was made for a room with other windows or boxes, or the site file's
+        windows' panes or boxes changed since training.
     """
     if not fit or not fit.get("changes"):
         return room
@@ -109,6 +132,13 @@ def apply_room_fit(room: RoomModel, fit: dict | None) -> RoomModel:
         raise ValueError(
             f"the model was fitted to a room with {len(panes)} windows and {len(boxes)} boxes; "
             f"the site file has {len(room.windows)} and {len(room.boxes)}"
+        )
+    site = _geometry(room)
+    trained = (fit.get("given_panes", site["panes"]), fit.get("given_boxes", site["boxes"]))
+    if not (_same_geometry(site, *trained) or _same_geometry(site, panes, boxes)):
+        raise ValueError(
+            "the site file's window panes or boxes differ from those the model was trained "
+            "with (and from the fitted ones): train the model again on this site file"
         )
     pairs = zip(room.windows, panes, strict=True)
     windows = tuple(dataclasses.replace(w, panes=int(p)) for w, p in pairs)
@@ -162,7 +192,7 @@ def fit_room(
     """
 
     if len(np.unique(day)) < 2:  # nothing to hold out: the site file's model stands
-        return RoomFit(room, (), {})
+        return RoomFit(room, (), {}, given=room)
     step = max(1, int(np.ceil(len(day) / MAX_FIT_HOURS)))
     hours = np.arange(0, len(day), step)  # every step-th hour: each day keeps some
     chosen = conditions.subset(hours)
@@ -178,7 +208,7 @@ def fit_room(
     if search.boxes() and search.panes():  # a wrong building can hide the glazing's
         search.boxes()  # fall-off, and the fall-off the building's height
     fitted = {"given": float(np.mean(search.given)), "fitted": float(np.mean(search.folds))}
-    return RoomFit(search.room, tuple(_changes(room, search.room)), fitted)
+    return RoomFit(search.room, tuple(_changes(room, search.room)), fitted, given=room)
 
 
 class _Search:

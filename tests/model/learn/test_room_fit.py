@@ -96,9 +96,16 @@ def test_one_day_of_captures_keeps_the_model_as_written():
 
 
 def test_a_fit_for_another_room_is_refused():
-    fit = RoomFit(ROOM, ("building across: top 7.0 m given, 8.0 m fitted",), {}).to_dict()
+    lower = dataclasses.replace(ROOM, boxes=(DESK, dataclasses.replace(ACROSS, size_m=(20, 8, 9))))
+    change = ("building across: top 6.0 m given, 7.0 m fitted",)
+    fit = RoomFit(ROOM, change, {}, given=lower).to_dict()
     with pytest.raises(ValueError, match="1 windows and 2 boxes"):
         apply_room_fit(dataclasses.replace(ROOM, boxes=(DESK,)), fit)
+    assert apply_room_fit(lower, fit) == ROOM  # the site file the model was trained with
+    assert apply_room_fit(ROOM, fit) == ROOM  # the fitted values written into the site file
+    moved = dataclasses.replace(DESK, origin_m=(0.6, 1.0, 0.0))
+    with pytest.raises(ValueError, match="train the model again"):
+        apply_room_fit(dataclasses.replace(lower, boxes=(moved, lower.boxes[1])), fit)
     assert apply_room_fit(ROOM, None) is ROOM
 
 
@@ -125,7 +132,8 @@ def test_prediction_renders_the_fitted_room():
 
     taller = dataclasses.replace(ACROSS, size_m=(20.0, 8.0, 12.0))
     fitted = dataclasses.replace(ROOM, boxes=(DESK, taller))
-    model = SimpleNamespace(info={"room_fit": RoomFit(fitted, ("taller",), {}).to_dict()})
+    fit = RoomFit(fitted, ("taller",), {}, given=ROOM).to_dict()
+    model = SimpleNamespace(info={"room_fit": fit})
     given = ModelInputs(ROOM, CAMERA, 16, ground_reflectance=0.3)
     inputs = fitted_inputs(model, given)
     assert inputs.room == fitted and (inputs.width, inputs.ground_reflectance) == (16, 0.3)
