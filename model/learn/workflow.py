@@ -200,13 +200,21 @@ def train_model(
 
 def _room_fit(data: TrainingSet, inputs: ModelInputs) -> RoomFit:
     """The crude room's glazing and outside boxes fitted to the captures (:mod:`.room_fit`)."""
-    usable = data.valid[None] & (data.lum_cdm2 > 0)
-    if data.learn is not None:
-        usable &= data.learn
-    day = np.array([t.toordinal() for t in data.conditions.times])
+    usable, day = _usable_samples(data), _capture_days(data)
     return fit_room(
         inputs.room, inputs.camera_m, inputs.width, data.conditions, data.lum_cdm2, usable, day
     )
+
+
+def _usable_samples(data: TrainingSet) -> NDArray[np.bool_]:
+    """(N, H, W) samples a fit may use: valid pixels with light, not the sun disc."""
+    usable = data.valid[None] & (data.lum_cdm2 > 0)
+    return usable & data.learn if data.learn is not None else usable
+
+
+def _capture_days(data: TrainingSet) -> NDArray[np.int64]:
+    """Day (proleptic ordinal) of each captured hour: held-out folds keep days whole."""
+    return np.array([t.toordinal() for t in data.conditions.times])
 
 
 def fitted_inputs(model: TrainedModel, inputs: ModelInputs) -> ModelInputs:
@@ -379,10 +387,7 @@ class CapturedCrude:
     @classmethod
     def of(cls, data: TrainingSet, inputs: ModelInputs) -> CapturedCrude:
         crude = crude_base(inputs).render
-        usable = data.valid[None] & (data.lum_cdm2 > 0)
-        if data.learn is not None:
-            usable &= data.learn
-        return cls(data, crude, crude.components(data.conditions), usable)
+        return cls(data, crude, crude.components(data.conditions), _usable_samples(data))
 
     def check(self) -> CrudeCheck:
         """The crude model's glazing, surfaces and window views against the captures."""
@@ -390,7 +395,7 @@ class CapturedCrude:
 
     def fit_gains(self) -> PathGains:
         """The path gains (:mod:`.path_gains`); the ridge's folds keep each day whole."""
-        day = np.array([t.toordinal() for t in self.data.conditions.times])
+        day = _capture_days(self.data)
         faces = pixel_surfaces(self.render)
         return fit_path_gains(self.parts, self.data.lum_cdm2, self.usable, faces, day)
 
