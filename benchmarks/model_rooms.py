@@ -73,8 +73,12 @@ def _dgp_class(dgp: np.ndarray) -> np.ndarray:
     return np.searchsorted(np.asarray(DGP_CLASS_LIMITS), dgp, "left")
 
 
-def score(pred: np.ndarray, truth: np.ndarray, flagged: np.ndarray) -> dict[str, float]:
-    """log10 MSE, DGP r² and same-class share, flagged and unflagged errors."""
+def score(
+    pred: np.ndarray, truth: np.ndarray, flagged: np.ndarray, at_edge: np.ndarray | None = None
+) -> dict[str, float]:
+    """log10 MSE, DGP r² and same-class share, flagged and unflagged errors; with
+    ``at_edge`` (hours whose sun passes a window edge within the crude model's
+    tolerance), their count and the DGP r² of the other hours."""
     from ndfield.geometry import equirect_solid_angles
     from ndfield.model.learn.metrics import log10_errors
 
@@ -87,17 +91,26 @@ def score(pred: np.ndarray, truth: np.ndarray, flagged: np.ndarray) -> dict[str,
             for p, t in zip(pred, truth, strict=True)
         ]
     )
-    dgp_true, dgp_pred = _dgp(truth).ravel(), _dgp(pred).ravel()
-    ss_res = float(((dgp_pred - dgp_true) ** 2).sum())
-    ss_tot = float(((dgp_true - dgp_true.mean()) ** 2).sum())
+    dgp_true, dgp_pred = _dgp(truth), _dgp(pred)
+    edge = np.zeros(len(truth), dtype=bool) if at_edge is None else np.asarray(at_edge, bool)
+    clear = {"edge_hours": int(edge.sum())} if at_edge is not None else {}
+    if at_edge is not None:
+        clear["dgp_r2_clear"] = _r2(dgp_pred[~edge].ravel(), dgp_true[~edge].ravel())
+    dgp_true, dgp_pred = dgp_true.ravel(), dgp_pred.ravel()
     return {
         **errors,
-        "dgp_r2": 1.0 - ss_res / max(ss_tot, 1e-30),
+        "dgp_r2": _r2(dgp_pred, dgp_true),
+        **clear,
         "dgp_same_class": float(np.mean(_dgp_class(dgp_pred) == _dgp_class(dgp_true))),
         "flagged_share": float(flagged.mean()),
         "flagged_mse": float(per_hour[flagged].mean()) if flagged.any() else float("nan"),
         "unflagged_mse": float(per_hour[~flagged].mean()) if (~flagged).any() else float("nan"),
     }
+
+
+def _r2(predicted: np.ndarray, true: np.ndarray) -> float:
+    ss_res = float(((predicted - true) ** 2).sum())
+    return 1.0 - ss_res / max(float(((true - true.mean()) ** 2).sum()), 1e-30)
 
 
 VARIANTS = ("physics", "path_gains", "absolute", "log_ratio", "path_gains_net")
@@ -218,7 +231,7 @@ def run(
         "fit_s": fit_s,
         **year,
         **check,
-        **score(pred, case.test_truth(), flagged),
+        **score(pred, case.test_truth(), flagged, case.inputs.sun_edges(sub).at_edge),
     }
 
 
@@ -270,7 +283,7 @@ def _table(rows: list[dict]) -> str:
     body = [
         [
             r["room"], r["crude_model"].replace("_", " "), VARIANT_NAMES[r["variant"]],
-            f"{r['log10_mse']:.2e}", f"{r['dgp_r2']:.3f}", f"{100 * r['dgp_same_class']:.1f} %",
+            f"{r['log10_mse']:.2e}", _dgp_cell(r), f"{100 * r['dgp_same_class']:.1f} %",
             f"{r['flagged_mse'] / r['unflagged_mse']:.2f}" if r["unflagged_mse"] > 0 else "-",
             f"{r['fit_s']:.0f}",
             f"{r['year_s']:.0f} ({r['year_cpu_s']:.0f} CPU)" if "year_s" in r else "",
@@ -278,6 +291,14 @@ def _table(rows: list[dict]) -> str:
         for r in rows
     ]  # fmt: skip
     return markdown_table(header, body)
+
+
+def _dgp_cell(row: dict) -> str:
+    """DGP r², and without the hours whose sun passes a window edge when there are any."""
+    cell = f"{row['dgp_r2']:.3f}"
+    if row.get("edge_hours"):
+        cell += f" ({row['dgp_r2_clear']:.3f} without {row['edge_hours']} h of sun at an edge)"
+    return cell
 
 
 def _check_table(rows: list[dict]) -> str:

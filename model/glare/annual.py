@@ -14,13 +14,17 @@ naming the store, the hour and the view; it is never written as a DGP of 0.
 Table file (``PROJECT/glare/dgp.csv``), one row per hour and view, written
 atomically::
 
-    hour,time,yaw_deg,dgp,ev_lux,glare_class,extrapolated
-    0,2026-01-01T08:30:00-05:00,0,0.2153,812.4,imperceptible,0
+    hour,time,yaw_deg,dgp,ev_lux,glare_class,extrapolated,sun_at_edge
+    0,2026-01-01T08:30:00-05:00,0,0.2153,812.4,imperceptible,0,0
 
 ``hour`` is the store's hour number, ``time`` ISO 8601 with its UTC offset,
 ``yaw_deg`` the view azimuth [deg east of north], ``ev_lux`` the vertical
 illuminance at the eye [lux], ``extrapolated`` 1 where the prediction lies
-outside the training conditions (:mod:`ndfield.model.learn.coverage`).
+outside the training conditions (:mod:`ndfield.model.learn.coverage`),
+``sun_at_edge`` 1 where the camera's line to the sun passes a window's edge
+within a hand-written model's tolerance, so that whether the sun is seen, and
+the hour's glare with it, rests on the site file's edge positions
+(:mod:`ndfield.model.inputs.sun_edges`; tables written before it lack the column).
 
 Public objects
 --------------
@@ -67,7 +71,18 @@ __all__ = [
 ]
 
 #: Columns of ``dgp.csv``.
-GLARE_COLUMNS = ("hour", "time", "yaw_deg", "dgp", "ev_lux", "glare_class", "extrapolated")
+GLARE_COLUMNS = (
+    "hour",
+    "time",
+    "yaw_deg",
+    "dgp",
+    "ev_lux",
+    "glare_class",
+    "extrapolated",
+    "sun_at_edge",
+)
+#: Columns a table must have (``sun_at_edge`` came later; tables without it read as 0).
+_REQUIRED_COLUMNS = GLARE_COLUMNS[:-1]
 
 
 class GlareTableError(ValueError):
@@ -93,6 +108,9 @@ class GlareTable:
         Vertical illuminance at the eye [lux].
     extrapolated : ndarray of bool, shape (T,)
         Hours whose prediction lies outside the training conditions.
+    sun_at_edge : ndarray of bool, shape (T,), optional
+        Hours whose sun passes a window's edge within the crude model's tolerance
+        (default: none).
     """
 
     hour: NDArray[np.int64]
@@ -101,15 +119,18 @@ class GlareTable:
     dgp: NDArray[np.float64]
     ev_lux: NDArray[np.float64]
     extrapolated: NDArray[np.bool_]
+    sun_at_edge: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         t, v = len(self.times), self.yaw_deg.size
+        if self.sun_at_edge is None:
+            object.__setattr__(self, "sun_at_edge", np.zeros(t, dtype=bool))
         if self.dgp.shape != (t, v) or self.ev_lux.shape != (t, v):
             raise ValueError(
                 f"dgp {self.dgp.shape} and ev_lux {self.ev_lux.shape} must be ({t}, {v})"
             )
-        if self.hour.shape != (t,) or self.extrapolated.shape != (t,):
-            raise ValueError(f"hour and extrapolated must have {t} entries")
+        if any(a.shape != (t,) for a in (self.hour, self.extrapolated, self.sun_at_edge)):
+            raise ValueError(f"hour, extrapolated and sun_at_edge must have {t} entries")
 
     @property
     def n_hours(self) -> int:
@@ -228,6 +249,7 @@ def glare_for_store(
         dgp=dgp,
         ev_lux=ev,
         extrapolated=store.extrapolated.astype(bool),
+        sun_at_edge=store.sun_at_edge,
     )
 
 
@@ -295,7 +317,7 @@ def write_glare_csv(table: GlareTable, path: str | os.PathLike[str]) -> Path:
             writer.writerow(GLARE_COLUMNS)
             for t in range(table.n_hours):
                 when = table.times[t].isoformat()
-                flag = int(table.extrapolated[t])
+                flags = int(table.extrapolated[t]), int(table.sun_at_edge[t])
                 for v in range(table.n_views):
                     writer.writerow(
                         [
@@ -305,7 +327,7 @@ def write_glare_csv(table: GlareTable, path: str | os.PathLike[str]) -> Path:
                             f"{table.dgp[t, v]:.5f}",
                             f"{table.ev_lux[t, v]:.2f}",
                             classes[t, v],
-                            flag,
+                            *flags,
                         ]
                     )
     return out
@@ -321,12 +343,12 @@ def read_glare_csv(path: str | os.PathLike[str]) -> GlareTable:
         handle = open(src, newline="")
     except FileNotFoundError:
         raise GlareTableError(f"{src}: no glare table (run 'ndfield glare PROJECT')") from None
-    hours: dict[int, tuple[datetime, bool]] = {}
+    hours: dict[int, tuple[datetime, bool, bool]] = {}
     values: dict[tuple[int, float], tuple[float, float]] = {}
     with handle:
         reader = csv.DictReader(handle)
-        if reader.fieldnames is None or not set(GLARE_COLUMNS) <= set(reader.fieldnames):
-            raise GlareTableError(f"{src}: needs the columns {', '.join(GLARE_COLUMNS)}")
+        if reader.fieldnames is None or not set(_REQUIRED_COLUMNS) <= set(reader.fieldnames):
+            raise GlareTableError(f"{src}: needs the columns {', '.join(_REQUIRED_COLUMNS)}")
         for line, row in enumerate(reader, start=2):
             try:
                 hour = int(row["hour"])
@@ -335,13 +357,14 @@ def read_glare_csv(path: str | os.PathLike[str]) -> GlareTable:
                 dgp = float(row["dgp"])
                 ev = float(row["ev_lux"])
                 flag = row["extrapolated"].strip() == "1"
+                edge = (row.get("sun_at_edge") or "0").strip() == "1"
             except (TypeError, ValueError) as error:
                 raise GlareTableError(f"{src}: line {line}: {error}") from None
             if not (np.isfinite(dgp) and np.isfinite(ev)):
                 raise GlareTableError(f"{src}: line {line}: non-finite dgp or ev_lux")
             if time.tzinfo is None:
                 raise GlareTableError(f"{src}: line {line}: time {row['time']!r} has no UTC offset")
-            hours.setdefault(hour, (time, flag))
+            hours.setdefault(hour, (time, flag, edge))
             values[(hour, yaw)] = (dgp, ev)
     if not hours:
         raise GlareTableError(f"{src}: no rows")
@@ -362,4 +385,5 @@ def read_glare_csv(path: str | os.PathLike[str]) -> GlareTable:
         dgp=dgp_arr,
         ev_lux=ev_arr,
         extrapolated=np.array([hours[h][1] for h in order], dtype=bool),
+        sun_at_edge=np.array([hours[h][2] for h in order], dtype=bool),
     )

@@ -724,7 +724,21 @@ def _extrapolation_section(store: PredictionStore, out: Path) -> str:
         f"<p>{n_flag} of {len(store)} predicted hours lie outside the conditions the "
         "training captures covered (distance in scaled sun altitude, azimuth, DNI and DHI "
         "to the nearest training hour); treat their DGP with care.</p>"
+        + _sun_at_edge_note(store)
         + _img("extrapolation.png", "extrapolation flags and distance by day and hour")
+    )
+
+
+def _sun_at_edge_note(store: PredictionStore) -> str:
+    """How many hours' sun passes a window's edge, whose glare the site file's edges decide."""
+    n_edge = int(store.sun_at_edge.sum())
+    if n_edge == 0:
+        return ""
+    return (
+        f"<p>In {n_edge} hours the camera's line to the sun passes within 10 cm of a "
+        "window's edge: whether the sun is seen then, and with it most of the hour's "
+        "glare, rests on the edge positions written in the site file "
+        "(<code>sun_at_edge</code> in <code>glare/dgp.csv</code>).</p>"
     )
 
 
@@ -779,7 +793,8 @@ def _falsecolor_section(
             dgp=dgp,
             fisheye_px=fisheye_px,
             title=f"{when}: max DGP {dgp.max():.2f}"
-            + (" (extrapolated)" if store.extrapolated[i] else ""),
+            + (" (extrapolated)" if store.extrapolated[i] else "")
+            + (" (sun at a window edge)" if store.sun_at_edge[i] else ""),
         )
         parts.append(f"<h3>{html.escape(when)}</h3>" + _img(name, f"falsecolor {when}"))
     return "".join(parts)

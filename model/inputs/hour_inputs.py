@@ -28,6 +28,7 @@ from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.hours import conditions_sky
 from ndfield.model.inputs.room import RoomModel
 from ndfield.model.inputs.sky_perez1993 import sky_luminance_perez1993, sky_maps_perez1993
+from ndfield.model.inputs.sun_edges import SunEdges, sun_edges
 from ndfield.model.inputs.sunpatch import SunPatchRenderer, direct_sun_reaches_room
 from ndfield.units import panorama_azimuth_deg, panorama_elevation_deg
 
@@ -166,6 +167,11 @@ class ModelInputs:
         return self.sunpatch_renderer.sun_disc_many(
             conditions.altitude_deg, conditions.azimuth_deg, edn
         )
+
+    def sun_edges(self, conditions: HourConditions) -> SunEdges:
+        """How far inside the windows' edges the camera sees each hour's sun
+        (:mod:`~ndfield.model.inputs.sun_edges`)."""
+        return sun_edges(self.room, self.camera_m, conditions.altitude_deg, conditions.azimuth_deg)
 
     def annotate(self, conditions: HourConditions) -> HourConditions:
         """The same hours with the illuminance their windows pass [lux].

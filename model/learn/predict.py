@@ -5,7 +5,8 @@ Prediction store layout (a folder)::
     PRED/meta.json              resolution, model file, layout version, units
     PRED/index.csv              one row per hour: hour, time (ISO 8601 with offset),
                                 altitude_deg, azimuth_deg, dni_wm2, dhi_wm2,
-                                distance, extrapolated, chunk, offset
+                                distance, extrapolated, sun_edge_m, sun_at_edge,
+                                chunk, offset
     PRED/chunks/lum_00000.npy   float32 luminance [cd/m²], shape (n, H, W),
                                 panorama convention of ndfield.units
     PRED/valid.png              8-bit mask of the pixels the model predicts (255);
@@ -48,6 +49,7 @@ from numpy.typing import NDArray
 
 from ndfield.io.atomic import atomic_path, fsync_dir, write_bytes_atomic
 from ndfield.model.inputs.conditions import HourConditions
+from ndfield.model.inputs.sun_edges import SunEdges
 from ndfield.model.learn.dataset import build_feature_table
 from ndfield.model.learn.model_file import TrainedModel
 from ndfield.model.learn.train import predict_table
@@ -66,6 +68,8 @@ __all__ = [
 InputsFunction = Callable[[HourConditions], tuple[NDArray[np.float32], NDArray[np.float32]]]
 #: ``sun_disc(conditions) -> sun_disc_cdm2``, (n, H, W) [cd/m²].
 SunDiscFunction = Callable[[HourConditions], NDArray[np.float32]]
+#: ``sun_edges(conditions) -> SunEdges``: the sun's line against the window edges.
+SunEdgesFunction = Callable[[HourConditions], SunEdges]
 
 INDEX_COLUMNS = (
     "hour",
@@ -76,6 +80,8 @@ INDEX_COLUMNS = (
     "dhi_wm2",
     "distance",
     "extrapolated",
+    "sun_edge_m",
+    "sun_at_edge",
     "chunk",
     "offset",
 )
@@ -98,6 +104,7 @@ def predict_hours(
     precision: str = "float32",
     sun_disc: SunDiscFunction | None = None,
     crude_base: SunDiscFunction | None = None,
+    sun_edges: SunEdgesFunction | None = None,
 ) -> PredictionStore:
     """Predict every hour of ``conditions`` into a prediction store at ``out_dir``.
 
@@ -122,6 +129,11 @@ def predict_hours(
         The crude render of a chunk of hours without the sun disc [cd/m²],
         re-weighted by the model's path gains when it has them, needed by every
         model but an absolute one (:class:`~ndfield.model.learn.crude.base.CrudeBase`).
+    sun_edges : callable, optional
+        The sun's line against the windows' edges (:meth:`ModelInputs.sun_edges`):
+        ``index.csv``'s ``sun_edge_m`` [m] and ``sun_at_edge`` (1 where whether the
+        sun is seen rests on edge positions within a hand-written model's tolerance);
+        blank and 0 without it.
     """
     root = Path(out_dir)
     if len(conditions) == 0:
@@ -154,6 +166,7 @@ def predict_hours(
     write_bytes_atomic(building / "valid.png", png.tobytes())
     previous = root if _same_build(root, meta) else None
     distance, flag = model.coverage.assess(conditions, model.ranges)
+    edges = sun_edges(conditions) if sun_edges is not None else None
     net_mask = model.network_pixels
     rows: list[dict[str, object]] = []
     total = len(conditions)
@@ -172,7 +185,7 @@ def predict_hours(
             with atomic_path(chunk_path) as tmp:
                 with open(tmp, "wb") as handle:
                     np.save(handle, lum)
-        rows += _index_rows(conditions, index, distance, flag, chunk_path.name)
+        rows += _index_rows(conditions, index, (distance, flag, edges), chunk_path.name)
         if on_chunk is not None:
             on_chunk(int(index[-1]) + 1, total)
     with atomic_path(building / "index.csv") as tmp:
@@ -187,11 +200,12 @@ def predict_hours(
 def _index_rows(
     conditions: HourConditions,
     index: NDArray[np.int64],
-    distance: NDArray[np.float64],
-    flag: NDArray[np.bool_],
+    flags: tuple[NDArray[np.float64], NDArray[np.bool_], SunEdges | None],
     chunk_name: str,
 ) -> list[dict[str, object]]:
-    """``index.csv`` rows of the hours ``index`` stored in chunk ``chunk_name``."""
+    """``index.csv`` rows of the hours ``index`` stored in chunk ``chunk_name``;
+    ``flags`` holds the coverage distance, the extrapolation flag and the sun's edges."""
+    distance, flag, edges = flags
     return [
         {
             "hour": int(hour),
@@ -202,11 +216,21 @@ def _index_rows(
             "dhi_wm2": f"{conditions.dhi_wm2[hour]:.2f}",
             "distance": f"{distance[hour]:.5f}",
             "extrapolated": int(flag[hour]),
+            **_edge_columns(edges, hour),
             "chunk": chunk_name,
             "offset": offset,
         }
         for offset, hour in enumerate(index)
     ]
+
+
+def _edge_columns(edges: SunEdges | None, hour: int) -> dict[str, object]:
+    if edges is None or not np.isfinite(edges.margin_m[hour]):
+        return {"sun_edge_m": "", "sun_at_edge": 0}
+    return {
+        "sun_edge_m": f"{edges.margin_m[hour]:.4f}",
+        "sun_at_edge": int(edges.at_edge[hour]),
+    }
 
 
 def _scene_text(inputs: object, crude_base: object) -> str:
@@ -484,6 +508,12 @@ class PredictionStore:
     @property
     def extrapolated(self) -> NDArray[np.bool_]:
         return np.array([row["extrapolated"] == "1" for row in self.index])
+
+    @property
+    def sun_at_edge(self) -> NDArray[np.bool_]:
+        """Hours whose sun passes a window's edge within the crude model's tolerance
+        (all False for stores written without the column)."""
+        return np.array([row.get("sun_at_edge") == "1" for row in self.index])
 
     def read(self, i: int) -> NDArray[np.float32]:
         """Luminance panorama of hour ``i`` [cd/m²], (H, W)."""

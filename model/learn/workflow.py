@@ -361,6 +361,7 @@ def predict_site(
         precision=precision,
         sun_disc=inputs.sun_disc,
         crude_base=crude_base(inputs, model.path_gains) if model.uses_crude_render else None,
+        sun_edges=inputs.sun_edges,
     )
 
 

@@ -37,6 +37,7 @@ def write_store(
     *,
     extrapolated: list[bool] | None = None,
     distance: list[float] | None = None,
+    sun_at_edge: list[bool] | None = None,
     chunk_hours: int = 4,
 ) -> Path:
     """Write a prediction store (meta.json, index.csv, chunks/lum_NNNNN.npy)."""
@@ -68,6 +69,7 @@ def write_store(
                     "dhi_wm2": "100.0",
                     "distance": f"{(distance or [0.01] * n)[i]:.5f}",
                     "extrapolated": int((extrapolated or [False] * n)[i]),
+                    "sun_at_edge": int((sun_at_edge or [False] * n)[i]),
                     "chunk": name,
                     "offset": offset,
                 }

@@ -39,22 +39,40 @@ Every gain is non-negative and pulled toward the room's pooled gain of its
 path by a ridge penalty of strength ``λ`` (in hours in which the path carries
 all of a pixel's light), so a pixel or a surface the captures say little about
 keeps the pooled value, and a path the captures never show keeps the crude
-model's (gain 1).  ``λ`` is chosen from the captures alone: the days are split
-into four folds, every candidate is fitted on three and scored (log10 MSE) on
-the fourth, and the best is refitted on all.  The fit is least squares on the
-log10 error: iteratively reweighted least squares from the crude model
-(gains 1), each sample weighted relative to the current prediction (each step a
-convex problem whose fixed point is the fit in log luminance) and by Huber
-weights (residuals beyond 0.1 decade count linearly: a sun patch the crude
-model puts a few centimetres off is an outlier, not a gain), each step in
-closed form per pixel: seconds for a month at 128 × 64.  Whole hours are
-weighted the same way on their median residual (beyond 0.05 decade, about the
-10 % to which an HDR capture is calibrated, an hour counts linearly), so that
-a few captures whose overall level is off (a grey card misread, a meter
-reading taken as a cloud passed) do not shift every gain: on the validation
-room south36, whose training renders carry such whole-render errors, this took
-the year's log10 MSE from 6.8e-3 to 4.6e-3 with the exact crude model and from
-1.40e-2 to 1.21e-2 with the one written by eye.
+model's (gain 1).  The pooled gains are a fit of their own: one gain per path
+over the whole room, weighted relative to their own prediction (weighted
+relative to each pixel's, a pixel whose gain is ten times the room's would
+weigh a hundred times more: on the validation room deep_east written by eye
+the pooled diffuse gain came out 0.04, the pixels' own about 0.55).
+
+A pixel's diffuse and sun-bounce gains are also pulled toward each other
+(:data:`TIE_H` hours of evidence that they are equal; not where a pixel sees
+out, which has no sun bounce).  Both paths reach a room surface through the
+same glazing and are reflected by the same surfaces, so a hand-written
+model's transmittance and reflectances are off by the same factor on both;
+but in a month the sky's light and the sun's rise and fall together, and
+alone the fit trades one against the other: with the exact crude models of
+south36 and deep_east it put the bounce gain at 0.76–0.81 and the diffuse
+one at 1.0, and the rest of the year came out 5.6e-3 and 5.9e-3 (log10 MSE)
+instead of 4.7e-3 and 5.0e-3 with the pull.  Each surface's sun-patch gain
+is fitted given its pixels' current diffuse and bounce gains.
+
+``λ`` is chosen from the captures alone: the days are split into four folds,
+every candidate is fitted on three and scored (log10 MSE) on the fourth, and
+the best is refitted on all. The fit is least squares on the log10 error:
+iteratively reweighted least squares from the crude model (gains 1), each
+sample weighted relative to the current prediction (each step a convex problem
+whose fixed point is the fit in log luminance) and by Huber weights (residuals
+beyond 0.1 decade count linearly: a sun patch the crude model puts a few
+centimetres off is an outlier, not a gain), each step in closed form per pixel:
+seconds for a month at 128 × 64. Whole hours are weighted the same way on their
+median residual (beyond 0.05 decade, about the 10 % to which an HDR capture is
+calibrated, an hour counts linearly), so that a few captures whose overall
+level is off (a grey card misread, a meter reading taken as a cloud passed) do
+not shift every gain: on the validation room south36, whose training renders
+carry such whole-render errors, this took the year's log10 MSE from 6.8e-3 to
+4.6e-3 with the exact crude model and from 1.40e-2 to 1.21e-2 with the one
+written by eye.
 
 References
 ----------
@@ -74,6 +92,7 @@ from ndfield.model.inputs.crude_render import CrudeRender
 __all__ = [
     "FITTED_PATHS",
     "RIDGE_STRENGTHS_H",
+    "TIE_H",
     "PathGains",
     "fit_path_gains",
     "held_out_log_mse",
@@ -86,6 +105,9 @@ FITTED_PATHS = ("diffuse", "sun_bounce", "sun_direct")
 RIDGE_STRENGTHS_H = (2.0, 10.0, 50.0)
 _FOLDS = 4
 _ITERATIONS = 6
+#: Evidence [hours] that a surface pixel's diffuse and sun-bounce gains are equal (see the
+#: module): a prior, not fitted (a month cannot tell the two paths apart).
+TIE_H = 50.0
 #: Residuals beyond this many decades count linearly, not squared (Huber).
 _HUBER_DECADES = 0.1
 #: An hour whose median residual lies further than this from the hours' median counts
@@ -233,30 +255,42 @@ def _fit(parts, captured, usable, pixel_face, hours, floor, strength):
     gains = {key: np.ones(pixel_face.shape, dtype=np.float32) for key in FITTED_PATHS}
     pooled = dict.fromkeys(FITTED_PATHS, 1.0)
     outside = pixel_face < 0
+    tie = np.where(outside, 0.0, TIE_H)  # what is seen out has no sun bounce to tie to
     for _ in range(_ITERATIONS):
-        pred = np.maximum(_render(gains, sel), floor)
-        # relative to the current prediction, so that each step is a convex least-squares
-        # problem whose fixed point is the least-squares fit in log luminance; Huber weights:
-        # a sun patch the crude model puts a few cm off is an outlier, not a gain
-        signed = np.log10(lum / pred)
-        resid = np.abs(signed)
-        huber = np.minimum(1.0, _HUBER_DECADES / np.maximum(resid, 1e-12))
-        huber = huber * _hour_weights(signed, use)[:, None, None]
-        weight = (np.sqrt(np.where(use, huber, 0.0)) / pred).astype(np.float32)
-        x = {k: sel[k] * weight for k in FITTED_PATHS}
-        # the sunlit outside seen through a window shares its pixel's diffuse gain: both
-        # come through the same glass from the same outside surface
-        x["diffuse"] = x["diffuse"] + x["sun_direct"] * outside
-        x["sun_direct"] = x["sun_direct"] * ~outside
-        y = (lum - sel["sun_disc"]) * weight
-        pooled = _pooled_gains(x, y)
-        direct = _face_gains(x, y, pooled, pixel_face, strength)
+        # the pooled gains are a fit of their own (one gain per path over the room), weighted
+        # relative to their own prediction: a pixel whose gain is far from the room's would
+        # otherwise weigh by the square of that ratio
+        pooled_gains = {k: np.full(pixel_face.shape, pooled[k], np.float32) for k in pooled}
+        design = _design(sel, lum, use, outside, _render(pooled_gains, sel), floor)
+        pooled = _pooled_gains(*design, tie_h=TIE_H * float((~outside).sum()))
+        x, y = _design(sel, lum, use, outside, _render(gains, sel), floor)
+        direct = _face_gains(x, y, gains, pooled, pixel_face, strength)
         rest = y - direct[None] * x["sun_direct"]
-        diffuse, bounce = _pixel_gains(x["diffuse"], x["sun_bounce"], rest, pooled, strength)
+        diffuse, bounce = _pixel_gains(x["diffuse"], x["sun_bounce"], rest, pooled, strength, tie)
         direct = np.where(outside, diffuse, direct)
         gains = {"diffuse": diffuse, "sun_bounce": bounce, "sun_direct": direct}
         gains = {k: v.astype(np.float32) for k, v in gains.items()}
     return gains, pooled
+
+
+def _design(sel, lum, use, outside, pred, floor) -> tuple[dict[str, NDArray], NDArray]:
+    """Weighted least-squares design (x per path, y) of one IRLS step about ``pred``.
+
+    Relative to the current prediction, so that each step is a convex least-squares
+    problem whose fixed point is the least-squares fit in log luminance; Huber
+    weights: a sun patch the crude model puts a few cm off is an outlier, not a gain.
+    """
+    pred = np.maximum(pred, floor)
+    signed = np.log10(lum / pred)
+    huber = np.minimum(1.0, _HUBER_DECADES / np.maximum(np.abs(signed), 1e-12))
+    huber = huber * _hour_weights(signed, use)[:, None, None]
+    weight = (np.sqrt(np.where(use, huber, 0.0)) / pred).astype(np.float32)
+    x = {k: sel[k] * weight for k in FITTED_PATHS}
+    # the sunlit outside seen through a window shares its pixel's diffuse gain: both
+    # come through the same glass from the same outside surface
+    x["diffuse"] = x["diffuse"] + x["sun_direct"] * outside
+    x["sun_direct"] = x["sun_direct"] * ~outside
+    return x, (lum - sel["sun_disc"]) * weight
 
 
 def _hour_weights(signed: NDArray, use: NDArray[np.bool_]) -> NDArray[np.float64]:
@@ -273,7 +307,7 @@ def _render(gains: dict[str, NDArray], parts: dict[str, NDArray]) -> NDArray[np.
     return sum(gains[k][None] * parts[k] for k in FITTED_PATHS) + parts["sun_disc"]
 
 
-def _pooled_gains(x: dict, y: NDArray) -> dict[str, float]:
+def _pooled_gains(x: dict, y: NDArray, tie_h: float) -> dict[str, float]:
     """One non-negative gain per path over the whole room, ridged toward 1 (the crude model).
 
     Non-negative least squares on the 3 × 3 normal equations (through their
@@ -284,15 +318,17 @@ def _pooled_gains(x: dict, y: NDArray) -> dict[str, float]:
     prior = 1.0  # hours of evidence behind the crude model's gain 1
     cols = [x[key] for key in FITTED_PATHS]
     gram = np.array([[float(np.vdot(a, b)) for b in cols] for a in cols]) + prior * np.eye(3)
+    gram[:2, :2] += tie_h * np.array([[1.0, -1.0], [-1.0, 1.0]])  # the pixels' ties, summed
     rhs = np.array([float(np.vdot(a, y)) for a in cols]) + prior
     upper = np.linalg.cholesky(gram).T
     g, _ = nnls(upper, np.linalg.solve(upper.T, rhs))
     return dict(zip(FITTED_PATHS, (float(v) for v in g), strict=True))
 
 
-def _face_gains(x, y, pooled, pixel_face, strength) -> NDArray[np.float64]:
-    """Per-surface gain of the sharp sun, expanded to (H, W)."""
-    rest = y - pooled["diffuse"] * x["diffuse"] - pooled["sun_bounce"] * x["sun_bounce"]
+def _face_gains(x, y, gains, pooled, pixel_face, strength) -> NDArray[np.float64]:
+    """Per-surface gain of the sharp sun, expanded to (H, W), given the pixels' current
+    diffuse and bounce gains."""
+    rest = y - gains["diffuse"][None] * x["diffuse"] - gains["sun_bounce"][None] * x["sun_bounce"]
     xs = x["sun_direct"]
     sxx = (xs * xs).sum(axis=0)
     sxy = (xs * rest).sum(axis=0)
@@ -304,11 +340,11 @@ def _face_gains(x, y, pooled, pixel_face, strength) -> NDArray[np.float64]:
     return out
 
 
-def _pixel_gains(xd, xb, rest, pooled, strength) -> tuple[NDArray, NDArray]:
+def _pixel_gains(xd, xb, rest, pooled, strength, tie) -> tuple[NDArray, NDArray]:
     """Per-pixel (diffuse, bounce) gains: a 2 × 2 ridge system per pixel, clipped at 0."""
-    a11 = (xd * xd).sum(axis=0) + strength
-    a22 = (xb * xb).sum(axis=0) + strength
-    a12 = (xd * xb).sum(axis=0)
+    a11 = (xd * xd).sum(axis=0) + strength + tie
+    a22 = (xb * xb).sum(axis=0) + strength + tie
+    a12 = (xd * xb).sum(axis=0) - tie
     b1 = (xd * rest).sum(axis=0) + strength * pooled["diffuse"]
     b2 = (xb * rest).sum(axis=0) + strength * pooled["sun_bounce"]
     det = a11 * a22 - a12 * a12

@@ -79,7 +79,7 @@ def test_csv_round_trip(store, tmp_path):
     table = glare_for_store(store, yaw_deg=[0.0, 180.0], size_px=16)
     path = write_glare_csv(table, tmp_path / "glare" / "dgp.csv")
     lines = path.read_text().splitlines()
-    assert lines[0] == "hour,time,yaw_deg,dgp,ev_lux,glare_class,extrapolated"
+    assert lines[0] == "hour,time,yaw_deg,dgp,ev_lux,glare_class,extrapolated,sun_at_edge"
     assert len(lines) == 1 + 7 * 2
     assert "nan" not in path.read_text().lower()
     back = read_glare_csv(path)
@@ -87,7 +87,24 @@ def test_csv_round_trip(store, tmp_path):
     np.testing.assert_allclose(back.ev_lux, table.ev_lux, atol=0.01)
     assert back.times == table.times
     assert back.extrapolated.tolist() == table.extrapolated.tolist()
+    assert back.sun_at_edge.tolist() == table.sun_at_edge.tolist()
     assert not list(path.parent.glob(".*partial"))
+
+
+def test_sun_at_edge_flag_travels_and_old_tables_read(tmp_path):
+    times = [datetime(2026, 6, 1, 8 + h, 30, tzinfo=TZ) for h in range(3)]
+    lum = np.stack([window_panorama(w) for w in (500.0, 2000.0, 8000.0)])
+    root = write_store(tmp_path / "pred", times, lum, sun_at_edge=[False, True, False])
+    table = glare_for_store(PredictionStore(root), yaw_deg=[180.0], size_px=16)
+    assert table.sun_at_edge.tolist() == [False, True, False]
+    path = write_glare_csv(table, tmp_path / "dgp.csv")
+    assert read_glare_csv(path).sun_at_edge.tolist() == [False, True, False]
+    # a table written before the column: read, every hour clear
+    old = [",".join(line.split(",")[:-1]) for line in path.read_text().splitlines()]
+    (tmp_path / "old.csv").write_text("\n".join(old) + "\n")
+    back = read_glare_csv(tmp_path / "old.csv")
+    assert back.sun_at_edge.tolist() == [False] * 3
+    np.testing.assert_allclose(back.dgp, table.dgp, atol=1e-5)
 
 
 def test_glare_for_project_writes_csv(store, tmp_path):

@@ -39,6 +39,7 @@ def _project(root: Path, *, captures: bool = True) -> Path:
         lum,
         extrapolated=[i % 5 == 0 for i in range(n)],
         distance=list(np.linspace(0.0, 0.4, n)),
+        sun_at_edge=[i in (3, 7) for i in range(n)],
     )
     if captures:
         (root / "panoramas").mkdir(parents=True)
@@ -123,6 +124,9 @@ def test_report_tables(report):
     assert table.dgp.shape == (12, 4)
     assert (index.parent / "dgp.csv").read_text() == (root / "glare" / "dgp.csv").read_text()
     assert "nan" not in (index.parent / "glare_summary.csv").read_text().lower()
+    # the two hours whose sun passes a window edge are named, and flagged in the table
+    assert "In 2 hours the camera's line to the sun passes within 10 cm" in text
+    assert np.flatnonzero(table.sun_at_edge).tolist() == [3, 7]
 
 
 def test_captures_against_predictions(report):

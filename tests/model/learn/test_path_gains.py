@@ -42,7 +42,12 @@ def _usable(parts):
     return parts["sun_disc"] <= 0
 
 
-def test_known_gains_are_recovered_and_hold_on_other_days(crude):
+def test_known_gains_are_recovered_and_hold_on_other_days(crude, monkeypatch):
+    """Gains apart from each other, recovered without the diffuse-bounce prior (a month of
+    mixed skies tells the two paths apart)."""
+    import ndfield.model.learn.crude.path_gains as path_gains
+
+    monkeypatch.setattr(path_gains, "TIE_H", 0.0)
     params, day = _month()
     parts = crude.components(params)
     truth_gain = {"diffuse": 0.8, "sun_bounce": 1.25, "sun_direct": 0.9}
@@ -71,7 +76,9 @@ def test_a_sun_patch_a_few_centimetres_off_is_not_taken_for_a_dark_room(crude):
     assert fit.ridge_h in fit.fold_mse and all(np.isfinite(list(fit.fold_mse.values())))
 
 
-def test_a_path_the_captures_never_show_keeps_the_crude_gain(crude):
+def test_a_path_the_captures_never_show_follows_the_one_sharing_its_glass(crude):
+    """Overcast captures only: the sun bounce takes the diffuse light's gain (same glazing,
+    same surfaces), the sun patches keep the crude model's."""
     _, day = _month()
     n = len(day)
     params = sky_parameters_perez1993(
@@ -86,7 +93,40 @@ def test_a_path_the_captures_never_show_keeps_the_crude_gain(crude):
     room = faces >= 0  # seen through a window, the sun shares the pixel's diffuse gain
     np.testing.assert_allclose(fit.gains["sun_direct"][room], 1.0)
     np.testing.assert_allclose(fit.gains["sun_direct"][~room], fit.gains["diffuse"][~room])
-    np.testing.assert_allclose(fit.gains["sun_bounce"], 1.0)
+    np.testing.assert_allclose(fit.gains["sun_bounce"], 0.7, rtol=0.03)
+
+
+def test_diffuse_and_bounce_are_one_factor_where_the_month_cannot_tell_them_apart(crude):
+    """Sky and sun light rising together in every hour: the split between the two paths is
+    the prior's, one common factor, where alone the ridge would leave them apart."""
+    params, day = _month()
+    parts = dict(crude.components(params))
+    parts["sun_bounce"] = 0.5 * parts["diffuse"]  # the same shape in time, pixel by pixel
+    captured = 0.7 * (parts["diffuse"] + parts["sun_bounce"]) + parts["sun_direct"]
+    captured = captured + parts["sun_disc"]
+    faces = pixel_surfaces(crude)
+    fit = fit_path_gains(parts, captured, _usable(parts), faces, day)
+    room = faces >= 0
+    np.testing.assert_allclose(fit.gains["diffuse"][room], 0.7, rtol=0.03)
+    np.testing.assert_allclose(fit.gains["sun_bounce"][room], 0.7, rtol=0.03)
+    assert fit.pooled["diffuse"] == pytest.approx(fit.pooled["sun_bounce"], rel=0.02)
+
+
+def test_a_few_pixels_far_from_the_room_do_not_set_its_pooled_gain(crude):
+    """Pixels the crude model shows 20x too bright (a window edge put where the captures see
+    a wall) keep their own gain; the room's pooled gain stays that of the other pixels."""
+    params, day = _month()
+    parts = crude.components(params)
+    faces = pixel_surfaces(crude)
+    gain = np.full(faces.shape, 0.6)
+    rows, cols = np.nonzero(faces >= 0)
+    pick = np.random.default_rng(5).choice(len(rows), size=len(rows) // 12, replace=False)
+    gain[rows[pick], cols[pick]] = 0.03
+    captured = gain[None] * sum(parts[k] for k in FITTED_PATHS) + parts["sun_disc"]
+    fit = fit_path_gains(parts, captured, _usable(parts), faces, day)
+    assert fit.pooled["diffuse"] == pytest.approx(0.6, rel=0.1)
+    assert fit.pooled["sun_bounce"] == pytest.approx(0.6, rel=0.1)
+    assert np.median(fit.gains["diffuse"][rows[pick], cols[pick]]) < 0.1
 
 
 def test_bad_inputs_are_refused(crude):
@@ -115,7 +155,7 @@ def test_a_few_hours_calibrated_wrong_do_not_shift_the_gains(crude, monkeypatch)
 
     params, day = _month()
     parts = crude.components(params)
-    truth_gain = {"diffuse": 0.8, "sun_bounce": 1.25, "sun_direct": 0.9}
+    truth_gain = {"diffuse": 0.8, "sun_bounce": 0.8, "sun_direct": 0.9}
     captured = sum(truth_gain[k] * parts[k] for k in FITTED_PATHS) + parts["sun_disc"]
     captured[::8] *= 1.8
 
@@ -125,7 +165,7 @@ def test_a_few_hours_calibrated_wrong_do_not_shift_the_gains(crude, monkeypatch)
     fit = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
     monkeypatch.setattr(path_gains, "_HOUR_HUBER_DECADES", np.inf)  # every hour alike
     alike = fit_path_gains(parts, captured, _usable(parts), pixel_surfaces(crude), day)
-    assert worst_error(fit) < 0.03 < worst_error(alike)  # measured: 1.8 % and 9.2 %
+    assert worst_error(fit) < 0.03 < worst_error(alike)  # measured: 1.2 % and 5.7 %
 
 
 def test_the_sunlit_facade_across_the_street_shares_the_glass_with_the_sky():

@@ -8,6 +8,8 @@ import pytest
 from ndfield.cli import main
 from ndfield.geometry import equirect_solid_angles
 from ndfield.io.panorama_folder import read_index, read_luminance
+from ndfield.model.inputs.site import read_site
+from ndfield.model.inputs.sun_edges import sun_edges
 from ndfield.model.learn.metrics import log10_errors
 from ndfield.model.learn.model_file import TrainedModel
 from ndfield.model.learn.predict import PredictionStore
@@ -77,6 +79,14 @@ def test_train_and_predict_commands_beat_the_mean(tmp_path, target):
     ours = log10_errors(pred, truth, omega)["log10_mse"]
     mean = log10_errors(np.broadcast_to(model.avg_cdm2, truth.shape), truth, omega)["log10_mse"]
     assert ours < (0.5 if target == "absolute" else 0.05) * mean, (ours, mean)
+    # each hour's sun against the window edges, as the site's crude room has them
+    site = read_site(DEMO_SITE)
+    alt = [float(row["altitude_deg"]) for row in store.index]
+    az = [float(row["azimuth_deg"]) for row in store.index]
+    edges = sun_edges(site.room(), site.camera_position_m, alt, az)
+    written = [float(row["sun_edge_m"] or "nan") for row in store.index]
+    np.testing.assert_allclose(written, edges.margin_m, rtol=1e-3, atol=1e-3)  # angles to 1e-4°
+    assert store.sun_at_edge.tolist() == edges.at_edge.tolist()
 
 
 def test_train_with_a_bad_selection_is_a_clear_error(tmp_path, capsys):
