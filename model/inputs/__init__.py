@@ -12,6 +12,8 @@ Modules, in the order the light travels:
 - :mod:`~ndfield.model.inputs.room` — the crude room model written by hand
 - :mod:`~ndfield.model.inputs.glazing` — glazing transmittance at every angle (Fresnel panes)
 - :mod:`~ndfield.model.inputs.sunpatch` — direct-sun patches of the crude room
+- :mod:`~ndfield.model.inputs.sun_edges` — how far inside a window's edges the camera sees
+  the sun: the hours whose glare the site file's edge positions decide
 - :mod:`~ndfield.model.inputs.sky_patches` — Tregenza / Reinhart sky patches and the sky vector
 - :mod:`~ndfield.model.inputs.radiosity` — patches on the room and its furniture, form
   factors with visibility, the radiosity operator, light through the windows, view rays

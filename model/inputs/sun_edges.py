@@ -16,9 +16,10 @@ For every hour, :func:`sun_edges` gives the signed distance on the window's
 plane from the sun's line to the nearest edge of the opening (positive inside)
 and marks the hours where, seen from the camera, the sun disc comes within the
 angle that the site file's tolerance subtends at the nearest point of the
-opening's outline.  Only the window openings are measured:
-a box's edge decides a sun patch the same way, but not whether the sun is
-seen through the glass.
+opening's outline.  Only the window openings are measured: the top of a
+building outside decides in the same way whether the sun is seen, and the
+room fit (:mod:`ndfield.model.learn.crude.room_fit`) places it to half a
+metre only.
 """
 
 from __future__ import annotations
