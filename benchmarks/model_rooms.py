@@ -2,6 +2,7 @@
 
     python -m benchmarks.model_rooms --budget-s 240 --year   # every packed room, all variants
     python -m benchmarks.model_rooms --room south36 --crude-model by_eye --variant path_gains
+    python -m benchmarks.model_rooms --training 9-day --variant path_gains   # Liu's 9-day set
 
 For each room of :mod:`benchmarks.validation_rooms` whose renders are packed in
 ``benchmarks/data/rooms/ROOM/renders.npz``, each variant (:data:`VARIANTS`: the
@@ -22,6 +23,9 @@ scored:
 * the error of hours flagged as extrapolated against the others;
 * with ``--year``, the time ``ndfield predict`` takes for the whole year (the default).
 
+``--training 9-day`` trains on the hours of Liu's 9-day set (Mar 19-21, Jun
+20-22, Dec 20-22) instead of March; the test hours among them are not scored.
+
 The truth is Radiance's ``rtrace -ab 4``, not the project's renderer, and the
 crude models differ from it as a hand-written model differs from a real room,
 so these numbers are what a user of ``ndfield train`` can expect.
@@ -38,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, update_section
-from benchmarks.validation_rooms import DATA, ROOMS, crude_site_text, room_hours
+from benchmarks.validation_rooms import DATA, ROOMS, crude_site_text, nine_day_hours, room_hours
 
 ROOT = Path(__file__).resolve().parents[1]
 N_VIEWS = 10
@@ -134,23 +138,33 @@ class RoomCase:
     train: np.ndarray
     test: np.ndarray
     truth: np.ndarray
-    roles: np.ndarray
+    train_rows: np.ndarray
+    test_rows: np.ndarray
     inputs: object
     crude: object
+    training: str = "march"
 
     @property
     def width(self) -> int:
         return self.truth.shape[2]
 
     def train_truth(self) -> np.ndarray:
-        return self.truth[self.roles == "train"]
+        return self.truth[self.train_rows]
 
     def test_truth(self) -> np.ndarray:
-        return self.truth[self.roles == "test"]
+        return self.truth[self.test_rows]
 
 
-def prepare(room: str, crude_model: str, folder: Path) -> RoomCase:
-    """Load a room's renders and build its crude model's inputs and operator once."""
+#: Training sets: March, or Liu's 9-day set (Mar 19-21, Jun 20-22, Dec 20-22).
+TRAININGS = ("march", "9-day")
+
+
+def prepare(room: str, crude_model: str, folder: Path, training: str = "march") -> RoomCase:
+    """Load a room's renders and build its crude model's inputs and operator once.
+
+    With ``training="9-day"`` the hours of the 9-day set train (the test hours among
+    them are left out of the scores).
+    """
     from ndfield.model.inputs.crude_render import CrudeRender
     from ndfield.model.inputs.hour_inputs import ModelInputs
 
@@ -159,12 +173,17 @@ def prepare(room: str, crude_model: str, folder: Path) -> RoomCase:
     hours, _, _ = room_hours(site)
     position = {int(r): i for i, r in enumerate(hours.record)}
     index = np.array([position[int(r)] for r in records])
+    if training == "march":
+        train_rows, test_rows = roles == "train", roles == "test"
+    else:
+        train_rows = np.isin(index, nine_day_hours(hours))
+        test_rows = (roles == "test") & ~train_rows
     width = lum.shape[2]
     inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
     crude = CrudeRender.for_room(site.room(), site.camera_position_m, width)
     return RoomCase(
-        room, crude_model, site, inputs.annotate(hours.conditions), index[roles == "train"],
-        index[roles == "test"], lum, roles, inputs, crude,
+        room, crude_model, site, inputs.annotate(hours.conditions), index[train_rows],
+        index[test_rows], lum, train_rows, test_rows, inputs, crude, training,
     )  # fmt: skip
 
 
@@ -224,6 +243,7 @@ def run(
         "room": case.room,
         "crude_model": case.crude_model,
         "variant": variant,
+        "training": case.training,
         "preset": preset,
         "train_hours": int(len(case.train)),
         "test_hours": int(len(case.test)),
@@ -255,7 +275,7 @@ def _predict_year(case: RoomCase, model) -> dict[str, float]:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def _missing_renders(room: str, folder: Path) -> str:
+def _missing_renders(room: str, folder: Path, training: str = "march") -> str:
     """What the room's packed renders lack ("" when complete, every test hour at the reference)."""
     path = DATA / room / "renders.npz"
     if not path.exists():
@@ -272,6 +292,8 @@ def _missing_renders(room: str, folder: Path) -> str:
         lacking.append(f"{len(test) - roles.count('test')} test hours")
     if refined < len(test):
         lacking.append(f"{len(test) - refined} test hours at the reference settings")
+    if training != "march" and "nine_day" not in roles:
+        lacking.append("the 9-day set's June and December hours")
     return "missing " + ", ".join(lacking) if lacking else ""
 
 
@@ -282,7 +304,7 @@ def _table(rows: list[dict]) -> str:
     ]  # fmt: skip
     body = [
         [
-            r["room"], r["crude_model"].replace("_", " "), VARIANT_NAMES[r["variant"]],
+            r["room"], _crude_cell(r), VARIANT_NAMES[r["variant"]],
             f"{r['log10_mse']:.2e}", _dgp_cell(r), f"{100 * r['dgp_same_class']:.1f} %",
             f"{r['flagged_mse'] / r['unflagged_mse']:.2f}" if r["unflagged_mse"] > 0 else "-",
             f"{r['fit_s']:.0f}",
@@ -291,6 +313,12 @@ def _table(rows: list[dict]) -> str:
         for r in rows
     ]  # fmt: skip
     return markdown_table(header, body)
+
+
+def _crude_cell(row: dict) -> str:
+    """The crude model, and the training set when it is not March."""
+    cell = row["crude_model"].replace("_", " ")
+    return cell + (f", {row['training']} set" if row.get("training", "march") != "march" else "")
 
 
 def _dgp_cell(row: dict) -> str:
@@ -314,7 +342,7 @@ def _check_table(rows: list[dict]) -> str:
         fitted = "<br>".join(fit["changes"]) or "nothing" if fit else "not measured"
         body.append(
             [
-                r["room"], r["crude_model"].replace("_", " "), fitted,
+                r["room"], _crude_cell(r), fitted,
                 "<br>".join(found.lines()), "<br>".join(found.warnings) or "none",
             ]
         )  # fmt: skip
@@ -342,6 +370,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--from-json", type=Path, help="write the tables from the results of a --json run"
     )
+    parser.add_argument(
+        "--training", choices=TRAININGS, default="march", help="the hours that train"
+    )
     args = parser.parse_args(argv)
     if args.from_json:
         rows = [json.loads(line) for line in args.from_json.read_text().splitlines() if line]
@@ -351,7 +382,7 @@ def main(argv: list[str] | None = None) -> int:
     folder.mkdir(parents=True, exist_ok=True)
     rooms = []
     for room in args.room or ROOMS:
-        missing = _missing_renders(room, folder)
+        missing = _missing_renders(room, folder, args.training)
         if missing and not args.partial:
             print(f"{room}: skipped, {missing} (--partial scores what is packed)", flush=True)
         else:
@@ -360,7 +391,7 @@ def main(argv: list[str] | None = None) -> int:
     for room in rooms:
         furnished = ("by_eye_furnished",) if ROOMS[room].furnished else ()
         for crude_model in args.crude_model or ("exact", "by_eye", *furnished):
-            case = prepare(room, crude_model, folder)
+            case = prepare(room, crude_model, folder, args.training)
             for variant in args.variant or VARIANTS:
                 rows.append(run(case, variant, args.preset, args.budget_s, args.year))
                 print(json.dumps(rows[-1]), flush=True)

@@ -33,8 +33,9 @@ high and some furniture left out (the exact differences are in ``ROOMS``).
 
 Hours, per room, from its weather file: every hour of **March** with the sun
 above 5° (the training month, as ``ndfield train --set month:3`` would use
-it), and **150 test hours** from the other months, stratified by month and
-time of day (seeded), plus what the quick variants need.
+it), **150 test hours** from the other months, stratified by month and
+time of day (seeded), and the hours of Liu's **9-day set** that neither
+holds (Jun 20-22, Dec 20-22; role ``nine_day``), rendered last.
 
 Rendering: ``gendaylit -ang ALT AZ -W DNI DHI -g RHO`` (the sun of our solar
 position, E0 compensated as in :mod:`benchmarks.synth_vs_radiance`), glow sky
@@ -69,6 +70,7 @@ from ndfield.model.inputs.hours import SiteHours, site_daylight_hours
 from ndfield.model.inputs.room import Box, RoomModel, room_to_radiance
 from ndfield.model.inputs.site import Site, read_site
 from ndfield.model.inputs.sky_perez1993 import eccentricity_spencer1971
+from ndfield.model.plan import SHORT_PERIODS
 from ndfield.units import luminance_cdm2
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -412,6 +414,16 @@ def room_hours(site: Site) -> tuple[SiteHours, np.ndarray, np.ndarray]:
     return hours, train, test
 
 
+def nine_day_hours(hours: SiteHours) -> np.ndarray:
+    """Indices of the daylight hours of Liu's 9-day set (Mar 19-21, Jun 20-22, Dec 20-22)."""
+    times = hours.conditions.times
+    inside = [
+        any(t.month == m and first <= t.day <= last for m, first, last in SHORT_PERIODS["9-day"])
+        for t in times
+    ]
+    return np.flatnonzero(inside)
+
+
 def grazing_sun(site: Site, hours: SiteHours) -> np.ndarray:
     """Hours whose beam meets the window at more than :data:`GRAZING_DEG` or from behind.
 
@@ -598,7 +610,12 @@ def _truth(
     origin = crude.to_world(site.camera_position_m)
     truth = TruthRenderer(truth_scene(room, crude), origin, crude.ground_reflectance)
     order = [test, train] if test_first else [train, test]
-    return truth, hours, np.concatenate(order)
+    return truth, hours, np.concatenate([*order, _nine_day_only(hours, train, test)])
+
+
+def _nine_day_only(hours: SiteHours, train: np.ndarray, test: np.ndarray) -> np.ndarray:
+    """The 9-day set's hours that are neither in the training month nor test hours."""
+    return np.setdiff1d(nine_day_hours(hours), np.concatenate([train, test]))
 
 
 def render(
@@ -608,7 +625,8 @@ def render(
     shard: tuple[int, int] = (0, 1),
     test_first: bool = False,
 ) -> int:
-    """Render the room's missing hours (training month first, then test hours).
+    """Render the room's missing hours (training month first, then test hours, then the
+    hours of the 9-day set outside both).
 
     ``shard = (k, n)`` renders every n-th missing hour from the k-th, so that n
     processes started together share a room's hours evenly (each hour is its
@@ -711,7 +729,8 @@ def pack(room_name: str, work: Path) -> Path | None:
         with np.load(out) as old:
             if "reference" in old:
                 reference.update(old["record"][old["reference"]].tolist())
-    for i in np.concatenate([train, test]):
+    nine = _nine_day_only(hours, train, test)
+    for i in np.concatenate([train, test, nine]):
         for suffix in (".npy", ".ref.npy"):  # a reference render replaces the fast one
             path = work / room_name / f"{i:05d}{suffix}"
             if path.exists():
@@ -723,6 +742,7 @@ def pack(room_name: str, work: Path) -> Path | None:
         return None
     records = np.array(sorted(logs))
     role = np.where(np.isin(records, hours.record[train]), "train", "test")
+    role = np.where(np.isin(records, hours.record[nine]), "nine_day", role)
     out.parent.mkdir(parents=True, exist_ok=True)
     for variant in ("exact", "by_eye", *(("by_eye_furnished",) if room.furnished else ())):
         (out.parent / f"site_{variant}.toml").write_text(

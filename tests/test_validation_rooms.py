@@ -56,6 +56,18 @@ def test_room_hours_are_march_and_a_stratified_rest(tmp_path):
     assert np.all(hours.conditions.altitude_deg[np.concatenate([train, test])] > 5.0)
 
 
+def test_the_nine_day_set_is_three_days_around_each_solstice_and_the_equinox(tmp_path):
+    site = read_site(vr.write_site(vr.ROOMS["south36"], "exact", tmp_path))
+    hours, train, _ = vr.room_hours(site)
+    nine = vr.nine_day_hours(hours)
+    days = {(t.month, t.day) for t in np.array(hours.conditions.times)[nine]}
+    assert days == {
+        (m, d) for m, first, last in vr.SHORT_PERIODS["9-day"] for d in range(first, last + 1)
+    }
+    march = np.array([t.month == 3 for t in np.array(hours.conditions.times)[nine]])
+    assert np.isin(nine[march], train).all()  # the March days come with the month's renders
+
+
 @pytest.mark.parametrize("altitude_deg", [0.5, 12.0, 45.0, 80.0])
 def test_sun_pixels_cover_the_whole_disc(altitude_deg):
     rng = np.random.default_rng(0)
