@@ -48,7 +48,7 @@ SUMMARY_CSV_COLUMNS = (
     ("room", "view", "yaw_deg", "occupied_hours", "glare_autonomy")
     + tuple(f"occupied_{c}" for c in CLASS_NAMES)
     + ("dgp_5pct", "en17037_rating", "predicted_hours", "extrapolated_hours")
-    + ("validation_loss", "report", "status")
+    + ("sun_at_edge_hours", "validation_loss", "report", "status")
 )
 _VIEW_KEYS = ("view", "yaw_deg", "occupied_hours", "glare_autonomy") + tuple(
     f"occupied_{c}" for c in CLASS_NAMES
@@ -73,6 +73,9 @@ class RoomSummary:
         The room's ``report/index.html``.
     status : str
         ``ok``, or why the room has no results.
+    sun_at_edge_hours : int or None
+        Predicted hours whose sun passes a window's edge within the crude model's
+        tolerance (:mod:`ndfield.model.inputs.sun_edges`).
     """
 
     name: str
@@ -82,16 +85,17 @@ class RoomSummary:
     validation_loss: float | None
     report: Path | None
     status: str
+    sun_at_edge_hours: int | None = None
 
 
-def _store_counts(project: Path) -> tuple[int | None, int | None]:
+def _store_counts(project: Path) -> tuple[int | None, int | None, int | None]:
     from ndfield.model.learn.predict import PredictionStore
 
     try:
         store = PredictionStore(project / "predictions")
     except FileNotFoundError:
-        return None, None
-    return len(store), int(store.extrapolated.sum())
+        return None, None, None
+    return len(store), int(store.extrapolated.sum()), int(store.sun_at_edge.sum())
 
 
 def _validation_loss(project: Path) -> float | None:
@@ -116,7 +120,7 @@ def summarize_room(room: RoomSpec, error: str | None = None) -> RoomSummary:
     if table.exists():
         with open(table, newline="") as handle:
             views = list(csv.DictReader(handle))
-    predicted, extrapolated = _store_counts(project)
+    predicted, extrapolated, at_edge = _store_counts(project)
     status = error or ("ok" if views else "no report (run the report step)")
     return RoomSummary(
         room.name,
@@ -126,6 +130,7 @@ def summarize_room(room: RoomSpec, error: str | None = None) -> RoomSummary:
         _validation_loss(project),
         report if report.exists() else None,
         status,
+        at_edge,
     )
 
 
@@ -146,6 +151,7 @@ def _csv_rows(rooms: Sequence[RoomSummary], folder: Path) -> list[list[str]]:
         common = [
             "" if room.predicted_hours is None else str(room.predicted_hours),
             "" if room.extrapolated_hours is None else str(room.extrapolated_hours),
+            "" if room.sun_at_edge_hours is None else str(room.sun_at_edge_hours),
             "" if room.validation_loss is None else f"{room.validation_loss:.5g}",
             _link(room.report, folder),
             room.status,

@@ -228,7 +228,7 @@ def _fake_room(tmp_path: Path, name: str, autonomy: float) -> RoomSummary:
         }
         for v in range(2)
     ]
-    return RoomSummary(name, views, 120, 7, 0.05, report, "ok")
+    return RoomSummary(name, views, 120, 7, 0.05, report, "ok", sun_at_edge_hours=3)
 
 
 def test_summary_lists_rooms_and_failures(tmp_path):
@@ -238,7 +238,9 @@ def test_summary_lists_rooms_and_failures(tmp_path):
     rows = (tmp_path / "summary" / "summary.csv").read_text().splitlines()
     assert rows[0].split(",")[:5] == ["room", "view", "yaw_deg", "occupied_hours", "glare_autonomy"]
     assert len(rows) == 1 + 2 + 2 + 1
-    assert rows[1].split(",")[-3:] == ["0.05", "../rooms/north/report/index.html", "ok"]
+    assert rows[1].split(",")[-6:] == [
+        "120", "7", "3", "0.05", "../rooms/north/report/index.html", "ok"
+    ]  # fmt: skip
     assert rows[-1].startswith("east,,") and rows[-1].endswith("east: train: bad site")
     page = index.read_text()
     assert page.count("<tr>") == 1 + 4 and "80.0" in page and "east: train: bad site" in page
