@@ -628,19 +628,21 @@ def render(
     """Render the room's missing hours (training month first, then test hours, then the
     hours of the 9-day set outside both).
 
-    ``shard = (k, n)`` renders every n-th missing hour from the k-th, so that n
-    processes started together share a room's hours evenly (each hour is its
-    own file); ``test_first`` renders
-    the test hours before the training month.
+    ``shard = (k, n)`` renders the missing ones of every n-th wanted hour from
+    the k-th, so that n processes share a room's hours evenly whenever each
+    starts (each hour is its own file); ``test_first`` renders the test hours
+    before the training month.
     """
     truth, hours, wanted = _truth(room_name, work, test_first)
     folder = _work_folder(work, room_name)
     packed = set(packed_records(room_name))
+    # shards split the wanted hours, not the missing ones: a shard that starts a room
+    # after another has rendered some of it still takes its own share
     todo = [
         int(i)
-        for i in wanted
+        for i in wanted[shard[0] :: shard[1]]
         if not (folder / f"{i:05d}.npy").exists() and int(hours.record[i]) not in packed
-    ][shard[0] :: shard[1]]
+    ]
     todo = todo[:limit] if limit is not None else todo
     began = time.perf_counter()
     for n, i in enumerate(todo, 1):
