@@ -335,8 +335,8 @@ def _check_table(rows: list[dict]) -> str:
 
     body = []
     for r in rows:
-        if "crude_check" not in r:
-            continue
+        if "crude_check" not in r or r.get("training", "march") != "march":
+            continue  # what the March month says
         found = CrudeCheck.from_dict(r["crude_check"])
         fit = r.get("room_fit")
         fitted = "<br>".join(fit["changes"]) or "nothing" if fit else "not measured"
@@ -425,7 +425,10 @@ def _write(rows: list[dict], args: argparse.Namespace) -> None:
             "training conditions over the others).  Where some test hours have the sun "
             "passing a window's edge within 10 cm as the crude model has it (`sun_at_edge`, "
             "whether the sun is seen rests on the edges written by hand), the DGP r² of the "
-            "other hours follows in brackets.  Variants: the crude render alone "
+            "other hours follows in brackets.  Rows marked *9-day set* train on the hours "
+            "of Liu's 9-day set instead of March (Mar 19-21, Jun 20-22, Dec 20-22; "
+            "`--training 9-day`; the 1-4 test hours in those days are not scored).  "
+            "Variants: the crude render alone "
             "(physics, nothing learned); its light paths' gains fitted to the month (the "
             "default, no network); the network of Liu (2019) on the absolute luminance; a "
             "network on the log ratio to the crude render; a network on the log ratio to the "
