@@ -14,7 +14,9 @@ RGBE (or float32 OpenEXR) pictures:
 
 ``<time>`` is the hour's local time as ``YYYY-MM-DDTHH-MM-SS`` (the captures'
 naming).  Headers carry ``CAPDATE=`` (local time), ``GMT=``, the extrapolation
-flag and distance of the hour.  Pixels the model does not predict are 0.
+flag and distance of the hour, and whether its sun passes a window's edge
+(``NDFIELD_SUN_AT_EDGE``, :mod:`ndfield.model.inputs.sun_edges`).  Pixels the
+model does not predict are 0.
 """
 
 from __future__ import annotations
@@ -146,6 +148,7 @@ def export_hours(
             "NDFIELD_SOURCE": "prediction",
             "NDFIELD_EXTRAPOLATED": row["extrapolated"],
             "NDFIELD_DISTANCE": row["distance"],
+            "NDFIELD_SUN_AT_EDGE": row.get("sun_at_edge") or "0",
         }
         stem = _stem(times[i])
         meta = ImageMeta(

@@ -24,7 +24,10 @@ TIMES = [datetime(2026, 6, 21, 9 + i, 30, tzinfo=ZONE) for i in range(3)]
 def store(tmp_path):
     lum = np.stack([window_panorama(w) for w in (1000.0, 5000.0, 8000.0)])
     lum[2, 20, 40] = 1.6e9  # a sun pixel
-    root = write_store(tmp_path / "predictions", TIMES, lum, extrapolated=[False, False, True])
+    root = write_store(
+        tmp_path / "predictions", TIMES, lum, extrapolated=[False, False, True],
+        sun_at_edge=[False, False, True],
+    )  # fmt: skip
     return PredictionStore(root), lum
 
 
@@ -38,6 +41,7 @@ def test_panorama_round_trip_keeps_luminance_and_time(store, tmp_path):
     assert meta.capdate.replace(tzinfo=None) == TIMES[2].replace(tzinfo=None)
     assert meta.extra["NDFIELD_PROJECTION"] == "equirect"
     assert meta.extra["NDFIELD_EXTRAPOLATED"] == "1"
+    assert meta.extra["NDFIELD_SUN_AT_EDGE"] == "1"
 
 
 def test_fisheye_view_strings_point_where_asked():
