@@ -153,6 +153,9 @@ def train_from_folder(
             "longitude_deg": site.longitude_deg,
             "time_zone": site.time_zone,
             "camera_position_m": list(site.camera_position_m),
+            # hours of the year whose glare rests on the window edges as written
+            "sun_at_edge_hours": int(inputs.sun_edges(year).at_edge.sum()),
+            "year_hours": len(year),
             "seconds": time.perf_counter() - began,
         }
     )

@@ -149,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
     print(_summary(model.info, log.stopped_because))
     print("\n".join(_room_fit_lines(model.info.get("room_fit"))))
     print("\n".join(_crude_check_lines(model.info.get("crude_check"))))
+    print("\n".join(_sun_at_edge_lines(model.info)))
     print(f"model: {out}")
     return exit_status.OK
 
@@ -207,6 +208,19 @@ def _room_fit_lines(fit: dict | None) -> list[str]:
     return [f"crude model fitted: {change}" for change in fit["changes"]] + [
         f"crude model fitted: held-out log10 MSE {mse['given']:.2e} as given, "
         f"{mse['fitted']:.2e} fitted"
+    ]
+
+
+def _sun_at_edge_lines(info: dict) -> list[str]:
+    """How many hours of the year the window edges as written decide whether the sun is seen."""
+    hours = info.get("sun_at_edge_hours")
+    if not hours:
+        return []
+    return [
+        f"{hours} of the year's {info['year_hours']} daylight hours have the sun within 10 cm "
+        "of a window's edge as the site file draws it: whether it is seen then, and most of "
+        "those hours' glare, rests on the edges (flagged sun_at_edge in the predictions); "
+        "measure them to the centimetre"
     ]
 
 

@@ -8,6 +8,7 @@ import pytest
 from ndfield.cli import main
 from ndfield.geometry import equirect_solid_angles
 from ndfield.io.panorama_folder import read_index, read_luminance
+from ndfield.model.inputs.hours import site_daylight_hours
 from ndfield.model.inputs.site import read_site
 from ndfield.model.inputs.sun_edges import sun_edges
 from ndfield.model.learn.metrics import log10_errors
@@ -44,6 +45,13 @@ def test_train_and_predict_commands_beat_the_mean(tmp_path, target):
     )
     model = TrainedModel.load(project / "model.ndmodel")
     assert model.target == target and model.info["window_features"]
+    year = site_daylight_hours(read_site(DEMO_SITE)).conditions
+    assert model.info["year_hours"] == len(year)
+    site_room = read_site(DEMO_SITE)
+    edges = sun_edges(
+        site_room.room(), site_room.camera_position_m, year.altitude_deg, year.azimuth_deg
+    )
+    assert model.info["sun_at_edge_hours"] == int(edges.at_edge.sum())
     if target == "absolute":
         assert model.info["sun_branch"] and model.info["epochs"] == 12
     else:
@@ -136,3 +144,12 @@ def test_sun_disc_pixels_grow_by_a_pixel_and_wrap_round_in_azimuth():
     assert near[0, 2:5][:, [15, 0, 1]].all() and near[0].sum() == 9
     assert not near[1].any()
     assert sun_disc_pixels(disc, margin_px=0).sum() == 1
+
+
+def test_train_summary_names_the_hours_whose_sun_grazes_a_window_edge():
+    from ndfield.commands.train import _sun_at_edge_lines
+
+    (line,) = _sun_at_edge_lines({"sun_at_edge_hours": 150, "year_hours": 4397})
+    assert line.startswith("150 of the year's 4397 daylight hours have the sun within 10 cm")
+    assert _sun_at_edge_lines({"sun_at_edge_hours": 0, "year_hours": 4397}) == []
+    assert _sun_at_edge_lines({}) == []  # a model file written before the count
