@@ -96,10 +96,13 @@ def score(
         ]
     )
     dgp_true, dgp_pred = _dgp(truth), _dgp(pred)
-    edge = np.zeros(len(truth), dtype=bool) if at_edge is None else np.asarray(at_edge, bool)
-    clear = {"edge_hours": int(edge.sum())} if at_edge is not None else {}
+    clear = {}
     if at_edge is not None:
-        clear["dgp_r2_clear"] = _r2(dgp_pred[~edge].ravel(), dgp_true[~edge].ravel())
+        keep = ~np.asarray(at_edge, dtype=bool)
+        clear = {
+            "edge_hours": int((~keep).sum()),
+            "dgp_r2_clear": _r2(dgp_pred[keep].ravel(), dgp_true[keep].ravel()),
+        }
     dgp_true, dgp_pred = dgp_true.ravel(), dgp_pred.ravel()
     return {
         **errors,

@@ -780,12 +780,13 @@ def _falsecolor_section(
 ) -> str:
     """Falsecolor figures of the store's hours at positions ``picks``."""
     row_of = {int(h): t for t, h in enumerate(table.hour)}
+    times, extrapolated, at_edge = store.times, store.extrapolated, store.sun_at_edge
     parts = [f"<h2>{title}</h2>"]
     for i in picks:
         hour = int(store.index[i]["hour"])
         dgp = table.dgp[row_of[hour]]
         name = f"falsecolor_{hour:05d}.png"
-        when = store.times[i].isoformat(timespec="minutes")
+        when = times[i].isoformat(timespec="minutes")
         falsecolor_figure(
             store.read(i),
             table.yaw_deg,
@@ -793,8 +794,8 @@ def _falsecolor_section(
             dgp=dgp,
             fisheye_px=fisheye_px,
             title=f"{when}: max DGP {dgp.max():.2f}"
-            + (" (extrapolated)" if store.extrapolated[i] else "")
-            + (" (sun at a window edge)" if store.sun_at_edge[i] else ""),
+            + (" (extrapolated)" if extrapolated[i] else "")
+            + (" (sun at a window edge)" if at_edge[i] else ""),
         )
         parts.append(f"<h3>{html.escape(when)}</h3>" + _img(name, f"falsecolor {when}"))
     return "".join(parts)

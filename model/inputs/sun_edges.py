@@ -118,9 +118,10 @@ def _window_margin(room, window, camera, sun, tolerance_m):
     )
     margin = np.where(ahead, np.where(inside > 0, inside, -beyond), -np.inf)
     # the nearest point of the opening's outline, and the angle to it from the camera
-    edge_u = np.where(to_edge.argmin(axis=0) == 0, u_lo, u_hi)
-    edge_z = np.where(to_edge.argmin(axis=0) == 2, z_lo, z_hi)
-    on_u = to_edge.argmin(axis=0) < 2
+    nearest = to_edge.argmin(axis=0)  # 0, 1: the sides; 2, 3: sill and head
+    edge_u = np.where(nearest == 0, u_lo, u_hi)
+    edge_z = np.where(nearest == 2, z_lo, z_hi)
+    on_u = nearest < 2
     q_u = np.where(inside > 0, np.where(on_u, edge_u, u), np.clip(u, u_lo, u_hi))
     q_z = np.where(inside > 0, np.where(on_u, z, edge_z), np.clip(z, z_lo, z_hi))
     q = np.empty_like(hit)
