@@ -3,6 +3,7 @@
     python -m benchmarks.model_rooms --budget-s 240 --year   # every packed room, all variants
     python -m benchmarks.model_rooms --room south36 --crude-model by_eye --variant path_gains
     python -m benchmarks.model_rooms --training 9-day --variant path_gains   # Liu's 9-day set
+    python -m benchmarks.model_rooms --training june --variant path_gains    # a June month
 
 For each room of :mod:`benchmarks.validation_rooms` whose renders are packed in
 ``benchmarks/data/rooms/ROOM/renders.npz``, each variant (:data:`VARIANTS`: the
@@ -24,7 +25,9 @@ scored:
 * with ``--year``, the time ``ndfield predict`` takes for the whole year (the default).
 
 ``--training 9-day`` trains on the hours of Liu's 9-day set (Mar 19-21, Jun
-20-22, Dec 20-22) instead of March; the test hours among them are not scored.
+20-22, Dec 20-22) instead of March, ``--training june`` or ``december`` on
+every hour of that month (rendered by ``validation_rooms render --month``); the
+test hours among them are not scored.
 
 The truth is Radiance's ``rtrace -ab 4``, not the project's renderer, and the
 crude models differ from it as a hand-written model differs from a real room,
@@ -42,7 +45,15 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.report import machine_line, markdown_table, update_section
-from benchmarks.validation_rooms import DATA, ROOMS, crude_site_text, nine_day_hours, room_hours
+from benchmarks.validation_rooms import (
+    DATA,
+    MONTH_ROLES,
+    ROOMS,
+    crude_site_text,
+    month_hours,
+    nine_day_hours,
+    room_hours,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 N_VIEWS = 10
@@ -158,15 +169,17 @@ class RoomCase:
         return self.truth[self.test_rows]
 
 
-#: Training sets: March, or Liu's 9-day set (Mar 19-21, Jun 20-22, Dec 20-22).
-TRAININGS = ("march", "9-day")
+#: Training sets: March, Liu's 9-day set (Mar 19-21, Jun 20-22, Dec 20-22), June or December.
+TRAININGS = ("march", "9-day", *MONTH_ROLES.values())
+MONTHS = {role: month for month, role in MONTH_ROLES.items()}
 
 
 def prepare(room: str, crude_model: str, folder: Path, training: str = "march") -> RoomCase:
     """Load a room's renders and build its crude model's inputs and operator once.
 
-    With ``training="9-day"`` the hours of the 9-day set train (the test hours among
-    them are left out of the scores).
+    With ``training="9-day"`` the hours of the 9-day set train, with ``"june"`` or
+    ``"december"`` every hour of that month (the test hours among them are left out
+    of the scores).
     """
     from ndfield.model.inputs.crude_render import CrudeRender
     from ndfield.model.inputs.hour_inputs import ModelInputs
@@ -179,7 +192,10 @@ def prepare(room: str, crude_model: str, folder: Path, training: str = "march") 
     if training == "march":
         train_rows, test_rows = roles == "train", roles == "test"
     else:
-        train_rows = np.isin(index, nine_day_hours(hours))
+        chosen = (
+            nine_day_hours(hours) if training == "9-day" else month_hours(hours, MONTHS[training])
+        )
+        train_rows = np.isin(index, chosen)
         test_rows = (roles == "test") & ~train_rows
     width = lum.shape[2]
     inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
@@ -297,6 +313,8 @@ def _missing_renders(room: str, folder: Path, training: str = "march") -> str:
         lacking.append(f"{len(test) - refined} test hours at the reference settings")
     if training != "march" and "nine_day" not in roles:
         lacking.append("the 9-day set's June and December hours")
+    if training in MONTHS and training not in roles:
+        lacking.append(f"the rest of {training.capitalize()}")
     return "missing " + ", ".join(lacking) if lacking else ""
 
 
@@ -430,7 +448,9 @@ def _write(rows: list[dict], args: argparse.Namespace) -> None:
             "whether the sun is seen rests on the edges written by hand), the DGP r² of the "
             "other hours follows in brackets.  Rows marked *9-day set* train on the hours "
             "of Liu's 9-day set instead of March (Mar 19-21, Jun 20-22, Dec 20-22; "
-            "`--training 9-day`; the 1-4 test hours in those days are not scored).  "
+            "`--training 9-day`; the 1-4 test hours in those days are not scored), rows "
+            "marked *june set* or *december set* on every hour of that month "
+            "(`--training june`; its 8-15 test hours are not scored).  "
             "Variants: the crude render alone "
             "(physics, nothing learned); its light paths' gains fitted to the month (the "
             "default, no network); the network of Liu (2019) on the absolute luminance; a "

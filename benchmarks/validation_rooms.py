@@ -35,7 +35,9 @@ Hours, per room, from its weather file: every hour of **March** with the sun
 above 5° (the training month, as ``ndfield train --set month:3`` would use
 it), **150 test hours** from the other months, stratified by month and
 time of day (seeded), and the hours of Liu's **9-day set** that neither
-holds (Jun 20-22, Dec 20-22; role ``nine_day``), rendered last.
+holds (Jun 20-22, Dec 20-22; role ``nine_day``), rendered last.  ``render
+--month 6`` (or 12) renders the rest of **June** (or **December**), to train on
+instead of March (roles ``june`` and ``december``: the hours no other role holds).
 
 Rendering: ``gendaylit -ang ALT AZ -W DNI DHI -g RHO`` (the sun of our solar
 position, E0 compensated as in :mod:`benchmarks.synth_vs_radiance`), glow sky
@@ -79,6 +81,8 @@ WIDTH = 128
 MIN_ALTITUDE_DEG = 5.0
 N_TEST_HOURS = 150
 TRAIN_MONTH = 3
+#: Further training months rendered on demand (``render --month M``), by their role in the pack.
+MONTH_ROLES = {6: "june", 12: "december"}
 SEED = 20261217
 #: rtrace ambient settings of the truth renders, and the tighter ones they are checked against
 #: (``check``: median |log10| difference 0.012 on a sunny hour, 11x faster).
@@ -424,6 +428,18 @@ def nine_day_hours(hours: SiteHours) -> np.ndarray:
     return np.flatnonzero(inside)
 
 
+def month_hours(hours: SiteHours, month: int) -> np.ndarray:
+    """Indices of the daylight hours of one month."""
+    return np.flatnonzero([t.month == month for t in hours.conditions.times])
+
+
+def _month_only(hours: SiteHours, month: int, train: np.ndarray, test: np.ndarray) -> np.ndarray:
+    """The month's hours that neither the training month, the test hours nor the 9-day set hold."""
+    return np.setdiff1d(
+        month_hours(hours, month), np.concatenate([train, test, nine_day_hours(hours)])
+    )
+
+
 def grazing_sun(site: Site, hours: SiteHours) -> np.ndarray:
     """Hours whose beam meets the window at more than :data:`GRAZING_DEG` or from behind.
 
@@ -599,9 +615,12 @@ def _work_folder(work: Path, room: str) -> Path:
 
 
 def _truth(
-    room_name: str, work: Path, test_first: bool = False
+    room_name: str, work: Path, test_first: bool = False, month: int | None = None
 ) -> tuple[TruthRenderer, SiteHours, np.ndarray]:
-    """The room's truth renderer, its daylight hours and the hours to render (in order)."""
+    """The room's truth renderer, its daylight hours and the hours to render (in order).
+
+    With ``month``, only that month's hours that no other role holds.
+    """
     room = ROOMS[room_name]
     folder = _work_folder(work, room_name)
     site = read_site(write_site(room, "exact", folder))
@@ -609,6 +628,8 @@ def _truth(
     hours, train, test = room_hours(site)
     origin = crude.to_world(site.camera_position_m)
     truth = TruthRenderer(truth_scene(room, crude), origin, crude.ground_reflectance)
+    if month is not None:
+        return truth, hours, _month_only(hours, month, train, test)
     order = [test, train] if test_first else [train, test]
     return truth, hours, np.concatenate([*order, _nine_day_only(hours, train, test)])
 
@@ -624,16 +645,17 @@ def render(
     limit: int | None,
     shard: tuple[int, int] = (0, 1),
     test_first: bool = False,
+    month: int | None = None,
 ) -> int:
     """Render the room's missing hours (training month first, then test hours, then the
-    hours of the 9-day set outside both).
+    hours of the 9-day set outside both; with ``month``, that month's other hours).
 
     ``shard = (k, n)`` renders the missing ones of every n-th wanted hour from
     the k-th, so that n processes share a room's hours evenly whenever each
     starts (each hour is its own file); ``test_first`` renders the test hours
     before the training month.
     """
-    truth, hours, wanted = _truth(room_name, work, test_first)
+    truth, hours, wanted = _truth(room_name, work, test_first, month)
     folder = _work_folder(work, room_name)
     packed = set(packed_records(room_name))
     # shards split the wanted hours, not the missing ones: a shard that starts a room
@@ -732,7 +754,8 @@ def pack(room_name: str, work: Path) -> Path | None:
             if "reference" in old:
                 reference.update(old["record"][old["reference"]].tolist())
     nine = _nine_day_only(hours, train, test)
-    for i in np.concatenate([train, test, nine]):
+    months = {role: _month_only(hours, m, train, test) for m, role in MONTH_ROLES.items()}
+    for i in np.concatenate([train, test, nine, *months.values()]):
         for suffix in (".npy", ".ref.npy"):  # a reference render replaces the fast one
             path = work / room_name / f"{i:05d}{suffix}"
             if path.exists():
@@ -745,6 +768,8 @@ def pack(room_name: str, work: Path) -> Path | None:
     records = np.array(sorted(logs))
     role = np.where(np.isin(records, hours.record[train]), "train", "test")
     role = np.where(np.isin(records, hours.record[nine]), "nine_day", role)
+    for name, rows in months.items():
+        role = np.where(np.isin(records, hours.record[rows]), name, role)
     out.parent.mkdir(parents=True, exist_ok=True)
     for variant in ("exact", "by_eye", *(("by_eye_furnished",) if room.furnished else ())):
         (out.parent / f"site_{variant}.toml").write_text(
@@ -781,11 +806,17 @@ def status(work: Path) -> None:
         site = read_site(write_site(room, "exact", _work_folder(work, name)))
         hours, train, test = room_hours(site)
         files = {int(hours.record[int(f.name[:5])]) for f in (work / name).glob("*.npy")}
-        done = len(files | set(packed_records(name)))
+        have = files | set(packed_records(name))
+        done = len(have & set(hours.record[np.concatenate([train, test])].tolist()))
         refined = sum(1 for _ in (work / name).glob("*.ref.npy"))
+        months = ", ".join(
+            f"{len(set(hours.record[month_hours(hours, m)].tolist()) & have)} of "
+            f"{len(month_hours(hours, m))} {role} hours"
+            for m, role in MONTH_ROLES.items()
+        )
         print(
             f"{name}: {done} of {len(train) + len(test)} hours rendered ({len(train)} in March),"
-            f" {refined} of the {len(test)} test hours at the reference settings"
+            f" {refined} of the {len(test)} test hours at the reference settings; {months}"
         )
 
 
@@ -802,6 +833,12 @@ def main(argv: list[str] | None = None) -> int:
         "--test-first", action="store_true", help="render the test hours before the month"
     )
     parser.add_argument(
+        "--month",
+        type=int,
+        choices=sorted(MONTH_ROLES),
+        help="render: that month's hours, to train on instead of March",
+    )
+    parser.add_argument(
         "--every-test-hour",
         action="store_true",
         help="refine: every test hour at the reference settings, not only the grazing-sun ones",
@@ -813,7 +850,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         if args.action == "render":
             k, n = (int(v) for v in args.shard.split("/"))
-            render(name, args.work, args.limit, (k, n), args.test_first)
+            render(name, args.work, args.limit, (k, n), args.test_first, args.month)
         elif args.action == "refine":
             k, n = (int(v) for v in args.shard.split("/"))
             refine(name, args.work, (k, n), args.every_test_hour)

@@ -68,6 +68,19 @@ def test_the_nine_day_set_is_three_days_around_each_solstice_and_the_equinox(tmp
     assert np.isin(nine[march], train).all()  # the March days come with the month's renders
 
 
+@pytest.mark.parametrize("month", sorted(vr.MONTH_ROLES))
+def test_a_further_month_renders_only_the_hours_no_other_role_holds(tmp_path, month):
+    site = read_site(vr.write_site(vr.ROOMS["west55"], "exact", tmp_path))
+    hours, train, test = vr.room_hours(site)
+    whole = vr.month_hours(hours, month)
+    only = vr._month_only(hours, month, train, test)
+    assert {t.month for t in np.array(hours.conditions.times)[whole]} == {month}
+    held = np.concatenate([test, vr.nine_day_hours(hours)])
+    # the month's test and 9-day hours are rendered already; together they make the month
+    assert not np.isin(only, held).any()
+    assert np.array_equal(np.union1d(only, np.intersect1d(whole, held)), whole)
+
+
 @pytest.mark.parametrize("altitude_deg", [0.5, 12.0, 45.0, 80.0])
 def test_sun_pixels_cover_the_whole_disc(altitude_deg):
     rng = np.random.default_rng(0)
