@@ -169,9 +169,11 @@ class RoomCase:
         return self.truth[self.test_rows]
 
 
-#: Training sets: March, Liu's 9-day set (Mar 19-21, Jun 20-22, Dec 20-22), June or December.
-TRAININGS = ("march", "9-day", *MONTH_ROLES.values())
+#: Training sets: March, Liu's 9-day set (Mar 19-21, Jun 20-22, Dec 20-22), June or
+#: December; "march-1-21" trains on March 1-21 and scores March 22-31 instead of the year.
+TRAININGS = ("march", "9-day", *MONTH_ROLES.values(), "march-1-21")
 MONTHS = {role: month for month, role in MONTH_ROLES.items()}
+HELD_OUT_FROM_DAY = 22
 
 
 def prepare(room: str, crude_model: str, folder: Path, training: str = "march") -> RoomCase:
@@ -179,7 +181,8 @@ def prepare(room: str, crude_model: str, folder: Path, training: str = "march") 
 
     With ``training="9-day"`` the hours of the 9-day set train, with ``"june"`` or
     ``"december"`` every hour of that month (the test hours among them are left out
-    of the scores).
+    of the scores); with ``"march-1-21"`` March's first 21 days, and its last days
+    are the test hours.
     """
     from ndfield.model.inputs.crude_render import CrudeRender
     from ndfield.model.inputs.hour_inputs import ModelInputs
@@ -189,14 +192,7 @@ def prepare(room: str, crude_model: str, folder: Path, training: str = "march") 
     hours, _, _ = room_hours(site)
     position = {int(r): i for i, r in enumerate(hours.record)}
     index = np.array([position[int(r)] for r in records])
-    if training == "march":
-        train_rows, test_rows = roles == "train", roles == "test"
-    else:
-        chosen = (
-            nine_day_hours(hours) if training == "9-day" else month_hours(hours, MONTHS[training])
-        )
-        train_rows = np.isin(index, chosen)
-        test_rows = (roles == "test") & ~train_rows
+    train_rows, test_rows = _training_rows(training, roles, index, hours)
     width = lum.shape[2]
     inputs = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
     crude = CrudeRender.for_room(site.room(), site.camera_position_m, width)
@@ -204,6 +200,20 @@ def prepare(room: str, crude_model: str, folder: Path, training: str = "march") 
         room, crude_model, site, inputs.annotate(hours.conditions), index[train_rows],
         index[test_rows], lum, train_rows, test_rows, inputs, crude, training,
     )  # fmt: skip
+
+
+def _training_rows(
+    training: str, roles: np.ndarray, index: np.ndarray, hours
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which renders train and which are scored, for a training set of :data:`TRAININGS`."""
+    if training == "march":
+        return roles == "train", roles == "test"
+    if training == "march-1-21":
+        late = np.array([hours.conditions.times[i].day >= HELD_OUT_FROM_DAY for i in index])
+        return (roles == "train") & ~late, (roles == "train") & late
+    chosen = nine_day_hours(hours) if training == "9-day" else month_hours(hours, MONTHS[training])
+    train_rows = np.isin(index, chosen)
+    return train_rows, (roles == "test") & ~train_rows
 
 
 def _train(case: RoomCase, target: str, preset: str, budget_s: float):
@@ -311,7 +321,7 @@ def _missing_renders(room: str, folder: Path, training: str = "march") -> str:
         lacking.append(f"{len(test) - roles.count('test')} test hours")
     if refined < len(test):
         lacking.append(f"{len(test) - refined} test hours at the reference settings")
-    if training != "march" and "nine_day" not in roles:
+    if training == "9-day" and "nine_day" not in roles:
         lacking.append("the 9-day set's June and December hours")
     if training in MONTHS and training not in roles:
         lacking.append(f"the rest of {training.capitalize()}")
@@ -339,7 +349,10 @@ def _table(rows: list[dict]) -> str:
 def _crude_cell(row: dict) -> str:
     """The crude model, and the training set when it is not March."""
     cell = row["crude_model"].replace("_", " ")
-    return cell + (f", {row['training']} set" if row.get("training", "march") != "march" else "")
+    training = row.get("training", "march")
+    if training == "march-1-21":
+        return cell + ", March 1-21 → March 22-31"
+    return cell + (f", {training} set" if training != "march" else "")
 
 
 def _dgp_cell(row: dict) -> str:
@@ -450,7 +463,9 @@ def _write(rows: list[dict], args: argparse.Namespace) -> None:
             "of Liu's 9-day set instead of March (Mar 19-21, Jun 20-22, Dec 20-22; "
             "`--training 9-day`; the 1-4 test hours in those days are not scored), rows "
             "marked *june set* or *december set* on every hour of that month "
-            "(`--training june`; its 8-15 test hours are not scored).  "
+            "(`--training june`; its 8-15 test hours are not scored), rows marked *March "
+            "1-21 → March 22-31* on March's first three weeks, scored on its last days "
+            "(`--training march-1-21`).  "
             "Variants: the crude render alone "
             "(physics, nothing learned); its light paths' gains fitted to the month (the "
             "default, no network); the network of Liu (2019) on the absolute luminance; a "

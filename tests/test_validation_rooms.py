@@ -118,3 +118,12 @@ def test_the_furnished_model_adds_what_the_warning_asked_for(tmp_path):
     assert furnished.windows == by_eye.windows
     with pytest.raises(ValueError, match="by_eye_furnished"):
         vr.crude_site_text(room, "furnished")
+
+
+def test_packed_renders_read_back_exactly_with_np_load(tmp_path):
+    logs = np.random.default_rng(0).normal(2.0, 1.5, (3, 8, 16)).astype(np.float16)
+    path = tmp_path / "renders.npz"
+    vr._save_npz_lzma(path, log10_cdm2=logs, role=np.array(["train", "december", "test"]))
+    with np.load(path) as data:
+        assert np.array_equal(data["log10_cdm2"], logs) and data["log10_cdm2"].dtype == np.float16
+        assert data["role"].tolist() == ["train", "december", "test"]
