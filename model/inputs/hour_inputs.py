@@ -116,7 +116,8 @@ class ModelInputs:
     ground_reflectance : float
         Reflectance of the outside ground for the sky maps' lower half [-].
     supersample : int
-        Rays per pixel per axis for the sun patches.
+        Rays per pixel per axis for the sun patches and the crude render (2: pixel
+        means, as ndfield's flux-conserving panoramas; 1: pixel centres).
     """
 
     def __init__(
@@ -138,10 +139,12 @@ class ModelInputs:
         self.room = room
         self._window_normals, self._window_weights = _window_planes(room)
 
-    def with_room(self, room: RoomModel) -> ModelInputs:
-        """The same camera, width and ground for another crude room (e.g. one fitted)."""
+    def with_room(self, room: RoomModel, supersample: int | None = None) -> ModelInputs:
+        """The same camera, width and ground for another crude room (e.g. one fitted),
+        sampled as before or with ``supersample`` rays per pixel side."""
         ground = self.ground_reflectance
-        return ModelInputs(room, self.camera_m, self.width, ground, self.supersample)
+        rays = self.supersample if supersample is None else supersample
+        return ModelInputs(room, self.camera_m, self.width, ground, rays)
 
     def __call__(
         self, conditions: HourConditions

@@ -184,7 +184,7 @@ def train_model(
         data = dataclasses.replace(data, learn=~sun_disc_pixels(inputs.sun_disc(data.conditions)))
     fit = _room_fit(data, inputs) if options.fit_room else None
     if fit is not None and fit.changes:
-        inputs = inputs.with_room(fit.room)
+        inputs = inputs.with_room(fit.room, fit.supersample)
     sky_pixels = inputs.window.full_pixels() if options.sky_from_map else np.zeros_like(data.valid)
     crude = CapturedCrude.of(data, inputs)
     check = crude.check()
@@ -205,8 +205,9 @@ def _room_fit(data: TrainingSet, inputs: ModelInputs) -> RoomFit:
     """The crude room's glazing and outside boxes fitted to the captures (:mod:`.room_fit`)."""
     usable, day = _usable_samples(data), _capture_days(data)
     return fit_room(
-        inputs.room, inputs.camera_m, inputs.width, data.conditions, data.lum_cdm2, usable, day
-    )
+        inputs.room, inputs.camera_m, inputs.width, data.conditions, data.lum_cdm2, usable, day,
+        inputs.supersample,
+    )  # fmt: skip
 
 
 def _usable_samples(data: TrainingSet) -> NDArray[np.bool_]:
@@ -221,9 +222,12 @@ def _capture_days(data: TrainingSet) -> NDArray[np.int64]:
 
 
 def fitted_inputs(model: TrainedModel, inputs: ModelInputs) -> ModelInputs:
-    """``inputs`` for the site file's room with the model's ``room_fit`` applied."""
+    """``inputs`` for the site file's room with the model's ``room_fit`` applied (the
+    room, and how its pixels sample it)."""
     fit = model.info.get("room_fit")
-    return inputs.with_room(apply_room_fit(inputs.room, fit)) if fit and fit["changes"] else inputs
+    if not fit or not fit["changes"]:
+        return inputs
+    return inputs.with_room(apply_room_fit(inputs.room, fit), fit.get("supersample"))
 
 
 def _network_model(
@@ -348,8 +352,8 @@ def predict_site(
     """
     hours = site_daylight_hours(site, weather, start=start, end=end)
     width, _ = model.resolution
-    room = apply_room_fit(site.room(), model.info.get("room_fit"))
-    inputs = ModelInputs(room, site.camera_position_m, width, site.ground_reflectance)
+    given = ModelInputs(site.room(), site.camera_position_m, width, site.ground_reflectance)
+    inputs = fitted_inputs(model, given)
     conditions = hours.conditions
     if model.info.get("window_features"):
         conditions = inputs.annotate(conditions)
@@ -372,7 +376,7 @@ def crude_base(inputs: ModelInputs, gains: PathGains | None = None) -> CrudeBase
     """The crude render (without the sun disc) of the room, camera and width of ``inputs``,
     its paths re-weighted by ``gains`` when given."""
     camera_m = inputs.sunpatch_renderer.camera_xyz_m
-    return CrudeBase(inputs.room, camera_m, inputs.width, gains)
+    return CrudeBase(inputs.room, camera_m, inputs.width, gains, inputs.supersample)
 
 
 @dataclasses.dataclass(frozen=True)

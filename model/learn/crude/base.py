@@ -85,13 +85,21 @@ class CrudeBase:
     gains : PathGains, optional
         Path gains fitted to the captures (:mod:`ndfield.model.learn.crude.path_gains`):
         the base is then the crude render with its paths re-weighted.
+    supersample : int
+        Rays per pixel side: 2 renders pixel means, 1 samples pixel centres
+        (how the captures sample the scene, :mod:`~ndfield.model.learn.crude.room_fit`).
     """
 
     def __init__(
-        self, room: RoomModel, camera_m: ArrayLike, width: int, gains: PathGains | None = None
+        self,
+        room: RoomModel,
+        camera_m: ArrayLike,
+        width: int,
+        gains: PathGains | None = None,
+        supersample: int = 2,
     ) -> None:
         camera = tuple(float(c) for c in np.asarray(camera_m, dtype=np.float64).reshape(3))
-        self.render = _operator(room, camera, width)
+        self.render = _operator(room, camera, width, supersample)
         self.gains = gains
 
     def __call__(self, conditions: HourConditions) -> NDArray[np.float32]:
@@ -102,6 +110,8 @@ class CrudeBase:
 
 
 @functools.lru_cache(maxsize=4)
-def _operator(room: RoomModel, camera_m: tuple[float, float, float], width: int) -> CrudeRender:
+def _operator(
+    room: RoomModel, camera_m: tuple[float, float, float], width: int, supersample: int
+) -> CrudeRender:
     """The daylight-coefficient operator of a room and camera, built once per process."""
-    return CrudeRender.for_room(room, camera_m, width)
+    return CrudeRender.for_room(room, camera_m, width, supersample=supersample)

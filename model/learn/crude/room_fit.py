@@ -1,4 +1,5 @@
-"""The crude model's hardest guesses fitted to the captures: glazing fall-off, buildings outside.
+"""The crude model's hardest guesses fitted to the captures: glazing fall-off, buildings outside,
+and how the captures' pixels sample the scene.
 
 Two things a researcher writing a site file by eye cannot measure in the room
 shape the light of every hour, not only its level:
@@ -13,13 +14,23 @@ shape the light of every hour, not only its level:
   across the street, guessed from the window, set how much sky the room sees
   and which hours the facade is sunlit.
 
+A third belongs to the captures, not the room: **what a pixel holds**.
+ndfield's own panoramas are flux-conserving, each pixel the mean luminance
+over its solid angle, and the crude render matches them with 2 × 2 rays per
+pixel.  Panoramas made elsewhere (a renderer tracing one ray per pixel centre,
+a point-sampled remap) hold the luminance at the pixel's centre: at a sun
+patch's edge or a sunlit facade's corner the pixel is then all lit or all
+dark where a mean is partly lit, hour after hour in another place.  The
+captures say which: the render sampled at the pixel centres
+(:data:`CENTRES`) is a candidate like the others, tried first.
+
 The month of captures decides both by what it can predict: every candidate
 crude model is rendered, the path gains (:mod:`.path_gains`) are fitted on
 three quarters of the days and scored (log10 MSE) on the fourth, and a
 candidate replaces the given model only where it predicts the held-out days
 better by more than :data:`MIN_GAIN` on average (a few per cent is noise) and
 better in every one of the four folds.  The search is
-coordinate-wise: the windows' ``panes`` (0 to :data:`MAX_PANES`), then each
+coordinate-wise: the sampling, the windows' ``panes`` (0 to :data:`MAX_PANES`), then each
 outside box's top height and its distance from the room, in steps of
 :data:`STEPS_M` and a half-metre refinement, then the panes again if only
 the boxes moved (a building's error can hide the glazing's).  Each candidate costs one crude
@@ -50,7 +61,9 @@ from ndfield.model.inputs.glazing import MAX_PANES
 from ndfield.model.inputs.room import Box, RoomModel
 from ndfield.model.learn.crude.path_gains import held_out_log_mse, pixel_surfaces
 
-__all__ = ["MIN_GAIN", "STEPS_M", "RoomFit", "apply_room_fit", "fit_room", "outside_boxes"]
+__all__ = [
+    "CENTRES", "MIN_GAIN", "STEPS_M", "RoomFit", "apply_room_fit", "fit_room", "outside_boxes",
+]  # fmt: skip
 
 #: A candidate replaces the model when its held-out log10 MSE is lower by this share [-].
 MIN_GAIN = 0.03
@@ -60,8 +73,10 @@ STEPS_M = (-2.0, -1.0, 1.0, 2.0)
 MIN_GAP_M = 0.5
 #: Candidates are scored on at most about this many of the captured hours (every k-th).
 MAX_FIT_HOURS = 160
+#: Rays per pixel side of a render that samples the pixel centres.
+CENTRES = 1
 
-Score = Callable[[RoomModel], NDArray[np.float64]]
+Score = Callable[[RoomModel, int], NDArray[np.float64]]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,12 +95,15 @@ class RoomFit:
         span one day (nothing to hold out, nothing fitted).
     given : RoomModel, optional
         The site file's room the fit started from (default: ``room``).
+    supersample : int, optional
+        Rays per pixel side that render the captures best (``None``: as given).
     """
 
     room: RoomModel
     changes: tuple[str, ...]
     held_out_mse: dict[str, float]
     given: RoomModel | None = None
+    supersample: int | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready form for the model file (:func:`apply_room_fit` reads it back)."""
@@ -93,6 +111,7 @@ class RoomFit:
         return {
             "changes": list(self.changes),
             "held_out_mse": self.held_out_mse,
+            "supersample": self.supersample,
             **_geometry(self.room),
             **{f"given_{key}": value for key, value in _geometry(given).items()},
         }
@@ -170,8 +189,10 @@ def fit_room(
     captured_cdm2: NDArray[np.float32],
     usable: NDArray[np.bool_],
     day: NDArray[np.int64],
+    supersample: int = 2,
 ) -> RoomFit:
-    """Fit the glazing's ``panes`` and the outside boxes' height and distance (module docstring).
+    """Fit the sampling, the glazing's ``panes`` and the outside boxes' height and distance
+    (module docstring).
 
     Parameters
     ----------
@@ -189,6 +210,8 @@ def fit_room(
         Samples the fit may use (valid pixels, not the sun disc, with light).
     day : ndarray (N,) int
         Day of each hour (held-out folds keep days whole).
+    supersample : int
+        Rays per pixel side of the given render (2: pixel means).
     """
 
     if len(np.unique(day)) < 2:  # nothing to hold out: the site file's model stands
@@ -198,37 +221,59 @@ def fit_room(
     chosen = conditions.subset(hours)
     captured, use, days = captured_cdm2[hours], usable[hours], day[hours]
 
-    def score(candidate: RoomModel) -> NDArray[np.float64]:
-        crude = CrudeRender.for_room(candidate, camera_m, width)
+    def score(candidate: RoomModel, rays: int) -> NDArray[np.float64]:
+        crude = CrudeRender.for_room(candidate, camera_m, width, supersample=rays)
         parts = crude.components(chosen)
         return held_out_log_mse(parts, captured, use, pixel_surfaces(crude), days)
 
-    search = _Search(room, score)
+    search = _Search(room, score, supersample)
+    search.sampling()
     search.panes()
     if search.boxes() and search.panes():  # a wrong building can hide the glazing's
         search.boxes()  # fall-off, and the fall-off the building's height
     fitted = {"given": float(np.mean(search.given)), "fitted": float(np.mean(search.folds))}
-    return RoomFit(search.room, tuple(_changes(room, search.room)), fitted, given=room)
+    changes = _changes(room, search.room)
+    if search.supersample != supersample:
+        changes.insert(0, _SAMPLING_CHANGE)
+    return RoomFit(search.room, tuple(changes), fitted, given=room, supersample=search.supersample)
+
+
+_SAMPLING_CHANGE = (
+    "pixels sampled at their centres, not averaged over their area (the captures' edges are sharp)"
+)
 
 
 class _Search:
     """Coordinate-wise search: a candidate replaces the room when it predicts better."""
 
-    def __init__(self, room: RoomModel, score: Score) -> None:
-        self.room, self.score = room, score
-        self.given = self.folds = score(room)
+    def __init__(self, room: RoomModel, score: Score, supersample: int) -> None:
+        self.room, self.score, self.supersample = room, score, supersample
+        self.given = self.folds = score(room, supersample)
+
+    def _beats(self, folds: NDArray[np.float64], min_gain: float) -> bool:
+        """Better by ``min_gain`` on the mean and on every fold of held-out days."""
+        better = np.mean(folds) < np.mean(self.folds) * (1.0 - min_gain)
+        return bool(better and np.all(folds < self.folds))
 
     def _try(self, candidates: list[RoomModel], min_gain: float = MIN_GAIN) -> bool:
-        """Score the candidates; keep the best one if it beats the room by ``min_gain`` on
-        the mean and on every fold of held-out days."""
-        scored = [(self.score(r), r) for r in candidates]
+        """Score the candidates; keep the best one if it beats the room (:meth:`_beats`)."""
+        scored = [(self.score(r, self.supersample), r) for r in candidates]
         if not scored:
             return False
         folds, room = min(scored, key=lambda s: float(np.mean(s[0])))
-        better = np.mean(folds) < np.mean(self.folds) * (1.0 - min_gain)
-        if not (better and np.all(folds < self.folds)):
+        if not self._beats(folds, min_gain):
             return False
         self.room, self.folds = room, folds
+        return True
+
+    def sampling(self) -> bool:
+        """Pixel centres instead of the given sampling, if they predict better."""
+        if self.supersample == CENTRES:
+            return False
+        folds = self.score(self.room, CENTRES)
+        if not self._beats(folds, MIN_GAIN):
+            return False
+        self.supersample, self.folds = CENTRES, folds
         return True
 
     def panes(self) -> bool:

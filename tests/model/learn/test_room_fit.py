@@ -12,7 +12,13 @@ import pytest
 from ndfield.model.inputs.conditions import HourConditions
 from ndfield.model.inputs.crude_render import CrudeRender
 from ndfield.model.inputs.room import Box, RoomModel, Window
-from ndfield.model.learn.crude.room_fit import RoomFit, apply_room_fit, fit_room, outside_boxes
+from ndfield.model.learn.crude.room_fit import (
+    CENTRES,
+    RoomFit,
+    apply_room_fit,
+    fit_room,
+    outside_boxes,
+)
 
 DESK = Box((0.5, 1.0, 0.0), (1.2, 0.7, 0.75), reflectance=0.4, name="desk")
 ACROSS = Box((-8.0, 14.0, -3.0), (20.0, 8.0, 10.0), reflectance=0.3, name="building across")
@@ -138,3 +144,38 @@ def test_prediction_renders_the_fitted_room():
     inputs = fitted_inputs(model, given)
     assert inputs.room == fitted and (inputs.width, inputs.ground_reflectance) == (16, 0.3)
     assert fitted_inputs(SimpleNamespace(info={}), given) is given  # an older model file
+
+
+def _sampled_captures(room: RoomModel, hours: HourConditions, rays: int) -> tuple:
+    parts = CrudeRender.for_room(room, CAMERA, WIDTH, supersample=rays).components(hours)
+    lum = sum(parts.values())
+    return lum.astype(np.float32), (parts["sun_disc"] <= 0) & (lum > 0)
+
+
+def test_captures_sampled_at_pixel_centres_are_rendered_so():
+    """Panoramas of one ray per pixel centre (a renderer's, not ndfield's): sun patches
+    and the building's corners have hard pixel edges that pixel means blur."""
+    hours, day = _hours()
+    captured, usable = _sampled_captures(ROOM, hours, CENTRES)
+    fit = fit_room(ROOM, CAMERA, WIDTH, hours, captured, usable, day)
+    assert fit.supersample == CENTRES and fit.room == ROOM
+    assert fit.changes[0].startswith("pixels sampled at their centres")
+    assert fit.held_out_mse["fitted"] < 0.5 * fit.held_out_mse["given"]
+    # the model file carries it to every render of the prediction
+    from types import SimpleNamespace
+
+    from ndfield.model.inputs.hour_inputs import ModelInputs
+    from ndfield.model.learn.workflow import crude_base, fitted_inputs
+
+    model = SimpleNamespace(info={"room_fit": fit.to_dict()})
+    inputs = fitted_inputs(model, ModelInputs(ROOM, CAMERA, WIDTH))
+    assert inputs.supersample == CENTRES
+    assert crude_base(inputs).render.rays.world.shape[0] == WIDTH * WIDTH // 2
+
+
+def test_pixel_means_finer_than_the_render_keep_its_sampling():
+    """Captures averaged over 4 x 4 rays per pixel are means: the 2 x 2 render stands."""
+    hours, day = _hours()
+    captured, usable = _sampled_captures(ROOM, hours, 4)
+    fit = fit_room(ROOM, CAMERA, WIDTH, hours, captured, usable, day)
+    assert fit.supersample == 2 and fit.changes == ()
