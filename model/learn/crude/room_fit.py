@@ -24,7 +24,7 @@ dark where a mean is partly lit, hour after hour in another place.  The
 captures say which: the render sampled at the pixel centres
 (:data:`CENTRES`) is a candidate like the others, tried first.
 
-The month of captures decides both by what it can predict: every candidate
+The month of captures decides each by what it can predict: every candidate
 crude model is rendered, the path gains (:mod:`.path_gains`) are fitted on
 three quarters of the days and scored (log10 MSE) on the fourth, and a
 candidate replaces the given model only where it predicts the held-out days

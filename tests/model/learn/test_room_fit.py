@@ -44,8 +44,11 @@ def _hours() -> tuple[HourConditions, np.ndarray]:
     return HourConditions(times, np.array(alt), np.array(az), np.array(dni), np.array(dhi)), days
 
 
-def _captures(room: RoomModel, hours: HourConditions) -> tuple[np.ndarray, np.ndarray]:
-    parts = CrudeRender.for_room(room, CAMERA, WIDTH).components(hours)
+def _captures(
+    room: RoomModel, hours: HourConditions, rays: int = 2
+) -> tuple[np.ndarray, np.ndarray]:
+    """Captures rendered with ``rays`` x ``rays`` rays per pixel, and the usable samples."""
+    parts = CrudeRender.for_room(room, CAMERA, WIDTH, supersample=rays).components(hours)
     lum = sum(parts.values())
     return lum.astype(np.float32), (parts["sun_disc"] <= 0) & (lum > 0)
 
@@ -146,17 +149,11 @@ def test_prediction_renders_the_fitted_room():
     assert fitted_inputs(SimpleNamespace(info={}), given) is given  # an older model file
 
 
-def _sampled_captures(room: RoomModel, hours: HourConditions, rays: int) -> tuple:
-    parts = CrudeRender.for_room(room, CAMERA, WIDTH, supersample=rays).components(hours)
-    lum = sum(parts.values())
-    return lum.astype(np.float32), (parts["sun_disc"] <= 0) & (lum > 0)
-
-
 def test_captures_sampled_at_pixel_centres_are_rendered_so():
     """Panoramas of one ray per pixel centre (a renderer's, not ndfield's): sun patches
     and the building's corners have hard pixel edges that pixel means blur."""
     hours, day = _hours()
-    captured, usable = _sampled_captures(ROOM, hours, CENTRES)
+    captured, usable = _captures(ROOM, hours, CENTRES)
     fit = fit_room(ROOM, CAMERA, WIDTH, hours, captured, usable, day)
     assert fit.supersample == CENTRES and fit.room == ROOM
     assert fit.changes[0].startswith("pixels sampled at their centres")
@@ -176,6 +173,6 @@ def test_captures_sampled_at_pixel_centres_are_rendered_so():
 def test_pixel_means_finer_than_the_render_keep_its_sampling():
     """Captures averaged over 4 x 4 rays per pixel are means: the 2 x 2 render stands."""
     hours, day = _hours()
-    captured, usable = _sampled_captures(ROOM, hours, 4)
+    captured, usable = _captures(ROOM, hours, 4)
     fit = fit_room(ROOM, CAMERA, WIDTH, hours, captured, usable, day)
     assert fit.supersample == 2 and fit.changes == ()
