@@ -51,8 +51,8 @@ seen through the window is in the truth whatever the pixel grid.
 Each hour is written to ``--work`` as it completes (a killed run resumes);
 ``pack`` gathers them into ``benchmarks/data/rooms/ROOM/renders.npz``
 (float16 log10 luminance [log10 cd/m²], about 16 kB per hour before
-compression, 6 kB after LZMA), which is kept in the repository: the renders take hours and are
-never made again in CI.
+compression, 6 kB after LZMA), which is kept in the repository: the renders
+take hours and are never made again in CI.
 """
 
 from __future__ import annotations
@@ -746,12 +746,10 @@ def pack(room_name: str, work: Path) -> Path | None:
     hours, train, test = room_hours(site)
     out = DATA / room_name / "renders.npz"
     logs: dict[int, np.ndarray] = {}
-    if out.exists():
-        with np.load(out) as old:
-            logs.update(zip(old["record"].tolist(), old["log10_cdm2"], strict=True))
     reference: set[int] = set()
     if out.exists():
         with np.load(out) as old:
+            logs.update(zip(old["record"].tolist(), old["log10_cdm2"], strict=True))
             if "reference" in old:
                 reference.update(old["record"][old["reference"]].tolist())
     nine = _nine_day_only(hours, train, test)
@@ -819,10 +817,13 @@ def status(work: Path) -> None:
         have = files | set(packed_records(name))
         done = len(have & set(hours.record[np.concatenate([train, test])].tolist()))
         refined = sum(1 for _ in (work / name).glob("*.ref.npy"))
-        months = ", ".join(
-            f"{len(set(hours.record[month_hours(hours, m)].tolist()) & have)} of "
-            f"{len(month_hours(hours, m))} {role} hours"
+        month_records = {
+            role: set(hours.record[month_hours(hours, m)].tolist())
             for m, role in MONTH_ROLES.items()
+        }
+        months = ", ".join(
+            f"{len(records & have)} of {len(records)} {role} hours"
+            for role, records in month_records.items()
         )
         print(
             f"{name}: {done} of {len(train) + len(test)} hours rendered ({len(train)} in March),"
